@@ -1,0 +1,3 @@
+from kinetrack._cli import main
+
+main()

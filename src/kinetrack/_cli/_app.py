@@ -1,0 +1,204 @@
+"""Commands of the ``kinetrack`` tool."""
+
+from __future__ import annotations
+
+import functools
+import os
+import re
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Annotated, Any, TypeVar
+
+import numpy as np
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+from rich.table import Table
+
+import kinetrack
+from kinetrack import synth
+from kinetrack.report import contact_sheet
+from kinetrack.video import open_video, write_image
+
+app = typer.Typer(
+    name="kinetrack",
+    help="See what moves in video: flow, camera motion, minimum-delay detection, tracking, maps.",
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    add_completion=False,
+)
+
+_F = TypeVar("_F", bound=Callable[..., Any])
+# Failures a user can fix: they get one line, not a traceback (unless --debug).
+_USER_ERRORS = (ValueError, TypeError, OSError)
+
+
+class _State:
+    debug = False
+    quiet = False
+
+
+_state = _State()
+
+
+def _console(stderr: bool = False) -> Console:
+    return Console(stderr=stderr, highlight=False, soft_wrap=True)
+
+
+def _friendly_errors(command: _F) -> _F:
+    """Turn a user error into ``error: message`` on stderr and exit status 1."""
+
+    @functools.wraps(command)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return command(*args, **kwargs)
+        except _USER_ERRORS as error:
+            if _state.debug:
+                raise
+            _console(stderr=True).print(f"[red]error:[/red] {error}", markup=True)
+            raise typer.Exit(1) from None
+
+    return wrapper  # type: ignore[return-value]
+
+
+@contextmanager
+def _progress(description: str, total: int) -> Iterator[Callable[[int, int], None]]:
+    """A rich progress bar with frames/s and ETA, silent with --quiet."""
+    if _state.quiet:
+        yield lambda done, total: None
+        return
+    columns = (
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("{task.fields[rate]}"),
+        TimeRemainingColumn(),
+    )
+    with Progress(*columns, console=_console(stderr=True), transient=True) as bar:
+        task = bar.add_task(description, total=total, rate="")
+
+        def update(done: int, total: int) -> None:
+            speed = bar.tasks[0].speed
+            bar.update(task, completed=done, rate=f"{speed:6.1f} frames/s" if speed else "")
+
+        yield update
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"kinetrack {kinetrack.__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True, help="Print the version and exit.")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bars.")] = False,
+    debug: Annotated[bool, typer.Option("--debug", help="Show tracebacks instead of one-line errors.")] = False,
+) -> None:
+    _state.quiet = quiet
+    _state.debug = debug
+
+
+def _parse_size(text: str) -> tuple[int, int]:
+    match = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", text)
+    if not match:
+        raise ValueError(f"--size must look like WIDTHxHEIGHT, e.g. 640x480; got {text!r}")
+    return int(match.group(1)), int(match.group(2))
+
+
+def _write_scene(video: synth.SyntheticVideo, out: Path, *, mp4: bool, flow: bool) -> None:
+    with _progress(f"writing {out}", video.truth.n_frames) as progress:
+        synth.save(video, out, mp4=mp4, flow=flow, progress=progress)
+
+
+def _describe_scene(video: synth.SyntheticVideo, console: Console) -> None:
+    truth = video.truth
+    table = Table(title=repr(video), show_lines=False)
+    for column in ("id", "starts moving", "first in view", "frames in view", "mean visibility"):
+        table.add_column(column, justify="right")
+    in_view = ~np.isnan(truth.boxes[..., 0])
+    for k in range(truth.n_objects):
+        seen = in_view[:, k]
+        table.add_row(
+            str(truth.ids[k]),
+            str(truth.start_frames[k]) if truth.start_frames[k] < truth.n_frames - 1 else "never",
+            str(truth.first_visible[k]) if truth.first_visible[k] >= 0 else "never",
+            str(int(seen.sum())),
+            f"{truth.visibility[seen, k].mean():.2f}" if seen.any() else "-",
+        )
+    console.print(table)
+
+
+@app.command("synth")
+@_friendly_errors
+def synth_command(
+    out: Annotated[Path, typer.Option("--out", "-o", help="Folder to write the scene to.")],
+    frames: Annotated[int, typer.Option("--frames", "-n", help="Number of frames.")] = synth.SceneConfig.n_frames,
+    size: Annotated[str, typer.Option(help="Frame size WIDTHxHEIGHT.")] = "640x480",
+    camera: Annotated[str, typer.Option(help=f"Camera motion: {', '.join(synth.CAMERA_MOTIONS)}.")] = synth.SceneConfig.camera,
+    objects: Annotated[int, typer.Option(help="Number of objects.")] = synth.SceneConfig.n_objects,
+    entering: Annotated[int, typer.Option(help="How many objects enter the view instead of starting still.")] = 0,
+    noise: Annotated[float, typer.Option(help="Sensor noise sigma in grey levels.")] = synth.SceneConfig.noise,
+    seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
+    mp4: Annotated[bool, typer.Option("--mp4/--no-mp4", help="Also write video.mp4.")] = False,
+    flow: Annotated[bool, typer.Option("--flow/--no-flow", help="Write the true flow fields.")] = True,
+) -> None:
+    """Render a synthetic scene and write it with its ground truth."""
+    config = synth.SceneConfig(
+        size=_parse_size(size), n_frames=frames, camera=camera, n_objects=objects,  # type: ignore[arg-type]
+        entering=entering, noise=noise, rng=seed,
+    )
+    video = synth.render(config)
+    _write_scene(video, out, mp4=mp4, flow=flow)
+    console = _console()
+    if not _state.quiet:
+        _describe_scene(video, console)
+    console.print(f"wrote {out}")
+
+
+@app.command("info")
+@_friendly_errors
+def info_command(
+    source: Annotated[str, typer.Argument(help="Video file, image folder, glob pattern or camera index.")],
+) -> None:
+    """Print the size, frame rate, frame count and codec of a video source."""
+    with open_video(int(source) if source.isdigit() else source) as video:
+        table = Table(show_header=False, title=video.description)
+        width, height = video.size
+        table.add_row("size", f"{width}x{height}")
+        table.add_row("fps", f"{video.fps:g}")
+        table.add_row("frames", "unknown" if video.frame_count is None else str(video.frame_count))
+        table.add_row("codec", video.codec or "-")
+        _console().print(table)
+
+
+DEMO_SHEET_FRAMES = 8
+
+
+@app.command("demo")
+@_friendly_errors
+def demo_command(
+    out: Annotated[Path, typer.Option("--out", "-o", help="Folder for the demo's outputs.")] = Path("results/demo"),
+) -> None:
+    """Render the default synthetic scene, save it with its ground truth and a contact sheet."""
+    video = synth.render(synth.SceneConfig())
+    _write_scene(video, out, mp4=True, flow=True)
+    truth = video.truth
+    indices = np.linspace(0, truth.n_frames - 1, DEMO_SHEET_FRAMES).round().astype(int)
+    moving = np.arange(truth.n_frames)[:, None] > truth.start_frames[None, :]
+    sheet = contact_sheet(video.frames, list(indices), boxes=truth.boxes, ids=truth.ids, moving=moving)
+    sheet_path = write_image(out / "contact_sheet.png", sheet)
+    console = _console()
+    _describe_scene(video, console)
+    console.print(f"wrote {out} (frames, ground truth, video.mp4) and {sheet_path}")
+
+
+FFMPEG_QUIET = "-8"  # AV_LOG_QUIET: the tool reports decoding failures itself, in one line
+
+
+def main() -> None:
+    """Entry point of the ``kinetrack`` script."""
+    os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", FFMPEG_QUIET)
+    app()

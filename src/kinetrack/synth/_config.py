@@ -1,0 +1,138 @@
+"""The description of a synthetic scene."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+__all__ = ["APPEARANCES", "CAMERA_MOTIONS", "SceneConfig"]
+
+CAMERA_MOTIONS = ("static", "pan", "shake", "zoom", "orbit")
+APPEARANCES = ("textured", "flat")
+MAX_OBJECTS = 255  # label images are 8-bit
+MIN_SIDE = 32
+
+
+def _check_range(name: str, value: tuple[float, float], *, low: float, integer: bool = False) -> None:
+    if not (isinstance(value, tuple) and len(value) == 2):
+        raise TypeError(f"{name} must be a (min, max) tuple; got {value!r}")
+    lo, hi = value
+    if integer and not all(isinstance(v, int) and not isinstance(v, bool) for v in value):
+        raise TypeError(f"{name} must hold two ints; got {value!r}")
+    if not (low <= lo <= hi):
+        raise ValueError(f"{name} must satisfy {low} <= min <= max; got {value!r}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class SceneConfig:
+    """A synthetic scene: a textured ground plane seen by a moving camera, and objects on it.
+
+    Every object rests on the plane until its start frame, so until then it is part of the
+    static scene; then it moves with a constant speed along a gently turning path. Objects that
+    *enter* move from the first frame and start outside the view. All sizes and speeds are in
+    pixels of frame 0 (the plane's coordinates).
+
+    Parameters
+    ----------
+    size : (int, int)
+        ``(width, height)`` of the frames.
+    n_frames : int
+        Number of frames, >= 2.
+    fps : float
+        Frame rate reported to readers and written to videos.
+    camera : {"static", "pan", "shake", "zoom", "orbit"}
+        Camera motion: still; a rotation about the vertical axis (the view slides sideways);
+        hand-held jitter (smooth random translation, rotation and scale); zoom-in about the
+        centre; an orbit (in-plane rotation with a changing perspective tilt).
+    camera_amplitude : float
+        Scales the camera motion (1: about 2 px/frame for "pan", 4 px of jitter for "shake").
+    n_objects : int
+        Number of objects, 0 to 255.
+    object_size : (float, float)
+        Range of an object's long side in pixels; the short side is 0.5 to 1 times it.
+    object_speed : (float, float)
+        Range of speeds in pixels per frame once an object moves.
+    appearance : {"textured", "flat"}
+        Object surfaces with multi-scale texture (optical flow needs it) or of uniform colour.
+    start_frames : tuple of int, optional
+        Start frame of each object that does not enter, in ``[0, n_frames - 1]``
+        (``n_frames - 1``: never moves); length ``n_objects - entering``. Drawn uniformly from
+        ``start_range`` when omitted.
+    start_range : (int, int)
+        Range of the drawn start frames (clipped to ``n_frames - 1``).
+    entering : int
+        How many of the objects (the last ones) enter the view from outside instead.
+    noise : float
+        Standard deviation of the Gaussian sensor noise, in grey levels (0 to 255).
+    illumination_drift : float
+        Amplitude of a slow global gain change (0.05: brightness varies by up to ±5 %).
+    rng : int or None
+        Seed. ``None`` draws a fresh one (recorded in the rendered video as ``seed``). A
+        ``Generator`` is not accepted here because a configuration must be reproducible from
+        what is saved with it.
+
+    Examples
+    --------
+    >>> SceneConfig(camera="pan", n_objects=2, rng=3).size
+    (640, 480)
+    >>> SceneConfig(camera="dolly")
+    Traceback (most recent call last):
+    ...
+    ValueError: camera must be one of ('static', 'pan', 'shake', 'zoom', 'orbit'); got 'dolly'
+    """
+
+    size: tuple[int, int] = (640, 480)
+    n_frames: int = 60
+    fps: float = 30.0
+    camera: Literal["static", "pan", "shake", "zoom", "orbit"] = "static"
+    camera_amplitude: float = 1.0
+    n_objects: int = 3
+    object_size: tuple[float, float] = (40.0, 100.0)
+    object_speed: tuple[float, float] = (1.0, 3.0)
+    appearance: Literal["textured", "flat"] = "textured"
+    start_frames: tuple[int, ...] | None = None
+    start_range: tuple[int, int] = (10, 30)
+    entering: int = 0
+    noise: float = 2.0
+    illumination_drift: float = 0.02
+    rng: int | None = 0
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.size, tuple) and len(self.size) == 2 and all(isinstance(v, int) for v in self.size)):
+            raise TypeError(f"size must be a (width, height) tuple of ints; got {self.size!r}")
+        if min(self.size) < MIN_SIDE:
+            raise ValueError(f"size must be at least {MIN_SIDE}x{MIN_SIDE}; got {self.size[0]}x{self.size[1]}")
+        if not isinstance(self.n_frames, int) or self.n_frames < 2:
+            raise ValueError(f"n_frames must be an int >= 2; got {self.n_frames!r}")
+        if not self.fps > 0:
+            raise ValueError(f"fps must be positive; got {self.fps!r}")
+        if self.camera not in CAMERA_MOTIONS:
+            raise ValueError(f"camera must be one of {CAMERA_MOTIONS}; got {self.camera!r}")
+        if not self.camera_amplitude >= 0:
+            raise ValueError(f"camera_amplitude must be >= 0; got {self.camera_amplitude!r}")
+        if not isinstance(self.n_objects, int) or not 0 <= self.n_objects <= MAX_OBJECTS:
+            raise ValueError(f"n_objects must be an int in [0, {MAX_OBJECTS}]; got {self.n_objects!r}")
+        _check_range("object_size", self.object_size, low=4.0)
+        if self.object_size[1] > min(self.size):
+            raise ValueError(f"object_size max {self.object_size[1]} must not exceed the frame's short side {min(self.size)}")
+        _check_range("object_speed", self.object_speed, low=0.0)
+        if self.appearance not in APPEARANCES:
+            raise ValueError(f"appearance must be one of {APPEARANCES}; got {self.appearance!r}")
+        if not isinstance(self.entering, int) or not 0 <= self.entering <= self.n_objects:
+            raise ValueError(f"entering must be an int in [0, n_objects={self.n_objects}]; got {self.entering!r}")
+        if self.entering and self.object_speed[0] <= 0:
+            raise ValueError(f"entering objects need a positive speed; object_speed is {self.object_speed!r}")
+        _check_range("start_range", self.start_range, low=0, integer=True)
+        if self.start_frames is not None:
+            expected = self.n_objects - self.entering
+            if not isinstance(self.start_frames, tuple) or len(self.start_frames) != expected:
+                raise ValueError(f"start_frames must be a tuple of {expected} ints (n_objects - entering); got {self.start_frames!r}")
+            for value in self.start_frames:
+                if not isinstance(value, int) or not 0 <= value <= self.n_frames - 1:
+                    raise ValueError(f"start_frames must lie in [0, n_frames - 1 = {self.n_frames - 1}]; got {self.start_frames!r}")
+        if not 0 <= self.noise <= 255:
+            raise ValueError(f"noise must be a standard deviation in [0, 255] grey levels; got {self.noise!r}")
+        if not 0 <= self.illumination_drift < 1:
+            raise ValueError(f"illumination_drift must be in [0, 1); got {self.illumination_drift!r}")
+        if self.rng is not None and (not isinstance(self.rng, int) or isinstance(self.rng, bool) or self.rng < 0):
+            raise TypeError(f"rng must be a non-negative int seed or None; got {self.rng!r}")

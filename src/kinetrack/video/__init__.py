@@ -1,0 +1,26 @@
+"""Frames in and out: video files, image folders, cameras and synthetic scenes.
+
+This is the only place where OpenCV's BGR order is converted: everything a
+:class:`VideoSource` yields and everything :func:`read_image` returns is RGB.
+"""
+
+from kinetrack.video._images import read_image, write_image
+from kinetrack.video._source import (
+    CorruptFrameWarning,
+    Frame,
+    FrameProblem,
+    VideoSource,
+    open_video,
+)
+from kinetrack.video._writer import VideoWriter
+
+__all__ = [
+    "CorruptFrameWarning",
+    "Frame",
+    "FrameProblem",
+    "VideoSource",
+    "VideoWriter",
+    "open_video",
+    "read_image",
+    "write_image",
+]

@@ -1,0 +1,63 @@
+"""Still images on disk, converted to and from the RGB convention."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from kinetrack._files import atomic_path
+from kinetrack.image import as_uint8, check_image
+
+__all__ = ["read_image", "write_image"]
+
+
+def read_image(path: str | os.PathLike[str], *, color: bool = True) -> np.ndarray:
+    """Read an image file.
+
+    Parameters
+    ----------
+    path : path-like
+        Any format OpenCV reads (PNG, JPEG, ...).
+    color : bool
+        True: return RGB (gray files are expanded to three channels). False: return one
+        channel, the stored value for gray files (masks, label images), the luma otherwise.
+
+    Returns
+    -------
+    ndarray, shape (H, W, 3) or (H, W), uint8
+
+    Raises
+    ------
+    FileNotFoundError
+        If ``path`` does not exist.
+    ValueError
+        If the file exists but is not a readable image.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"image file not found: {path}")
+    flag = cv2.IMREAD_COLOR if color else cv2.IMREAD_GRAYSCALE
+    image = cv2.imread(str(path), flag)
+    if image is None:
+        raise ValueError(f"{path} is not a readable image (damaged or unsupported format)")
+    if image.dtype != np.uint8:
+        raise ValueError(f"{path} has {image.dtype} pixels; only 8-bit images are supported")
+    return cv2.cvtColor(image, cv2.COLOR_BGR2RGB) if color else image
+
+
+def write_image(path: str | os.PathLike[str], image: np.ndarray) -> Path:
+    """Write ``image`` (gray or RGB, uint8 or float in [0, 1]) atomically.
+
+    The format follows the suffix of ``path``. Returns the path written.
+    """
+    image = as_uint8(check_image(image, "image"))
+    if image.ndim == 3:
+        image = cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        if not cv2.imwrite(str(tmp), image):
+            raise ValueError(f"cannot write an image to {path}: unsupported suffix {path.suffix!r}")
+    return path
