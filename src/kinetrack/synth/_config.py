@@ -11,6 +11,7 @@ CAMERA_MOTIONS = ("static", "pan", "shake", "zoom", "orbit")
 APPEARANCES = ("textured", "flat")
 MAX_OBJECTS = 255  # label images are 8-bit
 MIN_SIDE = 32
+DEFAULT_OBJECT_SIZE = (1 / 12, 1 / 5)  # of the frame's short side
 
 
 def _check_range(name: str, value: tuple[float, float], *, low: float, integer: bool = False) -> None:
@@ -48,8 +49,10 @@ class SceneConfig:
         Scales the camera motion (1: about 2 px/frame for "pan", 4 px of jitter for "shake").
     n_objects : int
         Number of objects, 0 to 255.
-    object_size : (float, float)
+    object_size : (float, float), optional
         Range of an object's long side in pixels; the short side is 0.5 to 1 times it.
+        Default: 1/12 to 1/5 of the frame's short side (40 to 96 px at 640x480); see
+        :attr:`object_size_range`.
     object_speed : (float, float)
         Range of speeds in pixels per frame once an object moves.
     appearance : {"textured", "flat"}
@@ -65,7 +68,9 @@ class SceneConfig:
     noise : float
         Standard deviation of the Gaussian sensor noise, in grey levels (0 to 255).
     illumination_drift : float
-        Amplitude of a slow global gain change (0.05: brightness varies by up to ±5 %).
+        Amplitude of a slow global gain change: frame t is scaled by
+        ``1 + illumination_drift * sin(2 pi t / P + phi)`` with a random phase and a period P of
+        ``max(n_frames, 60)`` frames (0.05: brightness within ±5 % of its mean level).
     rng : int or None
         Seed. ``None`` draws a fresh one (recorded in the rendered video as ``seed``). A
         ``Generator`` is not accepted here because a configuration must be reproducible from
@@ -87,7 +92,7 @@ class SceneConfig:
     camera: Literal["static", "pan", "shake", "zoom", "orbit"] = "static"
     camera_amplitude: float = 1.0
     n_objects: int = 3
-    object_size: tuple[float, float] = (40.0, 100.0)
+    object_size: tuple[float, float] | None = None
     object_speed: tuple[float, float] = (1.0, 3.0)
     appearance: Literal["textured", "flat"] = "textured"
     start_frames: tuple[int, ...] | None = None
@@ -96,6 +101,14 @@ class SceneConfig:
     noise: float = 2.0
     illumination_drift: float = 0.02
     rng: int | None = 0
+
+    @property
+    def object_size_range(self) -> tuple[float, float]:
+        """``object_size``, or its default for this frame size."""
+        if self.object_size is not None:
+            return self.object_size
+        short = min(self.size)
+        return (DEFAULT_OBJECT_SIZE[0] * short, DEFAULT_OBJECT_SIZE[1] * short)
 
     def __post_init__(self) -> None:
         if not (isinstance(self.size, tuple) and len(self.size) == 2 and all(isinstance(v, int) for v in self.size)):
@@ -112,9 +125,10 @@ class SceneConfig:
             raise ValueError(f"camera_amplitude must be >= 0; got {self.camera_amplitude!r}")
         if not isinstance(self.n_objects, int) or not 0 <= self.n_objects <= MAX_OBJECTS:
             raise ValueError(f"n_objects must be an int in [0, {MAX_OBJECTS}]; got {self.n_objects!r}")
-        _check_range("object_size", self.object_size, low=4.0)
-        if self.object_size[1] > min(self.size):
-            raise ValueError(f"object_size max {self.object_size[1]} must not exceed the frame's short side {min(self.size)}")
+        if self.object_size is not None:
+            _check_range("object_size", self.object_size, low=4.0)
+            if self.object_size[1] > min(self.size):
+                raise ValueError(f"object_size max {self.object_size[1]} must not exceed the frame's short side {min(self.size)}")
         _check_range("object_speed", self.object_speed, low=0.0)
         if self.appearance not in APPEARANCES:
             raise ValueError(f"appearance must be one of {APPEARANCES}; got {self.appearance!r}")

@@ -38,6 +38,7 @@ MAX_TEXTURE_PIXELS = 40_000_000
 NOISE_BANKS = 4
 NOISE_MARGIN_PX = 32
 LAYER_CACHE = 4
+DRIFT_MIN_PERIOD = 60  # frames; the gain completes at most one cycle per video
 
 
 def _translation(x: float, y: float) -> np.ndarray:
@@ -81,9 +82,9 @@ class _Scene:
         self.origin, self.texture = self._ground(rng)
         self._noise = self._noise_plan(rng)
         drift_phase = rng.uniform(0, 2 * np.pi)
-        period = max(n, 60)
+        period = max(n, DRIFT_MIN_PERIOD)
         t = np.arange(n)
-        self.gains = 1.0 + config.illumination_drift * (np.sin(2 * np.pi * t / period + drift_phase) - np.sin(drift_phase))
+        self.gains = 1.0 + config.illumination_drift * np.sin(2 * np.pi * t / period + drift_phase)
         xs, ys = np.meshgrid(np.arange(self.width, dtype=np.float32), np.arange(self.height, dtype=np.float32))
         self._grid = np.stack([xs, ys], axis=-1)
         self._layer_cache: OrderedDict[int, list[_Layer | None]] = OrderedDict()
@@ -96,7 +97,7 @@ class _Scene:
         objects, starts = [], []
         centre = np.array([(self.width - 1) / 2.0, (self.height - 1) / 2.0])
         for k in range(k_total):
-            long_side = rng.uniform(*config.object_size)
+            long_side = rng.uniform(*config.object_size_range)
             w, h = long_side, long_side * rng.uniform(0.5, 1.0)
             alpha = silhouette(w, h, str(rng.choice(["ellipse", "box"])))
             sprite = surface_texture(

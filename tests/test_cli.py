@@ -1,0 +1,77 @@
+"""The command line, run in-process."""
+
+from __future__ import annotations
+
+import numpy as np
+from typer.testing import CliRunner
+
+import kinetrack
+from kinetrack._cli import app
+from kinetrack.datasets import read_synthetic
+from kinetrack.video import read_image
+
+runner = CliRunner()
+
+
+def test_help_lists_the_commands():
+    result = runner.invoke(app, ["--help"])
+    assert result.exit_code == 0
+    for command in ("synth", "info", "demo"):
+        assert command in result.output
+
+
+def test_version():
+    result = runner.invoke(app, ["--version"])
+    assert result.exit_code == 0 and result.output.strip() == f"kinetrack {kinetrack.__version__}"
+
+
+def test_synth_writes_a_scene_that_reads_back(tmp_path):
+    out = tmp_path / "scene"
+    result = runner.invoke(app, ["--quiet", "synth", "--out", str(out), "--frames", "5", "--size", "96x64", "--objects", "2", "--camera", "shake", "--seed", "4", "--mp4"])
+    assert result.exit_code == 0, result.output
+    scene = read_synthetic(out)
+    assert scene.truth.n_frames == 5 and scene.truth.n_objects == 2 and scene.seed == 4
+    assert scene.config["camera"] == "shake" and scene.frames[0].shape == (64, 96, 3)
+    assert (out / "video.mp4").is_file() and len(list((out / "flow").iterdir())) == 4
+
+
+def test_synth_reports_bad_options_in_one_line(tmp_path):
+    result = runner.invoke(app, ["synth", "--out", str(tmp_path), "--camera", "dolly"])
+    assert result.exit_code == 1
+    assert "error: camera must be one of" in result.output
+    assert "Traceback" not in result.output
+    result = runner.invoke(app, ["synth", "--out", str(tmp_path), "--size", "big"])
+    assert result.exit_code == 1 and "WIDTHxHEIGHT" in result.output
+
+
+def test_info_on_a_video_and_errors(tmp_path):
+    out = tmp_path / "scene"
+    assert runner.invoke(app, ["-q", "synth", "--out", str(out), "--frames", "4", "--size", "96x64", "--mp4", "--no-flow"]).exit_code == 0
+    result = runner.invoke(app, ["info", str(out / "video.mp4")])
+    assert result.exit_code == 0, result.output
+    assert "96x64" in result.output and "30" in result.output and "4" in result.output
+    result = runner.invoke(app, ["info", str(out / "frames")])
+    assert result.exit_code == 0 and "96x64" in result.output
+    missing = runner.invoke(app, ["info", str(tmp_path / "missing.mp4")])
+    assert missing.exit_code == 1 and missing.output.strip().startswith("error: no such file")
+    junk = tmp_path / "junk.mp4"
+    junk.write_text("not a video")
+    result = runner.invoke(app, ["info", str(junk)])
+    assert result.exit_code == 1 and len(result.output.strip().splitlines()) == 1
+
+
+def test_debug_shows_the_exception(tmp_path):
+    result = runner.invoke(app, ["--debug", "info", str(tmp_path / "missing.mp4")])
+    assert result.exit_code != 0 and isinstance(result.exception, FileNotFoundError)
+
+
+def test_demo_writes_frames_truth_and_contact_sheet(tmp_path):
+    out = tmp_path / "demo"
+    result = runner.invoke(app, ["--quiet", "demo", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    scene = read_synthetic(out)
+    assert scene.truth.n_frames == 60 and scene.frames[0].shape == (480, 640, 3)
+    assert (out / "gt" / "gt.txt").is_file() and (out / "video.mp4").is_file()
+    sheet = read_image(out / "contact_sheet.png")
+    assert sheet.shape[0] > 240 and sheet.shape[1] > 640 and sheet.std() > 10
+    assert np.isfinite(scene.truth.flow(0)).mean() > 0.9
