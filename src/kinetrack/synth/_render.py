@@ -258,10 +258,10 @@ class _Scene:
             points = grid[window][mine]
             flow[window][mine] = cv2.perspectiveTransform(points.reshape(-1, 1, 2), motion).reshape(-1, 2) - points
         # a point is hidden in t + 1 when another surface covers where it lands
-        target = np.rint(grid + flow).astype(np.int64)
-        inside = (target[..., 0] >= 0) & (target[..., 0] < self.width) & (target[..., 1] >= 0) & (target[..., 1] < self.height)
-        seen = np.zeros_like(labels0)
-        seen[inside] = labels1[target[..., 1][inside], target[..., 0][inside]]
+        target = grid + flow
+        seen = cv2.remap(labels1, target, None, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+        tx, ty = target[..., 0], target[..., 1]
+        inside = (tx > -0.5) & (tx < self.width - 0.5) & (ty > -0.5) & (ty < self.height - 0.5)
         flow[inside & (seen != labels0)] = np.nan
         return flow.astype(np.float32, copy=False)
 
