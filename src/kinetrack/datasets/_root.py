@@ -31,10 +31,7 @@ def data_root() -> Path:
 def data_path(*parts: str) -> Path:
     """Return ``data_root() / parts``, raising :class:`FileNotFoundError` if it is missing.
 
-    Examples
-    --------
-    >>> data_path("flow", "middlebury", "Grove3")  # doctest: +SKIP
-    PosixPath('../shared/data/flow/middlebury/Grove3')
+    For example ``data_path("flow", "middlebury", "Grove3")`` is the Grove3 folder.
     """
     path = data_root().joinpath(*parts)
     if not path.exists():
