@@ -7,7 +7,7 @@ import sys
 
 from benchmarks._harness import record
 
-ALL = ("synth",)
+ALL = ("synth", "homography")
 
 
 def main(argv: list[str]) -> int:

@@ -1,22 +1,27 @@
 """Standard formats and dataset readers; the data folder is named by ``KINETRACK_DATA``.
 
 Formats: Middlebury ``.flo`` flow files, MOTChallenge ``gt.txt``/``det.txt`` tables (1-based
-frames in files, 0-based in memory), and the folders written by :func:`kinetrack.synth.save`.
+frames in files, 0-based in memory), the CMP homography pairs, and the folders written by
+:func:`kinetrack.synth.save`.
 """
 
 from kinetrack.datasets._flo import read_flo, write_flo
+from kinetrack.datasets._homography import HOMOGRAPHY_PAIRS, HomographyPair, read_homography_pair
 from kinetrack.datasets._mot import MotRecords, read_mot, write_mot
 from kinetrack.datasets._root import DATA_ENV, data_path, data_root
 from kinetrack.datasets._synthetic import GroundTruth, RecordedScene, read_synthetic
 
 __all__ = [
     "DATA_ENV",
+    "HOMOGRAPHY_PAIRS",
     "GroundTruth",
+    "HomographyPair",
     "MotRecords",
     "RecordedScene",
     "data_path",
     "data_root",
     "read_flo",
+    "read_homography_pair",
     "read_mot",
     "read_synthetic",
     "write_flo",

@@ -1,0 +1,78 @@
+"""Geometry of two views: the DLT family, geometric errors, refinement, robust estimation.
+
+Conventions: points are ``(N, 2)`` float64 ``(x, y)``; homographies ``(3, 3)`` float64 with
+``x' ~ H x`` and ``H[2, 2] = 1``; error functions return **squared** distances per
+correspondence (px^2), compared with ``inlier_threshold(...) ** 2``. Equations follow
+Hartley & Zisserman, *Multiple View Geometry*, 2nd ed., ch. 4 (``docs/REFERENCE.md`` sec. 2).
+"""
+
+from kinetrack.geometry._dlt import (
+    affine_transform,
+    camera_matrix_dlt,
+    fundamental_matrix,
+    homography_dlt,
+    homography_inhomogeneous,
+    similarity_normalization,
+)
+from kinetrack.geometry._errors import (
+    ReprojectionError,
+    algebraic_error,
+    epipolar_sampson_error,
+    inlier_threshold,
+    reprojection_error,
+    sampson_error,
+    symmetric_transfer_error,
+    transfer_error,
+)
+from kinetrack.geometry._models import AffineModel, FundamentalModel, HomographyModel, RobustModel
+from kinetrack.geometry._ransac import METHODS, RansacOutcome, ransac, ransac_trials
+from kinetrack.geometry._refine import refine_homography
+from kinetrack.geometry._robust import (
+    AffineResult,
+    FundamentalResult,
+    HomographyResult,
+    RobustResult,
+    find_affine,
+    find_fundamental,
+    find_homography,
+)
+from kinetrack.geometry._transforms import chain_homographies, compose, invert, normalize_homography, warp_image, warp_points
+
+__all__ = [
+    "METHODS",
+    "AffineModel",
+    "AffineResult",
+    "FundamentalModel",
+    "FundamentalResult",
+    "HomographyModel",
+    "HomographyResult",
+    "RansacOutcome",
+    "ReprojectionError",
+    "RobustModel",
+    "RobustResult",
+    "affine_transform",
+    "algebraic_error",
+    "camera_matrix_dlt",
+    "chain_homographies",
+    "compose",
+    "epipolar_sampson_error",
+    "find_affine",
+    "find_fundamental",
+    "find_homography",
+    "fundamental_matrix",
+    "homography_dlt",
+    "homography_inhomogeneous",
+    "inlier_threshold",
+    "invert",
+    "normalize_homography",
+    "ransac",
+    "ransac_trials",
+    "reprojection_error",
+    "refine_homography",
+    "sampson_error",
+    "similarity_normalization",
+    "symmetric_transfer_error",
+    "transfer_error",
+    "warp_image",
+    "warp_points",
+]

@@ -1,0 +1,269 @@
+"""Models for the robust estimator: homography, affine transform, fundamental matrix.
+
+A model owns its correspondences (normalised once, H&Z Alg. 4.2) and answers the engine's
+questions for many hypotheses at once: is a sample degenerate, the minimal fits of a batch of
+samples, the squared residuals (px^2) of a batch of models on every point, and a weighted
+non-minimal fit. See :class:`kinetrack.geometry.RobustModel`.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from kinetrack.geometry._dlt import enforce_rank2, fundamental_rows, homography_rows, similarity_normalization
+
+__all__ = ["AffineModel", "FundamentalModel", "HomographyModel", "RobustModel"]
+
+AREA_EPS = 1e-6  # |signed area| of a normalised sample triangle below this: collinear
+POLISH_STEPS = 3  # Gauss-Newton steps of HomographyModel.polish
+DISTINCT_EPS = 1e-9  # normalised distance below which two sample points coincide
+
+
+@runtime_checkable
+class RobustModel(Protocol):
+    """What :func:`kinetrack.geometry.ransac` needs from a model.
+
+    Attributes
+    ----------
+    sample_size : int
+        Points in a minimal sample.
+    n_points : int
+        Correspondences the model was built on.
+    codimension : int
+        Codimension of the model's variety, for chi-square thresholds (2 for a point-to-point
+        map, 1 for an epipolar constraint).
+    """
+
+    sample_size: int
+    n_points: int
+    codimension: int
+
+    def degenerate(self, samples: np.ndarray) -> np.ndarray:
+        """(B,) bool: True for samples (B, s) of point indices that cannot give a good model."""
+        ...
+
+    def fit_minimal(self, samples: np.ndarray) -> np.ndarray:
+        """Models (B, ...) from samples (B, s); a failed fit is all-NaN."""
+        ...
+
+    def fit_weighted(self, weights: np.ndarray) -> np.ndarray | None:
+        """One model from all points with weights (N,) >= 0; None if they are degenerate."""
+        ...
+
+    def residuals(self, models: np.ndarray) -> np.ndarray:
+        """(B, N) squared residuals, px^2, of models (B, ...) on every point."""
+        ...
+
+
+def _normalised(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    T = similarity_normalization(points)
+    return points @ T[:2, :2].T + T[:2, 2], T
+
+
+def _signed_areas(p: np.ndarray) -> np.ndarray:
+    """Signed areas of the triangles of each sample (B, s, 2) -> (B, C(s, 3))."""
+    s = p.shape[1]
+    triples = [(i, j, k) for i in range(s) for j in range(i + 1, s) for k in range(j + 1, s)]
+    i, j, k = (np.array(v) for v in zip(*triples))
+    a, b, c = p[:, i], p[:, j], p[:, k]
+    return (b[..., 0] - a[..., 0]) * (c[..., 1] - a[..., 1]) - (b[..., 1] - a[..., 1]) * (c[..., 0] - a[..., 0])
+
+
+def _null_vectors(A: np.ndarray) -> np.ndarray:
+    """Right singular vectors of the smallest singular value, batched (B, m, 9) -> (B, 9)."""
+    return np.linalg.svd(A, full_matrices=True)[2][:, -1]
+
+
+def _smallest_eigenvector(M: np.ndarray) -> np.ndarray | None:
+    values, vectors = np.linalg.eigh(M)
+    if not values[-1] > 0 or values[1] <= 1e-12 * values[-1]:
+        return None  # a 2-D null space: no unique solution
+    return vectors[:, 0]
+
+
+class HomographyModel:
+    """Homographies ``dst ~ H src`` (sample of 4, forward transfer error ``d(x', Hx)^2``).
+
+    Samples are degenerate when three of their points are collinear in either image, or when
+    the orientations of their triangles disagree between the images (no homography of a plane
+    seen from in front of the camera flips some triangles and not others).
+    """
+
+    sample_size = 4
+    codimension = 2
+
+    def __init__(self, src: np.ndarray, dst: np.ndarray) -> None:
+        self.n_points = len(src)
+        self._src, self.T_src = _normalised(src)
+        self._dst, self.T_dst = _normalised(dst)
+        self._src_h = np.column_stack([self._src, np.ones(self.n_points)]).T  # (3, N)
+        self._to_px2 = 1.0 / self.T_dst[0, 0] ** 2
+        self._rows = homography_rows(self._src, self._dst)  # (2N, 9), for weighted fits
+
+    def degenerate(self, samples: np.ndarray) -> np.ndarray:
+        a_src = _signed_areas(self._src[samples])
+        a_dst = _signed_areas(self._dst[samples])
+        collinear = (np.abs(a_src) < AREA_EPS).any(axis=1) | (np.abs(a_dst) < AREA_EPS).any(axis=1)
+        agree = np.sign(a_src) * np.sign(a_dst)
+        return collinear | (agree != agree[:, :1]).any(axis=1)
+
+    def fit_minimal(self, samples: np.ndarray) -> np.ndarray:
+        A = homography_rows(self._src[samples], self._dst[samples])  # (B, 8, 9)
+        try:  # h33 = 1 in centred coordinates: an 8x8 solve, much cheaper than an SVD
+            h = np.linalg.solve(A[:, :, :8], -A[:, :, 8:])[..., 0]
+            h = np.concatenate([h, np.ones((len(h), 1))], axis=1)
+        except np.linalg.LinAlgError:
+            h = _null_vectors(A)
+        return h.reshape(-1, 3, 3)
+
+    def residuals(self, models: np.ndarray) -> np.ndarray:
+        mapped = models @ self._src_h  # (B, 3, N)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            du = mapped[:, 0] / mapped[:, 2] - self._dst[:, 0]
+            dv = mapped[:, 1] / mapped[:, 2] - self._dst[:, 1]
+            r2 = (du * du + dv * dv) * self._to_px2
+        return np.where(np.isfinite(r2), r2, np.inf)
+
+    def fit_weighted(self, weights: np.ndarray) -> np.ndarray | None:
+        if np.count_nonzero(weights) < self.sample_size:
+            return None
+        A = self._rows
+        h = _smallest_eigenvector((A * np.repeat(weights, 2)[:, None]).T @ A)  # weighted DLT normal equations
+        return None if h is None else h.reshape(3, 3)
+
+    def polish(self, model: np.ndarray, inliers: np.ndarray) -> np.ndarray:
+        """Gauss-Newton on the transfer error of the inliers (optional part of the protocol).
+
+        A few steps from the linear fit: the maximum-likelihood H for Gaussian noise in ``dst``
+        (the cost OpenCV's final Levenberg-Marquardt step minimises too). Kept only if the
+        inliers' sum of squared errors decreases.
+        """
+        if inliers.sum() < 2 * self.sample_size or not abs(model[2, 2]) > 1e-12:
+            return model
+        x, y = self._src[inliers], self._dst[inliers]
+        h = (model / model[2, 2]).ravel()[:8].copy()
+
+        def cost_and_terms(h: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+            den = x @ h[6:8] + 1.0
+            p = (x @ h[[0, 1, 3, 4]].reshape(2, 2).T + h[[2, 5]]) / den[:, None]
+            r = p - y
+            J = np.zeros((len(x), 2, 8))
+            J[:, 0, 0:2], J[:, 0, 2] = x, 1.0
+            J[:, 1, 3:5], J[:, 1, 5] = x, 1.0
+            J[:, :, 6:8] = -p[:, :, None] * x[:, None, :]
+            return float((r * r).sum()), J / den[:, None, None], r
+
+        cost, J, r = cost_and_terms(h)
+        for _ in range(POLISH_STEPS):
+            JtJ = np.einsum("nij,nik->jk", J, J)
+            step = np.linalg.lstsq(JtJ, -np.einsum("nij,ni->j", J, r), rcond=None)[0]
+            new_cost, new_J, new_r = cost_and_terms(h + step)
+            if not new_cost < cost:
+                break
+            h, cost, J, r = h + step, new_cost, new_J, new_r
+        return np.append(h, 1.0).reshape(3, 3)
+
+    def to_matrix(self, model: np.ndarray) -> np.ndarray:
+        """The model in pixel coordinates, ``H[2, 2] = 1``."""
+        H = np.linalg.inv(self.T_dst) @ model @ self.T_src
+        return H / H[2, 2] if abs(H[2, 2]) > 1e-12 else H
+
+
+class AffineModel:
+    """Affine transforms ``dst = A src`` (sample of 3, transfer error)."""
+
+    sample_size = 3
+    codimension = 2
+
+    def __init__(self, src: np.ndarray, dst: np.ndarray) -> None:
+        self.n_points = len(src)
+        self._src, self.T_src = _normalised(src)
+        self._dst, self.T_dst = _normalised(dst)
+        self._src_h = np.column_stack([self._src, np.ones(self.n_points)])
+        self._to_px2 = 1.0 / self.T_dst[0, 0] ** 2
+
+    def degenerate(self, samples: np.ndarray) -> np.ndarray:
+        small = lambda p: (np.abs(_signed_areas(p)) < AREA_EPS).any(axis=1)  # noqa: E731
+        return small(self._src[samples]) | small(self._dst[samples])
+
+    def fit_minimal(self, samples: np.ndarray) -> np.ndarray:
+        M = self._src_h[samples]  # (B, 3, 3)
+        try:
+            X = np.linalg.solve(M, self._dst[samples])  # (B, 3, 2)
+        except np.linalg.LinAlgError:
+            X = np.stack([np.linalg.lstsq(m, d, rcond=None)[0] for m, d in zip(M, self._dst[samples])])
+        out = np.zeros((len(samples), 3, 3))
+        out[:, :2] = np.swapaxes(X, 1, 2)
+        out[:, 2, 2] = 1.0
+        return out
+
+    def residuals(self, models: np.ndarray) -> np.ndarray:
+        mapped = np.einsum("bij,nj->bni", models[:, :2], self._src_h)
+        return ((mapped - self._dst) ** 2).sum(axis=2) * self._to_px2
+
+    def fit_weighted(self, weights: np.ndarray) -> np.ndarray | None:
+        keep = weights > 0
+        if keep.sum() < self.sample_size:
+            return None
+        w = np.sqrt(weights[keep])[:, None]
+        sol, _, rank, _ = np.linalg.lstsq(self._src_h[keep] * w, self._dst[keep] * w, rcond=None)
+        if rank < 3:
+            return None
+        out = np.eye(3)
+        out[:2] = sol.T
+        return out
+
+    def to_matrix(self, model: np.ndarray) -> np.ndarray:
+        A = np.linalg.inv(self.T_dst) @ model @ self.T_src
+        A[2] = (0.0, 0.0, 1.0)
+        return A
+
+
+class FundamentalModel:
+    """Fundamental matrices ``x2^T F x1 = 0`` (normalised 8-point sample, Sampson distance)."""
+
+    sample_size = 8
+    codimension = 1
+
+    def __init__(self, x1: np.ndarray, x2: np.ndarray) -> None:
+        self.n_points = len(x1)
+        self._x1, self.T1 = _normalised(x1)
+        self._x2, self.T2 = _normalised(x2)
+        self._h1 = np.column_stack([x1, np.ones(self.n_points)])  # pixels, for residuals
+        self._h2 = np.column_stack([x2, np.ones(self.n_points)])
+        self._rows = fundamental_rows(self._x1, self._x2)  # (N, 9), for weighted fits
+
+    def degenerate(self, samples: np.ndarray) -> np.ndarray:
+        out = np.zeros(len(samples), bool)
+        for points in (self._x1[samples], self._x2[samples]):
+            gaps = np.linalg.norm(points[:, :, None] - points[:, None], axis=-1)
+            gaps[:, np.arange(self.sample_size), np.arange(self.sample_size)] = np.inf
+            out |= gaps.min(axis=(1, 2)) < DISTINCT_EPS
+        return out
+
+    def fit_minimal(self, samples: np.ndarray) -> np.ndarray:
+        A = fundamental_rows(self._x1[samples], self._x2[samples])  # (B, 8, 9)
+        return enforce_rank2(_null_vectors(A).reshape(-1, 3, 3))
+
+    def residuals(self, models: np.ndarray) -> np.ndarray:
+        F = self.T2.T @ models @ self.T1  # to pixels
+        Fx1 = np.einsum("bij,nj->bni", F, self._h1)
+        Ftx2 = np.einsum("bji,nj->bni", F, self._h2)
+        numerator = np.einsum("ni,bni->bn", self._h2, Fx1) ** 2
+        denominator = Fx1[..., 0] ** 2 + Fx1[..., 1] ** 2 + Ftx2[..., 0] ** 2 + Ftx2[..., 1] ** 2
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r2 = numerator / denominator  # H&Z (11.9)
+        return np.where(np.isfinite(r2), r2, np.inf)
+
+    def fit_weighted(self, weights: np.ndarray) -> np.ndarray | None:
+        if np.count_nonzero(weights) < self.sample_size:
+            return None
+        A = self._rows
+        f = _smallest_eigenvector((A * weights[:, None]).T @ A)
+        return None if f is None else enforce_rank2(f.reshape(3, 3))
+
+    def to_matrix(self, model: np.ndarray) -> np.ndarray:
+        F = self.T2.T @ model @ self.T1
+        return F / np.linalg.norm(F)

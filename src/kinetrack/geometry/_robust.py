@@ -1,0 +1,204 @@
+"""Public robust estimators: homography, affine transform, fundamental matrix."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from kinetrack.geometry._checks import as_pair
+from kinetrack.geometry._models import AffineModel, FundamentalModel, HomographyModel
+from kinetrack.geometry._ransac import RansacOutcome, ransac
+from kinetrack.geometry._refine import REFINE_ERRORS, refine_homography
+
+__all__ = ["AffineResult", "FundamentalResult", "HomographyResult", "RobustResult", "find_affine", "find_fundamental", "find_homography"]
+
+DEFAULT_MAX_ITERATIONS = 10_000
+
+
+@dataclass(frozen=True, kw_only=True)
+class RobustResult:
+    """Common part of a robust fit; falsy when the fit failed.
+
+    Attributes
+    ----------
+    inliers : ndarray, shape (N,), bool
+    residuals : ndarray, shape (N,)
+        Distance of each correspondence to the final model, px (transfer error for H and A,
+        Sampson distance for F); inf when the fit failed.
+    iterations : int
+        Minimal samples drawn.
+    ok : bool
+    reason : str
+        Why it failed ("" when ``ok``).
+    """
+
+    inliers: np.ndarray
+    residuals: np.ndarray
+    iterations: int
+    ok: bool
+    reason: str
+
+    def __bool__(self) -> bool:
+        return self.ok
+
+    @property
+    def n_inliers(self) -> int:
+        return int(self.inliers.sum())
+
+
+@dataclass(frozen=True, kw_only=True)
+class HomographyResult(RobustResult):
+    """:func:`find_homography`'s result; ``H`` (3, 3) maps src to dst, None when failed."""
+
+    H: np.ndarray | None
+
+
+@dataclass(frozen=True, kw_only=True)
+class AffineResult(RobustResult):
+    """:func:`find_affine`'s result; ``A`` (3, 3) with last row [0, 0, 1], None when failed."""
+
+    A: np.ndarray | None
+
+
+@dataclass(frozen=True, kw_only=True)
+class FundamentalResult(RobustResult):
+    """:func:`find_fundamental`'s result; ``F`` (3, 3), ``x2^T F x1 = 0``, None when failed."""
+
+    F: np.ndarray | None
+
+
+def _common(outcome: RansacOutcome) -> dict[str, object]:
+    return dict(inliers=outcome.inliers, residuals=outcome.residuals, iterations=outcome.iterations, ok=outcome.ok, reason=outcome.reason)
+
+
+def _points(src: object, dst: object, names: tuple[str, str]) -> tuple[np.ndarray, np.ndarray]:
+    return as_pair(src, dst, minimum=0, names=names)
+
+
+def find_homography(
+    src: np.ndarray,
+    dst: np.ndarray,
+    *,
+    method: str = "magsac",
+    sigma: float = 1.0,
+    confidence: float = 0.99,
+    max_iterations: int = DEFAULT_MAX_ITERATIONS,
+    scores: np.ndarray | None = None,
+    refine: str | None = None,
+    rng: np.random.Generator | int | None = None,
+) -> HomographyResult:
+    """Robust homography ``dst ~ H src`` from correspondences with outliers.
+
+    Parameters
+    ----------
+    src, dst : ndarray, shape (N, 2)
+    method : {"magsac", "lo-ransac", "msac", "ransac"}
+        See :func:`kinetrack.geometry.ransac`. "magsac" (sigma-marginalised scoring with IRLS
+        local optimisation) is the most accurate; "ransac" is the textbook algorithm.
+    sigma : float
+        Inlier noise of the transfer residual per coordinate, px. The inlier threshold is
+        ``sqrt(chi2_2^-1(0.99)) sigma``, 3.03 px for sigma = 1 (OpenCV's default is 3 px).
+    confidence : float
+        Adaptive stop: probability that an outlier-free sample was drawn.
+    max_iterations : int
+    scores : ndarray, shape (N,), optional
+        Match qualities, higher is better (e.g. minus the descriptor ratio): PROSAC sampling.
+    refine : {"sampson", "symmetric", "reprojection"}, optional
+        Finish with :func:`refine_homography` on the inliers.
+    rng : Generator, int or None
+
+    Returns
+    -------
+    HomographyResult
+        ``ok=False`` with a ``reason`` for too few points, degenerate data or no consensus.
+
+    Raises
+    ------
+    ValueError
+        Wrong shapes, non-finite coordinates, or bad settings.
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> src = rng.uniform(0, 500, (200, 2))
+    >>> H = np.array([[1.1, 0.05, 10], [-0.02, 0.95, 5], [1e-4, 2e-5, 1]])
+    >>> q = np.c_[src, np.ones(200)] @ H.T
+    >>> dst = q[:, :2] / q[:, 2:]
+    >>> dst[:60] = rng.uniform(0, 500, (60, 2))  # 30 % outliers
+    >>> result = find_homography(src, dst, rng=1)
+    >>> result.ok, result.n_inliers, bool(np.allclose(result.H, H))
+    (True, 140, True)
+    """
+    src, dst = _points(src, dst, ("src", "dst"))
+    if refine is not None and refine not in REFINE_ERRORS:
+        raise ValueError(f"refine must be None or one of {REFINE_ERRORS}; got {refine!r}")
+    if len(src) < HomographyModel.sample_size:
+        outcome = ransac(_EmptyModel(len(src), HomographyModel.sample_size), method=method, sigma=sigma)
+        return HomographyResult(H=None, **_common(outcome))
+    model = HomographyModel(src, dst)
+    outcome = ransac(model, method=method, sigma=sigma, confidence=confidence, max_iterations=max_iterations, scores=scores, rng=rng)
+    H = None if outcome.model is None else model.to_matrix(outcome.model)
+    if H is not None and refine is not None:
+        H = refine_homography(H, src[outcome.inliers], dst[outcome.inliers], error=refine)
+    return HomographyResult(H=H, **_common(outcome))
+
+
+def find_affine(
+    src: np.ndarray,
+    dst: np.ndarray,
+    *,
+    method: str = "magsac",
+    sigma: float = 1.0,
+    confidence: float = 0.99,
+    max_iterations: int = DEFAULT_MAX_ITERATIONS,
+    scores: np.ndarray | None = None,
+    rng: np.random.Generator | int | None = None,
+) -> AffineResult:
+    """Robust affine transform ``dst = A src``; parameters as :func:`find_homography`."""
+    src, dst = _points(src, dst, ("src", "dst"))
+    if len(src) < AffineModel.sample_size:
+        outcome = ransac(_EmptyModel(len(src), AffineModel.sample_size), method=method, sigma=sigma)
+        return AffineResult(A=None, **_common(outcome))
+    model = AffineModel(src, dst)
+    outcome = ransac(model, method=method, sigma=sigma, confidence=confidence, max_iterations=max_iterations, scores=scores, rng=rng)
+    return AffineResult(A=None if outcome.model is None else model.to_matrix(outcome.model), **_common(outcome))
+
+
+def find_fundamental(
+    x1: np.ndarray,
+    x2: np.ndarray,
+    *,
+    method: str = "magsac",
+    sigma: float = 1.0,
+    confidence: float = 0.99,
+    max_iterations: int = DEFAULT_MAX_ITERATIONS,
+    scores: np.ndarray | None = None,
+    rng: np.random.Generator | int | None = None,
+) -> FundamentalResult:
+    """Robust fundamental matrix ``x2^T F x1 = 0`` (8-point samples, Sampson distance).
+
+    ``sigma`` is the noise of the Sampson distance (codimension 1: threshold
+    ``sqrt(chi2_1^-1(0.99)) sigma`` = 2.58 sigma).
+    """
+    x1, x2 = _points(x1, x2, ("x1", "x2"))
+    if len(x1) < FundamentalModel.sample_size:
+        outcome = ransac(_EmptyModel(len(x1), FundamentalModel.sample_size), method=method, sigma=sigma)
+        return FundamentalResult(F=None, **_common(outcome))
+    model = FundamentalModel(x1, x2)
+    outcome = ransac(model, method=method, sigma=sigma, confidence=confidence, max_iterations=max_iterations, scores=scores, rng=rng)
+    return FundamentalResult(F=None if outcome.model is None else model.to_matrix(outcome.model), **_common(outcome))
+
+
+class _EmptyModel:
+    """Stands in for a model when there are fewer points than a sample: the engine says so."""
+
+    codimension = 2
+
+    def __init__(self, n: int, s: int) -> None:
+        self.n_points, self.sample_size = n, s
+
+    def degenerate(self, samples: np.ndarray) -> np.ndarray:  # pragma: no cover - never sampled
+        raise AssertionError
+
+    fit_minimal = fit_weighted = residuals = degenerate
