@@ -20,7 +20,7 @@ import numpy as np
 
 from benchmarks._harness import markdown_table, threads
 from kinetrack.datasets import data_root, read_homography_pair
-from kinetrack.geometry import find_homography, warp_points
+from kinetrack.geometry import HomographyModel, find_homography, homography_dlt, warp_points
 
 N_POINTS = 1000
 NOISE_PX = 1.0
@@ -83,7 +83,7 @@ def _error(H_est, H, src) -> float:
     return float(np.median(np.linalg.norm(warp_points(H_est, src) - warp_points(H, src), axis=1)))
 
 
-def synthetic(methods) -> str:
+def synthetic(methods, summary: dict) -> str:
     rows = []
     for ratio in OUTLIER_RATIOS:
         data = [scene(seed, ratio) for seed in range(SEEDS)]
@@ -99,12 +99,21 @@ def synthetic(methods) -> str:
                     precision.append((inliers & truth).sum() / inliers.sum())
             errors = np.array(errors)
             ok = errors < 1.0
-            rows.append([f"{ratio:.0%}", name, f"{ok.sum()}/{SEEDS}", float(np.median(errors[ok])) if ok.any() else np.inf,
+            summary[(ratio, name)] = (float(np.median(errors)), int(ok.sum()), float(np.median(times)))
+            rows.append([f"{ratio:.0%}", name, f"{ok.sum()}/{SEEDS}", f"{np.median(errors):.4f}", f"{np.mean(errors[ok]):.4f}" if ok.any() else "-",
                          float(np.mean(recall)), float(np.mean(precision)), float(np.median(times))])
-    return markdown_table(["outliers", "method", "success", "median error px", "inlier recall", "inlier precision", "median ms"], rows)
+        # reference: least squares (normalised DLT + Gauss-Newton on the transfer error, the
+        # maximum-likelihood fit here) on the *true* inliers, which no estimator can know
+        oracle = []
+        for src, dst, H, truth in data:
+            model = HomographyModel(src, dst)
+            start = model.T_dst @ homography_dlt(src[truth], dst[truth]) @ np.linalg.inv(model.T_src)
+            oracle.append(_error(model.to_matrix(model.polish(start / start[2, 2], truth)), H, src[truth]))
+        rows.append([f"{ratio:.0%}", "oracle: least squares on the true inliers", "-", f"{np.median(oracle):.4f}", f"{np.mean(oracle):.4f}", 1.0, 1.0, "-"])
+    return markdown_table(["outliers", "method", "success", "median error px", "mean error px (successes)", "inlier recall", "inlier precision", "median ms"], rows)
 
 
-def real(methods) -> str:
+def real(methods, summary: dict) -> str:
     try:
         root = data_root() / "homography" / "homogr"
     except FileNotFoundError as error:
@@ -119,18 +128,38 @@ def real(methods) -> str:
             for seed in seeds:
                 H_est, _ = method(src, dst, seed)
                 errors.append(np.inf if H_est is None else float(np.linalg.norm(warp_points(H_est, pair.true_b) - pair.true_a, axis=1).mean()))
-            rows.append([name, method_name, len(src), float(np.median(errors)), float(np.max(errors))])
+            summary[(name, method_name)] = (float(np.median(errors)), float(np.max(errors)))
+            rows.append([name, method_name, len(src), f"{np.median(errors):.3f}", f"{np.max(errors):.3f}"])
     return markdown_table(["pair", "method", "tentative matches", "mean error px (median over seeds)", "worst seed"], rows)
+
+
+def verdict(summary: dict) -> str:
+    """The issue's acceptance criteria, computed from this run."""
+    ours, peer = summary[(0.5, "kinetrack magsac")], summary[(0.5, "cv2 USAC_MAGSAC")]
+    lines = [
+        f"- 50 % outliers, median error: ours {ours[0]:.4f} px vs USAC_MAGSAC {peer[0]:.4f} px: {'holds' if ours[0] <= peer[0] else 'DOES NOT HOLD'}",
+        f"- 80 % outliers, successes: ours {summary[(0.8, 'kinetrack magsac')][1]}/{SEEDS} (needs >= 99): {'holds' if summary[(0.8, 'kinetrack magsac')][1] >= 99 else 'DOES NOT HOLD'}",
+    ]
+    ratio = ours[2] / summary[(0.5, "cv2 RANSAC")][2]
+    lines.append(f"- 50 % outliers, time: ours {ours[2]:.2f} ms = {ratio:.2f} x cv2 RANSAC (needs <= 2), {ours[2] / peer[2]:.2f} x USAC_MAGSAC: {'holds' if ratio <= 2 else 'DOES NOT HOLD'}")
+    for name in ("adam", "city", "boat", "graf"):
+        if (name, "kinetrack magsac") not in summary:
+            continue
+        mine, theirs = summary[(name, "kinetrack magsac")][0], summary[(name, "cv2 USAC_MAGSAC")][0]
+        lines.append(f"- {name}: ours {mine:.3f} px (median over seeds) vs USAC_MAGSAC {theirs:.3f} + 0.05: {'holds' if mine <= theirs + 0.05 else 'DOES NOT HOLD'}")
+    return "\n".join(lines)
 
 
 def run() -> str:
     methods = _methods()
+    summary: dict = {}
     with threads(1):
-        synthetic_table = synthetic(methods)
-        real_table = real(methods)
+        synthetic_table = synthetic(methods, summary)
+        real_table = real(methods, summary)
     return (
         f"One thread for every library (OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS', 'unset')}, cv2.setNumThreads(1)). "
         f"Peers use a {PEER_THRESHOLD_PX} px threshold, ours sigma = 1 px (3.03 px).\n\n"
         f"### Synthetic, {N_POINTS} correspondences, noise {NOISE_PX} px, {SEEDS} seeds\n\n{synthetic_table}\n\n"
-        f"### CMP homogr pairs (error on the annotated true correspondences)\n\n{real_table}"
+        f"### CMP homogr pairs (error on the annotated true correspondences)\n\n{real_table}\n\n"
+        f"### Acceptance criteria\n\n{verdict(summary)}"
     )

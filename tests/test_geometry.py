@@ -267,3 +267,16 @@ def test_compose_invert_chain_and_warp_image():
     assert np.array_equal(moved[8:18, 13:33], image[10:20, 10:30])
     with pytest.raises(ValueError, match="singular"):
         invert(np.zeros((3, 3)))
+
+
+@pytest.mark.real_data
+@pytest.mark.parametrize("name", ["adam", "boat", "city", "graf"])
+def test_cmp_pairs_from_tentative_matches(data_root, name):
+    from kinetrack.datasets import read_homography_pair
+
+    pair = read_homography_pair(data_root / "homography" / "homogr", name)
+    assert np.abs(warp_points(pair.H_ba, pair.true_b) - pair.true_a).max() < 1e-6  # the model maps B -> A
+    result = find_homography(pair.tentative_b, pair.tentative_a, rng=0)
+    assert result.ok
+    error = np.linalg.norm(warp_points(result.H, pair.true_b) - pair.true_a, axis=1).mean()
+    assert error < 3.5  # recorded 2026-12: adam 0.99, boat 2.3-3.0, city 0.68, graf 1.5 px
