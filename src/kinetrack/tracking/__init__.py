@@ -1,0 +1,67 @@
+"""Tracking: linear-Gaussian motion models, Kalman filtering and smoothing (vectorised over
+tracks), gating and data association (NN, GNN, PDA, JPDA), and a multi-object box tracker.
+
+Equations: ``docs/REFERENCE.md`` sec. 3 (Kalman 1960; Rauch, Tung & Striebel 1965;
+Bar-Shalom & Fortmann 1988).
+"""
+
+from kinetrack.tracking._association import (
+    Assignment,
+    ClusterTooLargeError,
+    PDAUpdate,
+    combine_associations,
+    gate_threshold,
+    gnn_assignment,
+    greedy_assignment,
+    jpda_weights,
+    mahalanobis_gate,
+    pda_update,
+)
+from kinetrack.tracking._kalman import (
+    FilterResult,
+    KalmanFilter,
+    KalmanUpdate,
+    SmootherResult,
+    kalman_filter,
+    kalman_predict,
+    kalman_update,
+    rts_smoother,
+)
+from kinetrack.tracking._models import (
+    LinearGaussianModel,
+    constant_acceleration,
+    constant_velocity,
+    observability_matrix,
+    random_walk,
+)
+from kinetrack.tracking._tracker import MultiObjectTracker, Track, TrackerConfig, box_model
+
+__all__ = [
+    "Assignment",
+    "ClusterTooLargeError",
+    "FilterResult",
+    "KalmanFilter",
+    "KalmanUpdate",
+    "LinearGaussianModel",
+    "MultiObjectTracker",
+    "PDAUpdate",
+    "SmootherResult",
+    "Track",
+    "TrackerConfig",
+    "box_model",
+    "combine_associations",
+    "constant_acceleration",
+    "constant_velocity",
+    "gate_threshold",
+    "gnn_assignment",
+    "greedy_assignment",
+    "jpda_weights",
+    "kalman_filter",
+    "kalman_predict",
+    "kalman_update",
+    "mahalanobis_gate",
+    "observability_matrix",
+    "pda_update",
+    "random_walk",
+    "rts_smoother",
+]
