@@ -7,7 +7,7 @@ import sys
 
 from benchmarks._harness import record
 
-ALL = ("synth", "homography")
+ALL = ("synth", "homography", "tracking")
 
 
 def main(argv: list[str]) -> int:

@@ -75,3 +75,25 @@ def test_demo_writes_frames_truth_and_contact_sheet(tmp_path):
     sheet = read_image(out / "contact_sheet.png")
     assert sheet.shape[0] > 240 and sheet.shape[1] > 640 and sheet.std() > 10
     assert np.isfinite(scene.truth.flow(0)).mean() > 0.9
+
+
+def test_track_and_eval_on_a_synthetic_scene(tmp_path):
+    out = tmp_path / "scene"
+    assert runner.invoke(app, ["-q", "synth", "--out", str(out), "--frames", "12", "--size", "160x120", "--objects", "3", "--no-flow"]).exit_code == 0
+    tracks = tmp_path / "tracks.txt"
+    result = runner.invoke(app, ["track", str(out / "gt" / "gt.txt"), "--out", str(tracks)])
+    assert result.exit_code == 0, result.output
+    result = runner.invoke(app, ["eval", "mot", str(out / "gt" / "gt.txt"), str(tracks)])
+    assert result.exit_code == 0 and "MOTA" in result.output
+    from kinetrack.datasets import read_mot
+    from kinetrack.evaluation import mot_metrics
+
+    metrics = mot_metrics(read_mot(out / "gt" / "gt.txt"), read_mot(tracks))
+    assert metrics.mota > 0.9 and metrics.id_switches == 0  # perfect detections in, near-perfect tracks out
+
+
+def test_track_reports_a_bad_file_in_one_line(tmp_path):
+    bad = tmp_path / "det.txt"
+    bad.write_text("2,-1,0,0,10,10,1\n1,-1,0,0,10,10,1\n")
+    result = runner.invoke(app, ["track", str(bad), "--out", str(tmp_path / "t.txt")])
+    assert result.exit_code == 1 and "line 2: frame 1 comes after frame 2" in result.output

@@ -18,7 +18,10 @@ from rich.table import Table
 
 import kinetrack
 from kinetrack import synth
+from kinetrack.datasets import read_mot, write_mot
+from kinetrack.evaluation import mot_metrics
 from kinetrack.report import contact_sheet
+from kinetrack.tracking import TrackerConfig, track_records
 from kinetrack.video import open_video, write_image
 
 app = typer.Typer(
@@ -172,6 +175,49 @@ def info_command(
         table.add_row("frames", "unknown" if video.frame_count is None else str(video.frame_count))
         table.add_row("codec", video.codec or "-")
         _console().print(table)
+
+
+@app.command("track")
+@_friendly_errors
+def track_command(
+    detections: Annotated[Path, typer.Argument(help="MOTChallenge detections (det.txt).")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Where to write the tracks (MOTChallenge).")],
+    cost: Annotated[str, typer.Option(help="Association cost: iou or mahalanobis.")] = TrackerConfig.cost,
+    association: Annotated[str, typer.Option(help="gnn, greedy or jpda.")] = TrackerConfig.association,
+    min_iou: Annotated[float, typer.Option(help="IoU gate.")] = TrackerConfig.min_iou,
+    min_hits: Annotated[int, typer.Option(help="Updates before a track is reported.")] = TrackerConfig.min_hits,
+    max_age: Annotated[int, typer.Option(help="Frames without update before a track is deleted.")] = TrackerConfig.max_age,
+    min_score: Annotated[float, typer.Option(help="Ignore detections scoring below this.")] = TrackerConfig.min_score,
+) -> None:
+    """Track the boxes of a detection file; write the confirmed tracks."""
+    config = TrackerConfig(cost=cost, association=association, min_iou=min_iou, min_hits=min_hits, max_age=max_age, min_score=min_score)  # type: ignore[arg-type]
+    tracks = track_records(read_mot(detections, strict=True), config)
+    write_mot(out, tracks)
+    _console().print(f"{len(np.unique(tracks.ids))} tracks, {len(tracks)} boxes -> {out}")
+
+
+eval_app = typer.Typer(help="Score outputs against ground truth.", no_args_is_help=True)
+app.add_typer(eval_app, name="eval")
+
+
+@eval_app.command("mot")
+@_friendly_errors
+def eval_mot_command(
+    gt: Annotated[Path, typer.Argument(help="Ground truth (MOTChallenge gt.txt).")],
+    tracks: Annotated[Path, typer.Argument(help="Tracker output (MOTChallenge).")],
+    iou: Annotated[float, typer.Option(help="Minimum IoU of a match.")] = 0.5,
+) -> None:
+    """Print CLEAR MOT and identity metrics."""
+    metrics = mot_metrics(read_mot(gt), read_mot(tracks), iou=iou)
+    table = Table(title=f"{tracks} vs {gt}")
+    for name in ("MOTA", "MOTP", "IDF1", "IDP", "IDR", "FP", "FN", "IDSW", "FM", "MT", "PT", "ML"):
+        table.add_column(name, justify="right")
+    m = metrics
+    table.add_row(
+        *(f"{100 * v:.1f}" for v in (m.mota, m.motp, m.idf1, m.idp, m.idr)),
+        *(str(v) for v in (m.false_positives, m.false_negatives, m.id_switches, m.fragmentations, m.mostly_tracked, m.partially_tracked, m.mostly_lost)),
+    )
+    _console().print(table)
 
 
 DEMO_SHEET_FRAMES = 8

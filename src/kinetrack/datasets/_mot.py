@@ -89,13 +89,17 @@ class MotRecords:
         return self.select(self.frames == frame)
 
 
-def read_mot(path: str | os.PathLike[str]) -> MotRecords:
+def read_mot(path: str | os.PathLike[str], *, strict: bool = False) -> MotRecords:
     """Read a MOTChallenge ``gt.txt``, ``det.txt`` or tracker result file.
 
     Parameters
     ----------
     path : path-like
         Comma-separated rows ``frame, id, x, y, w, h, conf[, ...]`` with 1-based frames.
+    strict : bool
+        Also require what an online tracker needs of a detection file: frame numbers that
+        never decrease, and boxes with finite, positive width and height. (Ground-truth files
+        of MOT16 and later are sorted by identity, so this is off by default.)
 
     Returns
     -------
@@ -123,6 +127,16 @@ def read_mot(path: str | os.PathLike[str]) -> MotRecords:
         raise ValueError(f"{path}: rows need at least {_FIXED_COLUMNS} columns (frame,id,x,y,w,h,conf); got {table.shape[1]}")
     if (table[:, 0] < 1).any() or (table[:, 0] != np.round(table[:, 0])).any():
         raise ValueError(f"{path}: frame numbers must be whole numbers from 1")
+    if strict:
+        lines = [i + 1 for i, line in enumerate(text.splitlines()) if line.strip()]
+        back = np.flatnonzero(np.diff(table[:, 0]) < 0)
+        if len(back):
+            i = int(back[0]) + 1
+            raise ValueError(f"{path}, line {lines[i]}: frame {int(table[i, 0])} comes after frame {int(table[i - 1, 0])}; rows must be in frame order")
+        bad = np.flatnonzero(~np.isfinite(table[:, 2:6]).all(axis=1) | (table[:, 4] <= 0) | (table[:, 5] <= 0))
+        if len(bad):
+            i = int(bad[0])
+            raise ValueError(f"{path}, line {lines[i]}: box {table[i, 2:6].tolist()} must have finite, positive width and height")
     order = np.lexsort((table[:, 1], table[:, 0]))
     table = table[order]
     return MotRecords(

@@ -34,7 +34,7 @@ from kinetrack.tracking._models import (
     observability_matrix,
     random_walk,
 )
-from kinetrack.tracking._tracker import MultiObjectTracker, Track, TrackerConfig, box_model
+from kinetrack.tracking._tracker import MultiObjectTracker, Track, TrackerConfig, box_model, track_records
 
 __all__ = [
     "Assignment",
@@ -64,4 +64,5 @@ __all__ = [
     "pda_update",
     "random_walk",
     "rts_smoother",
+    "track_records",
 ]

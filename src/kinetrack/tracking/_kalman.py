@@ -24,6 +24,33 @@ def _symmetric(P: np.ndarray) -> np.ndarray:
     return 0.5 * (P + np.swapaxes(P, -1, -2))
 
 
+def _times(X: np.ndarray, A: np.ndarray) -> np.ndarray:
+    """``X @ A`` for a batch X (..., r, c) and one matrix A (c, k), as a single GEMM."""
+    return (X.reshape(-1, X.shape[-1]) @ A).reshape(X.shape[:-1] + (A.shape[1],))
+
+
+def _sandwich(A: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """``A X A^T`` for one matrix A (a, n) and a batch X (..., n, n)."""
+    XAt = _times(X, A.T)  # (..., n, a)
+    return np.swapaxes(_times(np.swapaxes(XAt, -1, -2), A.T), -1, -2)
+
+
+def _inverse_and_logdet(S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Inverse and log-determinant of symmetric positive definite matrices (..., m, m).
+
+    Closed forms for m = 1 and 2 (LAPACK's per-matrix overhead dominates tiny batches).
+    """
+    m = S.shape[-1]
+    if m == 1:
+        return 1.0 / S, np.log(S[..., 0, 0])
+    if m == 2:
+        a, b, d = S[..., 0, 0], S[..., 0, 1], S[..., 1, 1]
+        det = a * d - b * b
+        inverse = np.stack([np.stack([d, -b], axis=-1), np.stack([-b, a], axis=-1)], axis=-2) / det[..., None, None]
+        return inverse, np.log(det)
+    return np.linalg.inv(S), np.linalg.slogdet(S)[1]
+
+
 def _check_state(x: np.ndarray, P: np.ndarray, model: LinearGaussianModel) -> tuple[np.ndarray, np.ndarray]:
     x, P = np.asarray(x, dtype=np.float64), np.asarray(P, dtype=np.float64)
     n = model.dim_state
@@ -50,7 +77,7 @@ def kalman_predict(x: np.ndarray, P: np.ndarray, model: LinearGaussianModel) -> 
     """
     x, P = _check_state(x, P, model)
     F = model.F
-    return x @ F.T, _symmetric(F @ P @ F.T + model.Q)
+    return x @ F.T, _symmetric(_sandwich(F, P) + model.Q)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -100,20 +127,25 @@ def kalman_update(x: np.ndarray, P: np.ndarray, z: np.ndarray, model: LinearGaus
     if z.shape != x.shape[:-1] + (m,):
         raise ValueError(f"z must have shape {x.shape[:-1] + (m,)}; got {z.shape}")
     H, R = model.H, model.R
-    missing = np.isnan(z).all(axis=-1)
-    if np.isnan(z[~missing]).any():
+    nan = np.isnan(z)
+    missing = nan.all(axis=-1)
+    if (nan.any(axis=-1) & ~missing).any():
         raise ValueError("z has rows with some but not all values NaN; a missing measurement is an all-NaN row")
-    S = _symmetric(H @ P @ H.T + R)
-    PHt = P @ H.T
-    K = np.swapaxes(np.linalg.solve(S, np.swapaxes(PHt, -1, -2)), -1, -2)  # K = P H^T S^-1
+    PHt = _times(P, H.T)  # (..., n, m)
+    S = _times(np.swapaxes(PHt, -1, -2), H.T) + R  # H P H^T + R (the inverse reads one triangle)
+    S_inv, logdet = _inverse_and_logdet(S)
+    K = PHt @ S_inv  # P H^T S^-1
     innovation = z - x @ H.T
     safe = np.where(missing[..., None], 0.0, innovation)
-    x_new = x + np.einsum("...ij,...j->...i", K, safe)
-    I_KH = np.eye(model.dim_state) - K @ H
-    P_new = _symmetric(I_KH @ P @ np.swapaxes(I_KH, -1, -2) + K @ R @ np.swapaxes(K, -1, -2))
-    mahalanobis = np.einsum("...i,...i->...", safe, np.linalg.solve(S, safe[..., None])[..., 0])
-    _, logdet = np.linalg.slogdet(S)
+    x_new = x + (K * safe[..., None, :]).sum(axis=-1)
+    I_KH = np.eye(model.dim_state) - _times(K, H)
+    # Joseph form; contiguous transposes keep numpy's batched matmul on its fast path
+    KRKt = _times(K, R) @ np.ascontiguousarray(np.swapaxes(K, -1, -2))
+    P_new = _symmetric((I_KH @ P) @ np.ascontiguousarray(np.swapaxes(I_KH, -1, -2)) + KRKt)
+    mahalanobis = ((S_inv * safe[..., None, :]).sum(axis=-1) * safe).sum(axis=-1)
     log_likelihood = np.where(missing, 0.0, -0.5 * (mahalanobis + logdet + m * _LOG_2PI))
+    if not missing.any():
+        return KalmanUpdate(x=x_new, P=P_new, innovation=innovation, S=S, log_likelihood=log_likelihood)
     keep = missing[..., None]
     return KalmanUpdate(
         x=np.where(keep, x, x_new),

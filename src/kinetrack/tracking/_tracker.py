@@ -12,6 +12,7 @@ from typing import Literal
 
 import numpy as np
 
+from kinetrack.datasets import MotRecords
 from kinetrack.evaluation import iou_matrix
 from kinetrack.tracking._association import (
     ClusterTooLargeError,
@@ -24,7 +25,7 @@ from kinetrack.tracking._association import (
 from kinetrack.tracking._kalman import kalman_predict, kalman_update
 from kinetrack.tracking._models import LinearGaussianModel
 
-__all__ = ["MultiObjectTracker", "Track", "TrackerConfig", "box_model"]
+__all__ = ["MultiObjectTracker", "Track", "TrackerConfig", "box_model", "track_records"]
 
 COSTS = ("iou", "mahalanobis")
 ASSOCIATIONS = ("gnn", "greedy", "jpda")
@@ -156,8 +157,8 @@ class MultiObjectTracker:
     ...     tracks = tracker.update(np.array([[10.0 + 3 * t, 20, 30, 60], [200, 50, 40, 40]]))
     >>> sorted((track.id, track.state) for track in tracks)
     [(1, 'confirmed'), (2, 'confirmed')]
-    >>> tracker.update(np.zeros((0, 4)))  # an empty frame
-    []
+    >>> [track.state for track in tracker.update(np.zeros((0, 4)))]  # an empty frame: both coast
+    ['lost', 'lost']
     """
 
     def __init__(self, config: TrackerConfig | None = None) -> None:
@@ -305,3 +306,40 @@ class MultiObjectTracker:
                 state = "tentative"
             out.append(Track(id=int(self._ids[i]), box=boxes[i], velocity=self._x[i, 4:6].copy(), state=state, age=int(self._age[i]), hits=int(self._hits[i]), time_since_update=int(self._since[i])))
         return out
+
+
+def track_records(detections: MotRecords, config: TrackerConfig | None = None) -> MotRecords:
+    """Run a :class:`MultiObjectTracker` over a table of detections (e.g. a MOTChallenge
+    ``det.txt``) and return the confirmed tracks as a table of the same kind.
+
+    Parameters
+    ----------
+    detections : MotRecords
+        Boxes per (0-based) frame with their scores; ids are ignored.
+    config : TrackerConfig, optional
+
+    Returns
+    -------
+    MotRecords
+        One row per confirmed track and frame, with the track's id, score 1.
+
+    Examples
+    --------
+    >>> dets = MotRecords.from_arrays(range(5), [-1] * 5, [[10.0 + 2 * t, 10, 20, 40] for t in range(5)])
+    >>> tracks = track_records(dets)
+    >>> tracks.frames.tolist(), sorted(set(tracks.ids.tolist()))
+    ([0, 1, 2, 3, 4], [1])
+    """
+    if not isinstance(detections, MotRecords):
+        raise TypeError(f"detections must be MotRecords; got {type(detections).__name__}")
+    tracker = MultiObjectTracker(config)
+    frames, ids, boxes = [], [], []
+    last = int(detections.frames.max()) + 1 if len(detections) else 0
+    for frame in range(last):
+        current = detections.at_frame(frame)
+        for track in tracker.update(current.boxes, current.scores):
+            if track.state == "confirmed":
+                frames.append(frame)
+                ids.append(track.id)
+                boxes.append(track.box)
+    return MotRecords.from_arrays(frames, ids, np.reshape(boxes, (-1, 4)))

@@ -1,0 +1,97 @@
+"""Kalman filtering against filterpy; the multi-object tracker on TUD-Campus (issue: tracking)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from benchmarks._harness import markdown_table, measure, threads
+from kinetrack.datasets import data_root, read_mot
+from kinetrack.evaluation import mot_metrics
+from kinetrack.tracking import KalmanFilter, constant_velocity, kalman_filter, kalman_predict, kalman_update, rts_smoother, track_records
+
+STEPS = 200
+TRACKS = 1000
+BATCH_STEPS = 20
+
+
+def _filterpy_filter(model):
+    from filterpy.kalman import KalmanFilter as PeerFilter
+
+    kf = PeerFilter(dim_x=model.dim_state, dim_z=model.dim_measurement)
+    kf.F, kf.Q, kf.H, kf.R = model.F, model.Q, model.H, model.R
+    kf.x, kf.P = np.zeros((model.dim_state, 1)), np.eye(model.dim_state) * 10
+    return kf
+
+
+def filters() -> str:
+    from filterpy.kalman import rts_smoother as peer_smoother
+
+    model = constant_velocity(2, q=0.5, r=2.0)
+    rng = np.random.default_rng(0)
+    zs = rng.normal(size=(STEPS, 2)).cumsum(axis=0)
+    n = model.dim_state
+
+    def ours_one():
+        kf = KalmanFilter(model, np.zeros(n), np.eye(n) * 10)
+        for z in zs:
+            kf.predict().update(z)
+
+    def peer_one():
+        kf = _filterpy_filter(model)
+        for z in zs:
+            kf.predict()
+            kf.update(z)
+
+    batch_z = rng.normal(size=(BATCH_STEPS, TRACKS, 2))
+    x0, P0 = np.zeros((TRACKS, n)), np.broadcast_to(np.eye(n) * 10, (TRACKS, n, n)).copy()
+
+    def ours_batch():
+        x, P = x0, P0
+        for z in batch_z:
+            x, P = kalman_predict(x, P, model)
+            update = kalman_update(x, P, z, model)
+            x, P = update.x, update.P
+
+    def peer_batch():
+        peers = [_filterpy_filter(model) for _ in range(TRACKS)]
+        for z in batch_z:
+            for kf, zi in zip(peers, z):
+                kf.predict()
+                kf.update(zi)
+
+    filtered = kalman_filter(zs, model, np.zeros(n), np.eye(n) * 10)
+    Fs, Qs = [model.F] * STEPS, [model.Q] * STEPS
+    xs, Ps = filtered.x[..., None], filtered.P
+
+    rows = []
+    for label, ours, peer, steps in (
+        (f"one track, {STEPS} steps", ours_one, peer_one, STEPS),
+        (f"{TRACKS} tracks batched, {BATCH_STEPS} steps", ours_batch, peer_batch, TRACKS * BATCH_STEPS),
+        (f"RTS smoother, {STEPS} steps", lambda: rts_smoother(filtered, model), lambda: peer_smoother(xs, Ps, Fs, Qs), STEPS),
+    ):
+        a, b = measure(ours, name="ours", repeat=5), measure(peer, name="filterpy", repeat=5)
+        rows.append([label, 1e3 * a.median_ms / steps, 1e3 * b.median_ms / steps, b.median_ms / a.median_ms])
+    return markdown_table(["case", "kinetrack us per track-step", "filterpy us per track-step", "speed-up"], rows)
+
+
+def tracker() -> str:
+    try:
+        folder = data_root() / "mot" / "TUD-Campus"
+    except FileNotFoundError as error:
+        return f"(TUD-Campus skipped: {error})"
+    det, gt = read_mot(folder / "det.txt", strict=True), read_mot(folder / "gt.txt")
+    frames = int(det.frames.max()) + 1
+    timing = measure(lambda: track_records(det), name="tracker", repeat=5)
+    m = mot_metrics(gt, track_records(det))
+    cem = mot_metrics(gt, read_mot(folder / "cem_result.txt"))
+    rows = [
+        ["kinetrack MultiObjectTracker (defaults)", 100 * m.mota, 100 * m.idf1, m.id_switches, m.false_positives, m.false_negatives, frames * 1e3 / timing.median_ms],
+        ["SORT, published (Bewley et al. 2016)", 62.7, "-", "-", "-", "-", "-"],
+        ["CEM output, scored by our mot_metrics (devkit: 52.6)", 100 * cem.mota, 100 * cem.idf1, cem.id_switches, cem.false_positives, cem.false_negatives, "-"],
+    ]
+    return markdown_table(["tracker", "MOTA %", "IDF1 %", "IDSW", "FP", "FN", "frames/s"], rows)
+
+
+def run() -> str:
+    with threads(1):
+        return f"One thread.\n\n### Filtering\n\n{filters()}\n\n### TUD-Campus (71 frames, public detections)\n\n{tracker()}"
