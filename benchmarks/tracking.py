@@ -52,8 +52,9 @@ def filters() -> str:
             update = kalman_update(x, P, z, model)
             x, P = update.x, update.P
 
+    peers = [_filterpy_filter(model) for _ in range(TRACKS)]  # built once, outside the timing
+
     def peer_batch():
-        peers = [_filterpy_filter(model) for _ in range(TRACKS)]
         for z in batch_z:
             for kf, zi in zip(peers, z):
                 kf.predict()

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from kinetrack.tracking._kernels import predict_batch, update_batch
 from kinetrack.tracking._models import LinearGaussianModel
 
 __all__ = ["FilterResult", "KalmanFilter", "KalmanUpdate", "SmootherResult", "kalman_filter", "kalman_predict", "kalman_update", "rts_smoother"]
@@ -22,33 +23,6 @@ _LOG_2PI = math.log(2.0 * math.pi)
 
 def _symmetric(P: np.ndarray) -> np.ndarray:
     return 0.5 * (P + np.swapaxes(P, -1, -2))
-
-
-def _times(X: np.ndarray, A: np.ndarray) -> np.ndarray:
-    """``X @ A`` for a batch X (..., r, c) and one matrix A (c, k), as a single GEMM."""
-    return (X.reshape(-1, X.shape[-1]) @ A).reshape(X.shape[:-1] + (A.shape[1],))
-
-
-def _sandwich(A: np.ndarray, X: np.ndarray) -> np.ndarray:
-    """``A X A^T`` for one matrix A (a, n) and a batch X (..., n, n)."""
-    XAt = _times(X, A.T)  # (..., n, a)
-    return np.swapaxes(_times(np.swapaxes(XAt, -1, -2), A.T), -1, -2)
-
-
-def _inverse_and_logdet(S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Inverse and log-determinant of symmetric positive definite matrices (..., m, m).
-
-    Closed forms for m = 1 and 2 (LAPACK's per-matrix overhead dominates tiny batches).
-    """
-    m = S.shape[-1]
-    if m == 1:
-        return 1.0 / S, np.log(S[..., 0, 0])
-    if m == 2:
-        a, b, d = S[..., 0, 0], S[..., 0, 1], S[..., 1, 1]
-        det = a * d - b * b
-        inverse = np.stack([np.stack([d, -b], axis=-1), np.stack([-b, a], axis=-1)], axis=-2) / det[..., None, None]
-        return inverse, np.log(det)
-    return np.linalg.inv(S), np.linalg.slogdet(S)[1]
 
 
 def _check_state(x: np.ndarray, P: np.ndarray, model: LinearGaussianModel) -> tuple[np.ndarray, np.ndarray]:
@@ -76,8 +50,15 @@ def kalman_predict(x: np.ndarray, P: np.ndarray, model: LinearGaussianModel) -> 
         Same shapes.
     """
     x, P = _check_state(x, P, model)
-    F = model.F
-    return x @ F.T, _symmetric(_sandwich(F, P) + model.Q)
+    flat_x, flat_P = _flat(x, P)
+    x_out, P_out = np.empty_like(flat_x), np.empty_like(flat_P)
+    predict_batch(flat_x, flat_P, model.F, model.Q, x_out, P_out)
+    return x_out.reshape(x.shape), P_out.reshape(P.shape)
+
+
+def _flat(x: np.ndarray, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    n = x.shape[-1]
+    return np.ascontiguousarray(x.reshape(-1, n)), np.ascontiguousarray(P.reshape(-1, n, n))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -126,34 +107,18 @@ def kalman_update(x: np.ndarray, P: np.ndarray, z: np.ndarray, model: LinearGaus
     m = model.dim_measurement
     if z.shape != x.shape[:-1] + (m,):
         raise ValueError(f"z must have shape {x.shape[:-1] + (m,)}; got {z.shape}")
-    H, R = model.H, model.R
     nan = np.isnan(z)
-    missing = nan.all(axis=-1)
-    if (nan.any(axis=-1) & ~missing).any():
+    if (nan.any(axis=-1) & ~nan.all(axis=-1)).any():
         raise ValueError("z has rows with some but not all values NaN; a missing measurement is an all-NaN row")
-    PHt = _times(P, H.T)  # (..., n, m)
-    S = _times(np.swapaxes(PHt, -1, -2), H.T) + R  # H P H^T + R (the inverse reads one triangle)
-    S_inv, logdet = _inverse_and_logdet(S)
-    K = PHt @ S_inv  # P H^T S^-1
-    innovation = z - x @ H.T
-    safe = np.where(missing[..., None], 0.0, innovation)
-    x_new = x + (K * safe[..., None, :]).sum(axis=-1)
-    I_KH = np.eye(model.dim_state) - _times(K, H)
-    # Joseph form; contiguous transposes keep numpy's batched matmul on its fast path
-    KRKt = _times(K, R) @ np.ascontiguousarray(np.swapaxes(K, -1, -2))
-    P_new = _symmetric((I_KH @ P) @ np.ascontiguousarray(np.swapaxes(I_KH, -1, -2)) + KRKt)
-    mahalanobis = ((S_inv * safe[..., None, :]).sum(axis=-1) * safe).sum(axis=-1)
-    log_likelihood = np.where(missing, 0.0, -0.5 * (mahalanobis + logdet + m * _LOG_2PI))
-    if not missing.any():
-        return KalmanUpdate(x=x_new, P=P_new, innovation=innovation, S=S, log_likelihood=log_likelihood)
-    keep = missing[..., None]
-    return KalmanUpdate(
-        x=np.where(keep, x, x_new),
-        P=np.where(keep[..., None], P, P_new),
-        innovation=np.where(keep, np.nan, innovation),
-        S=S,
-        log_likelihood=log_likelihood,
-    )
+    flat_x, flat_P = _flat(x, P)
+    B, n = flat_x.shape
+    x_out, P_out = np.empty_like(flat_x), np.empty_like(flat_P)
+    nu, S, ll = np.empty((B, m)), np.empty((B, m, m)), np.empty(B)
+    failed = update_batch(flat_x, flat_P, np.ascontiguousarray(z.reshape(-1, m)), model.H, model.R, x_out, P_out, nu, S, ll)
+    if failed >= 0:
+        raise ValueError(f"the innovation covariance H P H^T + R of track {failed} is not positive definite; check P and R")
+    lead = x.shape[:-1]
+    return KalmanUpdate(x=x_out.reshape(x.shape), P=P_out.reshape(P.shape), innovation=nu.reshape(lead + (m,)), S=S.reshape(lead + (m, m)), log_likelihood=ll.reshape(lead))
 
 
 @dataclass(frozen=True, kw_only=True)
