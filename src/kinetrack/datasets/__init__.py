@@ -1,13 +1,14 @@
 """Standard formats and dataset readers; the data folder is named by ``KINETRACK_DATA``.
 
 Formats: Middlebury ``.flo`` flow files, MOTChallenge ``gt.txt``/``det.txt`` tables (1-based
-frames in files, 0-based in memory), the CMP homography pairs, and the folders written by
+frames in files, 0-based in memory), the CMP homography pairs, OTB sequences, and the folders written by
 :func:`kinetrack.synth.save`.
 """
 
 from kinetrack.datasets._flo import read_flo, write_flo
 from kinetrack.datasets._homography import HOMOGRAPHY_PAIRS, HomographyPair, read_homography_pair
 from kinetrack.datasets._mot import MotRecords, read_mot, write_mot
+from kinetrack.datasets._otb import OtbSequence, read_otb
 from kinetrack.datasets._root import DATA_ENV, data_path, data_root
 from kinetrack.datasets._synthetic import GroundTruth, RecordedScene, read_synthetic
 
@@ -17,12 +18,14 @@ __all__ = [
     "GroundTruth",
     "HomographyPair",
     "MotRecords",
+    "OtbSequence",
     "RecordedScene",
     "data_path",
     "data_root",
     "read_flo",
     "read_homography_pair",
     "read_mot",
+    "read_otb",
     "read_synthetic",
     "write_flo",
     "write_mot",

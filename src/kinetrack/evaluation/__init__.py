@@ -1,7 +1,8 @@
 """Metrics against ground truth: box overlap and multi-object tracking scores (CLEAR MOT,
 identity measures). Formats and metrics only; no algorithm lives here."""
 
-from kinetrack.evaluation._boxes import iou_matrix
+from kinetrack.evaluation._boxes import box_iou, iou_matrix
 from kinetrack.evaluation._mot import MotMetrics, mot_metrics
+from kinetrack.evaluation._sot import SotMetrics, sot_metrics
 
-__all__ = ["MotMetrics", "iou_matrix", "mot_metrics"]
+__all__ = ["MotMetrics", "SotMetrics", "box_iou", "iou_matrix", "mot_metrics", "sot_metrics"]

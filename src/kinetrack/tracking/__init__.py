@@ -5,6 +5,7 @@ Equations: ``docs/REFERENCE.md`` sec. 3 (Kalman 1960; Rauch, Tung & Striebel 196
 Bar-Shalom & Fortmann 1988).
 """
 
+from kinetrack.tracking._appearance import CamShiftTracker, MeanShiftTracker, TrackState, bhattacharyya
 from kinetrack.tracking._association import (
     Assignment,
     ClusterTooLargeError,
@@ -38,16 +39,20 @@ from kinetrack.tracking._tracker import MultiObjectTracker, Track, TrackerConfig
 
 __all__ = [
     "Assignment",
+    "CamShiftTracker",
     "ClusterTooLargeError",
     "FilterResult",
     "KalmanFilter",
     "KalmanUpdate",
     "LinearGaussianModel",
+    "MeanShiftTracker",
     "MultiObjectTracker",
     "PDAUpdate",
     "SmootherResult",
     "Track",
+    "TrackState",
     "TrackerConfig",
+    "bhattacharyya",
     "box_model",
     "combine_associations",
     "constant_acceleration",
