@@ -132,13 +132,15 @@ class MeanShiftTracker:
 
     Examples
     --------
-    >>> frame = np.zeros((120, 160, 3), np.uint8); frame[40:60, 50:80] = (250, 40, 40)
+    >>> rng = np.random.default_rng(0)
+    >>> frame = np.zeros((120, 160, 3), np.uint8)
+    >>> frame[40:60, 50:80] = rng.integers(0, 256, (20, 30, 3))  # a textured target
     >>> tracker = MeanShiftTracker()
     >>> tracker.start(frame, (50, 40, 30, 20))
     >>> moved = np.roll(frame, (6, 9), axis=(0, 1))
     >>> state = tracker.update(moved)
-    >>> bool(np.abs(state.box[:2] - (59, 46)).max() < 2), state.lost  # moved by (9, 6)
-    (True, False)
+    >>> np.round(state.box[:2]).tolist(), state.lost  # it moved by (9, 6)
+    ([59.0, 46.0], False)
     """
 
     def __init__(
