@@ -24,6 +24,7 @@ SCALE_SMOOTHING = 0.1  # gamma of h <- gamma h_opt + (1 - gamma) h (Comaniciu 20
 BACKGROUND_AREA = 3.0  # the background ring has this many times the target's area
 LOST_SIMILARITY = 0.5  # Bhattacharyya coefficient below which the track is reported lost
 MIN_SIDE_PX = 4.0
+SEARCH_REACH = 3.0  # half-sizes around the last centre that a frame's search may visit
 VELOCITY_SMOOTHING = 0.5  # weight of the newest displacement in the velocity estimate
 
 
@@ -225,12 +226,19 @@ class MeanShiftTracker:
         """
         if self._q is None:
             raise RuntimeError("call start(frame, box) before update(frame)")
-        bins = self._bins(check_image(frame, "frame"))
+        frame = check_image(frame, "frame")
+        # only the pixels the search can reach are binned: SEARCH_REACH half-sizes around
+        x0 = int(max(math.floor(self._centre[0] - SEARCH_REACH * self._half[0]), 0))
+        y0 = int(max(math.floor(self._centre[1] - SEARCH_REACH * self._half[1]), 0))
+        x1 = int(min(math.ceil(self._centre[0] + SEARCH_REACH * self._half[0]) + 1, frame.shape[1]))
+        y1 = int(min(math.ceil(self._centre[1] + SEARCH_REACH * self._half[1]) + 1, frame.shape[0]))
+        offset = np.array([x0, y0], dtype=np.float64)
+        bins = self._bins(frame[y0:y1, x0:x1])
         scales = (1.0, 1.0 - SCALE_STEP, 1.0 + SCALE_STEP) if self.adapt_scale else (1.0,)  # ties keep h
         best = None
         iterations = 0
         self._start_of_frame = self._centre.copy()
-        start = self._centre + (self._velocity if self.predict_motion else 0.0)
+        start = self._centre + (self._velocity if self.predict_motion else 0.0) - offset
         for factor in scales:
             half = np.maximum(self._half * factor, MIN_SIDE_PX / 2)
             centre, rho, used = self._localise(bins, start.copy(), half)
@@ -238,6 +246,7 @@ class MeanShiftTracker:
             if best is None or rho > best[1]:
                 best = (centre, rho, half)
         centre, rho, half = best
+        centre = centre + offset
         if self.predict_motion:
             self._velocity = VELOCITY_SMOOTHING * (centre - self._start_of_frame) + (1 - VELOCITY_SMOOTHING) * self._velocity
         self._centre = centre
