@@ -72,8 +72,17 @@ def _common(outcome: RansacOutcome) -> dict[str, object]:
     return dict(inliers=outcome.inliers, residuals=outcome.residuals, iterations=outcome.iterations, ok=outcome.ok, reason=outcome.reason)
 
 
-def _points(src: object, dst: object, names: tuple[str, str]) -> tuple[np.ndarray, np.ndarray]:
-    return as_pair(src, dst, minimum=0, names=names)
+def _fit(model_type: type, a: object, b: object, names: tuple[str, str], **settings: object) -> tuple[np.ndarray | None, RansacOutcome]:
+    """Validate the correspondences, run the engine, return (matrix in pixels or None, outcome).
+
+    With fewer correspondences than a sample the engine reports it without building a model.
+    """
+    a, b = as_pair(a, b, minimum=0, names=names)
+    if len(a) < model_type.sample_size:
+        return None, ransac(_TooFew(len(a), model_type.sample_size), method=settings["method"], sigma=settings["sigma"])
+    model = model_type(a, b)
+    outcome = ransac(model, **settings)
+    return (None if outcome.model is None else model.to_matrix(outcome.model)), outcome
 
 
 def find_homography(
@@ -130,16 +139,11 @@ def find_homography(
     >>> result.ok, result.n_inliers, bool(np.allclose(result.H, H))
     (True, 140, True)
     """
-    src, dst = _points(src, dst, ("src", "dst"))
     if refine is not None and refine not in REFINE_ERRORS:
         raise ValueError(f"refine must be None or one of {REFINE_ERRORS}; got {refine!r}")
-    if len(src) < HomographyModel.sample_size:
-        outcome = ransac(_EmptyModel(len(src), HomographyModel.sample_size), method=method, sigma=sigma)
-        return HomographyResult(H=None, **_common(outcome))
-    model = HomographyModel(src, dst)
-    outcome = ransac(model, method=method, sigma=sigma, confidence=confidence, max_iterations=max_iterations, scores=scores, rng=rng)
-    H = None if outcome.model is None else model.to_matrix(outcome.model)
+    H, outcome = _fit(HomographyModel, src, dst, ("src", "dst"), method=method, sigma=sigma, confidence=confidence, max_iterations=max_iterations, scores=scores, rng=rng)
     if H is not None and refine is not None:
+        src, dst = np.asarray(src, dtype=np.float64), np.asarray(dst, dtype=np.float64)
         H = refine_homography(H, src[outcome.inliers], dst[outcome.inliers], error=refine)
     return HomographyResult(H=H, **_common(outcome))
 
@@ -156,13 +160,8 @@ def find_affine(
     rng: np.random.Generator | int | None = None,
 ) -> AffineResult:
     """Robust affine transform ``dst = A src``; parameters as :func:`find_homography`."""
-    src, dst = _points(src, dst, ("src", "dst"))
-    if len(src) < AffineModel.sample_size:
-        outcome = ransac(_EmptyModel(len(src), AffineModel.sample_size), method=method, sigma=sigma)
-        return AffineResult(A=None, **_common(outcome))
-    model = AffineModel(src, dst)
-    outcome = ransac(model, method=method, sigma=sigma, confidence=confidence, max_iterations=max_iterations, scores=scores, rng=rng)
-    return AffineResult(A=None if outcome.model is None else model.to_matrix(outcome.model), **_common(outcome))
+    A, outcome = _fit(AffineModel, src, dst, ("src", "dst"), method=method, sigma=sigma, confidence=confidence, max_iterations=max_iterations, scores=scores, rng=rng)
+    return AffineResult(A=A, **_common(outcome))
 
 
 def find_fundamental(
@@ -181,16 +180,11 @@ def find_fundamental(
     ``sigma`` is the noise of the Sampson distance (codimension 1: threshold
     ``sqrt(chi2_1^-1(0.99)) sigma`` = 2.58 sigma).
     """
-    x1, x2 = _points(x1, x2, ("x1", "x2"))
-    if len(x1) < FundamentalModel.sample_size:
-        outcome = ransac(_EmptyModel(len(x1), FundamentalModel.sample_size), method=method, sigma=sigma)
-        return FundamentalResult(F=None, **_common(outcome))
-    model = FundamentalModel(x1, x2)
-    outcome = ransac(model, method=method, sigma=sigma, confidence=confidence, max_iterations=max_iterations, scores=scores, rng=rng)
-    return FundamentalResult(F=None if outcome.model is None else model.to_matrix(outcome.model), **_common(outcome))
+    F, outcome = _fit(FundamentalModel, x1, x2, ("x1", "x2"), method=method, sigma=sigma, confidence=confidence, max_iterations=max_iterations, scores=scores, rng=rng)
+    return FundamentalResult(F=F, **_common(outcome))
 
 
-class _EmptyModel:
+class _TooFew:
     """Stands in for a model when there are fewer points than a sample: the engine says so."""
 
     codimension = 2
