@@ -6,6 +6,7 @@ frames in files, 0-based in memory), the CMP homography pairs, OTB sequences, an
 """
 
 from kinetrack.datasets._flo import read_flo, write_flo
+from kinetrack.datasets._flowsets import FlowPair, read_middlebury, read_sintel
 from kinetrack.datasets._homography import HOMOGRAPHY_PAIRS, HomographyPair, read_homography_pair
 from kinetrack.datasets._mot import MotRecords, read_mot, write_mot
 from kinetrack.datasets._otb import OtbSequence, read_otb
@@ -14,6 +15,7 @@ from kinetrack.datasets._synthetic import GroundTruth, RecordedScene, read_synth
 
 __all__ = [
     "DATA_ENV",
+    "FlowPair",
     "HOMOGRAPHY_PAIRS",
     "GroundTruth",
     "HomographyPair",
@@ -24,8 +26,10 @@ __all__ = [
     "data_root",
     "read_flo",
     "read_homography_pair",
+    "read_middlebury",
     "read_mot",
     "read_otb",
+    "read_sintel",
     "read_synthetic",
     "write_flo",
     "write_mot",

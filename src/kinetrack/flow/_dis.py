@@ -1,0 +1,263 @@
+"""Dense inverse search (Kroeger, Timofte, Dai & Van Gool, "Fast optical flow using dense
+inverse search", ECCV 2016; REFERENCE.md sec. 1).
+
+Per pyramid level, coarse to fine: a grid of patches, each aligned to the next frame by
+inverse-compositional Lucas-Kanade (the Hessian of the template is computed once, so an
+iteration is a warp and a 2x2 solve); the patch flows are densified by weighting each patch
+at each pixel by its photometric error there; a few iterations of variational refinement
+(robust brightness constancy + quadratic smoothness) polish the dense field. The per-patch
+and per-pixel loops are compiled with numba (DESIGN.md).
+"""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numba
+import numpy as np
+
+__all__ = ["dis_flow"]
+
+_FAST = {"reassoc", "contract", "arcp", "nsz"}
+CHARBONNIER_EPS = 1e-3 * 255.0
+DATA_WEIGHT = 5.0  # delta of OpenCV's VariationalRefinement
+ZETA2 = 0.1**2 * 255.0**2  # regulariser of the gradient normalisation, squared
+SMOOTH_EPS2 = 1e-3**2
+SOR_SWEEPS = 5
+
+
+@numba.njit(cache=True, fastmath=_FAST, inline="always")
+def _sample(image, x, y):  # pragma: no cover - compiled
+    """Bilinear sample with clamping at the border."""
+    h, w = image.shape
+    if x < 0.0:
+        x = 0.0
+    if y < 0.0:
+        y = 0.0
+    if x > w - 1.001:
+        x = w - 1.001
+    if y > h - 1.001:
+        y = h - 1.001
+    x0, y0 = int(x), int(y)
+    ax, ay = x - x0, y - y0
+    return (1 - ay) * ((1 - ax) * image[y0, x0] + ax * image[y0, x0 + 1]) + ay * ((1 - ax) * image[y0 + 1, x0] + ax * image[y0 + 1, x0 + 1])
+
+
+@numba.njit(cache=True, fastmath=_FAST)
+def _patch_cost(I0, I1, px, py, size, u, v, mean0):  # pragma: no cover - compiled
+    """Mean-normalised sum of squared differences of a patch under flow (u, v)."""
+    mean1 = 0.0
+    for j in range(size):
+        for i in range(size):
+            mean1 += _sample(I1, px + i + u, py + j + v)
+    mean1 /= size * size
+    cost = 0.0
+    for j in range(size):
+        for i in range(size):
+            d = (_sample(I1, px + i + u, py + j + v) - mean1) - (I0[py + j, px + i] - mean0)
+            cost += d * d
+    return cost
+
+
+@numba.njit(cache=True, fastmath=_FAST)
+def _inverse_search(I0, I1, Ix, Iy, initial, size, stride, iterations, out):  # pragma: no cover - compiled
+    """Align every patch of the grid; ``out[j, i]`` is the flow of patch (i, j)."""
+    ny, nx = out.shape[0], out.shape[1]
+    costs = np.empty((ny, nx))
+    means = np.empty((ny, nx))
+    for j in range(ny):
+        for i in range(nx):
+            px, py = i * stride, j * stride
+            m = 0.0
+            for b in range(size):
+                for a in range(size):
+                    m += I0[py + b, px + a]
+            means[j, i] = m / (size * size)
+            c = py + size // 2
+            r = px + size // 2
+            out[j, i, 0] = initial[c, r, 0]
+            out[j, i, 1] = initial[c, r, 1]
+            costs[j, i] = _patch_cost(I0, I1, px, py, size, out[j, i, 0], out[j, i, 1], means[j, i])
+    # spatial propagation (Kroeger 2016 sec. 2.1): try the left/upper neighbour's flow, then the
+    # right/lower one's in a reverse pass
+    for direction in range(2):
+        step = 1 if direction == 0 else -1
+        j_range = range(ny) if direction == 0 else range(ny - 1, -1, -1)
+        for j in j_range:
+            i_range = range(nx) if direction == 0 else range(nx - 1, -1, -1)
+            for i in i_range:
+                for dj, di in ((0, -step), (-step, 0)):
+                    jj, ii = j + dj, i + di
+                    if 0 <= jj < ny and 0 <= ii < nx:
+                        c = _patch_cost(I0, I1, i * stride, j * stride, size, out[jj, ii, 0], out[jj, ii, 1], means[j, i])
+                        if c < costs[j, i]:
+                            costs[j, i] = c
+                            out[j, i, 0] = out[jj, ii, 0]
+                            out[j, i, 1] = out[jj, ii, 1]
+    for j in range(ny):
+        for i in range(nx):
+            px, py = i * stride, j * stride
+            hxx = hxy = hyy = 0.0
+            for b in range(size):
+                for a in range(size):
+                    gx, gy = Ix[py + b, px + a], Iy[py + b, px + a]
+                    hxx += gx * gx
+                    hxy += gx * gy
+                    hyy += gy * gy
+            det = hxx * hyy - hxy * hxy
+            if det <= 1e-6 * (hxx + hyy + 1e-12) ** 2 or det <= 0.0:
+                continue
+            u0, v0 = out[j, i, 0], out[j, i, 1]
+            u, v = u0, v0
+            for _ in range(iterations):
+                mean1 = 0.0
+                for b in range(size):
+                    for a in range(size):
+                        mean1 += _sample(I1, px + a + u, py + b + v)
+                mean1 /= size * size
+                bx = by = 0.0
+                for b in range(size):
+                    for a in range(size):
+                        r = (_sample(I1, px + a + u, py + b + v) - mean1) - (I0[py + b, px + a] - means[j, i])
+                        bx += Ix[py + b, px + a] * r
+                        by += Iy[py + b, px + a] * r
+                du = (hyy * bx - hxy * by) / det
+                dv = (hxx * by - hxy * bx) / det
+                u -= du  # inverse compositional: the template moves, so the flow goes against it
+                v -= dv
+                if du * du + dv * dv < 1e-4:
+                    break
+            c = _patch_cost(I0, I1, px, py, size, u, v, means[j, i])
+            if c < costs[j, i]:
+                costs[j, i] = c
+                out[j, i, 0] = u
+                out[j, i, 1] = v
+
+
+@numba.njit(cache=True, fastmath=_FAST)
+def _densify(I0, I1, patches, size, stride, out):  # pragma: no cover - compiled
+    """Each pixel: the patches covering it, weighted by 1 / max(1, |I1(x + u_p) - I0(x)|)."""
+    h, w = I0.shape
+    ny, nx = patches.shape[0], patches.shape[1]
+    total = np.zeros((h, w))
+    acc = np.zeros((h, w, 2))
+    for j in range(ny):
+        for i in range(nx):
+            u, v = patches[j, i, 0], patches[j, i, 1]
+            for b in range(size):
+                y = j * stride + b
+                for a in range(size):
+                    x = i * stride + a
+                    d = abs(_sample(I1, x + u, y + v) - I0[y, x])
+                    weight = 1.0 / max(1.0, d)
+                    total[y, x] += weight
+                    acc[y, x, 0] += weight * u
+                    acc[y, x, 1] += weight * v
+    for y in range(h):
+        for x in range(w):
+            if total[y, x] > 0:
+                out[y, x, 0] = acc[y, x, 0] / total[y, x]
+                out[y, x, 1] = acc[y, x, 1] / total[y, x]
+
+
+@numba.njit(cache=True, fastmath=_FAST)
+def _refine(I0, I1, flow, iterations, alpha, omega):  # pragma: no cover - compiled
+    """Variational refinement (as OpenCV's, after Brox et al. 2004): minimise
+    sum psi(delta (I1(x + w) - I0)^2 / (|grad I|^2 + zeta^2)) + alpha sum psi(|grad w|^2)
+    by ``iterations`` fixed-point steps (re-warp, robust weights) of SOR_SWEEPS SOR sweeps."""
+    h, w = I0.shape
+    warped = np.empty((h, w))
+    gx = np.empty((h, w))
+    gy = np.empty((h, w))
+    smooth = np.empty((h, w))
+    du = np.zeros((h, w))
+    dv = np.zeros((h, w))
+    eps2 = CHARBONNIER_EPS * CHARBONNIER_EPS
+    for _ in range(iterations):
+        for y in range(h):
+            for x in range(w):
+                u, v = flow[y, x, 0], flow[y, x, 1]
+                warped[y, x] = _sample(I1, x + u, y + v)
+                gx[y, x] = 0.5 * (_sample(I1, x + u + 1.0, y + v) - _sample(I1, x + u - 1.0, y + v))
+                gy[y, x] = 0.5 * (_sample(I1, x + u, y + v + 1.0) - _sample(I1, x + u, y + v - 1.0))
+                # robust smoothness weight from the flow's gradient (forward differences)
+                ux = flow[y, min(x + 1, w - 1), 0] - flow[y, x, 0]
+                uy = flow[min(y + 1, h - 1), x, 0] - flow[y, x, 0]
+                vx = flow[y, min(x + 1, w - 1), 1] - flow[y, x, 1]
+                vy = flow[min(y + 1, h - 1), x, 1] - flow[y, x, 1]
+                smooth[y, x] = alpha / math.sqrt(ux * ux + uy * uy + vx * vx + vy * vy + SMOOTH_EPS2)
+                du[y, x] = 0.0
+                dv[y, x] = 0.0
+        for _ in range(SOR_SWEEPS):
+            for y in range(h):
+                for x in range(w):
+                    it = warped[y, x] - I0[y, x]
+                    ix, iy = gx[y, x], gy[y, x]
+                    r = it + ix * du[y, x] + iy * dv[y, x]
+                    psi = DATA_WEIGHT / math.sqrt(r * r + eps2) / (ix * ix + iy * iy + ZETA2)
+                    su = sv = wsum = 0.0
+                    for yy, xx in ((y - 1, x), (y + 1, x), (y, x - 1), (y, x + 1)):
+                        if 0 <= yy < h and 0 <= xx < w:
+                            k = 0.5 * (smooth[y, x] + smooth[yy, xx])
+                            su += k * (flow[yy, xx, 0] + du[yy, xx] - flow[y, x, 0])
+                            sv += k * (flow[yy, xx, 1] + dv[yy, xx] - flow[y, x, 1])
+                            wsum += k
+                    a11 = psi * ix * ix + wsum
+                    a12 = psi * ix * iy
+                    a22 = psi * iy * iy + wsum
+                    b1 = -psi * ix * it + su
+                    b2 = -psi * iy * it + sv
+                    det = a11 * a22 - a12 * a12
+                    if det <= 0:
+                        continue
+                    du[y, x] += omega * ((a22 * b1 - a12 * b2) / det - du[y, x])
+                    dv[y, x] += omega * ((a11 * b2 - a12 * b1) / det - dv[y, x])
+        for y in range(h):
+            for x in range(w):
+                flow[y, x, 0] += du[y, x]
+                flow[y, x, 1] += dv[y, x]
+
+
+def dis_flow(
+    image0: np.ndarray,
+    image1: np.ndarray,
+    *,
+    finest_scale: int = 2,
+    patch_size: int = 8,
+    patch_stride: int = 4,
+    iterations: int = 16,
+    refine_iterations: int = 2,
+    smoothness: float = 0.1,
+) -> np.ndarray:
+    """Dense inverse search on gray float32 images in [0, 255] (see :func:`kinetrack.flow.dis`)."""
+    height, width = image0.shape
+    coarsest = max(finest_scale, int(round(math.log2(max(width, height) / (4.0 * patch_size)))))
+    pyramid0, pyramid1 = [image0], [image1]
+    for _ in range(coarsest):
+        pyramid0.append(cv2.pyrDown(pyramid0[-1]))
+        pyramid1.append(cv2.pyrDown(pyramid1[-1]))
+    flow = np.zeros(pyramid0[coarsest].shape + (2,), np.float32)
+    for level in range(coarsest, finest_scale - 1, -1):
+        I0, I1 = pyramid0[level].astype(np.float64), pyramid1[level].astype(np.float64)
+        h, w = I0.shape
+        if flow.shape[:2] != (h, w):
+            flow = 2.0 * cv2.resize(flow, (w, h), interpolation=cv2.INTER_LINEAR)
+        if h < patch_size or w < patch_size:
+            continue
+        Ix = cv2.Sobel(I0, cv2.CV_64F, 1, 0, ksize=3) / 8.0
+        Iy = cv2.Sobel(I0, cv2.CV_64F, 0, 1, ksize=3) / 8.0
+        nx, ny = (w - patch_size) // patch_stride + 1, (h - patch_size) // patch_stride + 1
+        patches = np.zeros((ny, nx, 2))
+        _inverse_search(I0, I1, Ix, Iy, flow.astype(np.float64), patch_size, patch_stride, iterations, patches)
+        dense = flow.astype(np.float64).copy()
+        _densify(I0, I1, patches, patch_size, patch_stride, dense)
+        if refine_iterations:
+            _refine(I0, I1, dense, refine_iterations, smoothness, 1.6)
+        flow = dense.astype(np.float32)
+    if flow.shape[:2] != (height, width):
+        scale_x, scale_y = width / flow.shape[1], height / flow.shape[0]
+        flow = cv2.resize(flow, (width, height), interpolation=cv2.INTER_LINEAR)
+        flow[..., 0] *= scale_x
+        flow[..., 1] *= scale_y
+    return flow
