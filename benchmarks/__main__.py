@@ -7,7 +7,7 @@ import sys
 
 from benchmarks._harness import record
 
-ALL = ("synth", "homography", "tracking", "meanshift")
+ALL = ("synth", "flow", "homography", "tracking", "meanshift")
 
 
 def main(argv: list[str]) -> int:

@@ -97,3 +97,22 @@ def test_track_reports_a_bad_file_in_one_line(tmp_path):
     bad.write_text("2,-1,0,0,10,10,1\n1,-1,0,0,10,10,1\n")
     result = runner.invoke(app, ["track", str(bad), "--out", str(tmp_path / "t.txt")])
     assert result.exit_code == 1 and "line 2: frame 1 comes after frame 2" in result.output
+
+
+def test_flow_writes_a_flo_and_a_png(tmp_path):
+    from kinetrack.datasets import read_flo
+    from kinetrack.synth import SceneConfig, render
+    from kinetrack.video import write_image
+
+    video = render(SceneConfig(size=(160, 120), n_frames=2, camera="pan", noise=0, rng=1))
+    write_image(tmp_path / "a.png", video.frames[0])
+    write_image(tmp_path / "b.png", video.frames[1])
+    result = runner.invoke(app, ["flow", str(tmp_path / "a.png"), str(tmp_path / "b.png"), "--out", str(tmp_path / "f.flo"), "--png", str(tmp_path / "f.png")])
+    assert result.exit_code == 0, result.output
+    field = read_flo(tmp_path / "f.flo")
+    truth = video.truth.flow(0)
+    known = np.isfinite(truth).all(axis=2)
+    assert np.abs(np.median(field[known], axis=0) - np.median(truth[known], axis=0)).max() < 0.3
+    assert read_image(tmp_path / "f.png").shape == (120, 160, 3)
+    missing = runner.invoke(app, ["flow", str(tmp_path / "nope.png"), str(tmp_path / "b.png"), "--out", str(tmp_path / "g.flo")])
+    assert missing.exit_code == 1 and "image file not found" in missing.output

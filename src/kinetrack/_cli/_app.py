@@ -17,12 +17,12 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table
 
 import kinetrack
-from kinetrack import synth
-from kinetrack.datasets import read_mot, write_mot
+from kinetrack import flow, synth
+from kinetrack.datasets import read_mot, write_flo, write_mot
 from kinetrack.evaluation import mot_metrics
 from kinetrack.report import contact_sheet
 from kinetrack.tracking import TrackerConfig, track_records
-from kinetrack.video import open_video, write_image
+from kinetrack.video import open_video, read_image, write_image
 
 app = typer.Typer(
     name="kinetrack",
@@ -175,6 +175,24 @@ def info_command(
         table.add_row("frames", "unknown" if video.frame_count is None else str(video.frame_count))
         table.add_row("codec", video.codec or "-")
         _console().print(table)
+
+
+@app.command("flow")
+@_friendly_errors
+def flow_command(
+    image0: Annotated[Path, typer.Argument(help="First image.")],
+    image1: Annotated[Path, typer.Argument(help="Second image.")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Where to write the flow (.flo).")],
+    png: Annotated[Path | None, typer.Option(help="Also write the Middlebury colour coding here.")] = None,
+    method: Annotated[str, typer.Option(help=f"Flow method: {', '.join(sorted(flow.METHODS))}.")] = "fast",
+) -> None:
+    """Estimate the dense optical flow from IMAGE0 to IMAGE1."""
+    field = flow.dense(read_image(image0), read_image(image1), method=method)
+    write_flo(out, field)
+    if png is not None:
+        write_image(png, flow.flow_to_color(field))
+    magnitude = np.hypot(field[..., 0], field[..., 1])
+    _console().print(f"{field.shape[1]}x{field.shape[0]} flow, median |flow| {np.median(magnitude):.2f} px, max {magnitude.max():.2f} px -> {out}")
 
 
 @app.command("track")
