@@ -4,13 +4,16 @@ affine Lucas Kanade feature tracker", Intel 2000)."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import cv2
+import numba
 import numpy as np
 
 __all__ = ["TrackedPoints", "lk_dense", "lk_sparse"]
 
+_FAST = {"reassoc", "contract", "arcp", "nsz"}
 TIKHONOV = 1e-2  # added to the structure tensor's diagonal (grey levels^2): keeps flat areas finite
 MIN_EIGENVALUE = 1e-4  # of the window-normalised structure tensor in [0, 1] intensity units (as OpenCV)
 
@@ -82,52 +85,112 @@ class TrackedPoints:
     min_eigenvalue: np.ndarray
 
 
-def _windows(image: np.ndarray, centres: np.ndarray, offsets: np.ndarray) -> np.ndarray:
-    """Bilinear samples of ``image`` at ``centres`` (N, 2) + ``offsets`` (W, W, 2): (N, W, W)."""
-    n, win = len(centres), offsets.shape[0]
-    mx = (centres[:, 0, None, None] + offsets[None, ..., 0]).astype(np.float32).reshape(n * win, win)
-    my = (centres[:, 1, None, None] + offsets[None, ..., 1]).astype(np.float32).reshape(n * win, win)
-    return cv2.remap(image, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).reshape(n, win, win)
+@numba.njit(cache=True, fastmath=_FAST)
+def _track_level(I0, I1, gx, gy, centres, guess, half, iterations, epsilon, out_d, out_eigen, out_error):  # pragma: no cover - compiled
+    """Bouguet 2000, one pyramid level, every point: G from the template's gradients, then
+    Gauss-Newton steps d += G^-1 sum (T - I1(x + g + d)) grad T until |step| < epsilon."""
+    h, w = I0.shape
+    side = 2 * half + 1
+    T = np.empty((side, side))
+    TX = np.empty((side, side))
+    TY = np.empty((side, side))
+    for n in range(centres.shape[0]):
+        cx, cy = centres[n, 0], centres[n, 1]
+        x0, y0 = math.floor(cx), math.floor(cy)
+        ax, ay = cx - x0, cy - y0
+        w00, w01, w10, w11 = (1 - ax) * (1 - ay), ax * (1 - ay), (1 - ax) * ay, ax * ay
+        gxx = gxy = gyy = 0.0
+        for j in range(side):
+            yy = min(max(int(y0) - half + j, 0), h - 2)
+            for i in range(side):
+                xx = min(max(int(x0) - half + i, 0), w - 2)
+                T[j, i] = w00 * I0[yy, xx] + w01 * I0[yy, xx + 1] + w10 * I0[yy + 1, xx] + w11 * I0[yy + 1, xx + 1]
+                a = w00 * gx[yy, xx] + w01 * gx[yy, xx + 1] + w10 * gx[yy + 1, xx] + w11 * gx[yy + 1, xx + 1]
+                b = w00 * gy[yy, xx] + w01 * gy[yy, xx + 1] + w10 * gy[yy + 1, xx] + w11 * gy[yy + 1, xx + 1]
+                TX[j, i] = a
+                TY[j, i] = b
+                gxx += a * a
+                gxy += a * b
+                gyy += b * b
+        det = gxx * gyy - gxy * gxy
+        out_eigen[n] = 0.5 * (gxx + gyy - math.sqrt((gxx - gyy) ** 2 + 4 * gxy * gxy))
+        dx = dy = 0.0
+        last_x = last_y = 0.0
+        if det > 1e-9:
+            for step in range(iterations):
+                px, py = cx + guess[n, 0] + dx, cy + guess[n, 1] + dy
+                if not (-half <= px < w + half and -half <= py < h + half):
+                    break
+                x1, y1 = math.floor(px), math.floor(py)
+                bx_, by_ = px - x1, py - y1
+                v00, v01, v10, v11 = (1 - bx_) * (1 - by_), bx_ * (1 - by_), (1 - bx_) * by_, bx_ * by_
+                sx = sy = 0.0
+                left, top = int(x1) - half, int(y1) - half
+                if left >= 0 and top >= 0 and left + side < w - 1 and top + side < h - 1:
+                    for j in range(side):  # interior: no clamping, so the row loop vectorises
+                        r0, r1 = I1[top + j], I1[top + j + 1]
+                        for i in range(side):
+                            diff = T[j, i] - (v00 * r0[left + i] + v01 * r0[left + i + 1] + v10 * r1[left + i] + v11 * r1[left + i + 1])
+                            sx += diff * TX[j, i]
+                            sy += diff * TY[j, i]
+                else:
+                    for j in range(side):
+                        yy = min(max(top + j, 0), h - 2)
+                        for i in range(side):
+                            xx = min(max(left + i, 0), w - 2)
+                            diff = T[j, i] - (v00 * I1[yy, xx] + v01 * I1[yy, xx + 1] + v10 * I1[yy + 1, xx] + v11 * I1[yy + 1, xx + 1])
+                            sx += diff * TX[j, i]
+                            sy += diff * TY[j, i]
+                ux = (gyy * sx - gxy * sy) / det
+                uy = (gxx * sy - gxy * sx) / det
+                if step > 0 and abs(ux + last_x) < epsilon and abs(uy + last_y) < epsilon:
+                    dx += 0.5 * ux  # oscillating between two points: take the middle (as OpenCV)
+                    dy += 0.5 * uy
+                    break
+                dx += ux
+                dy += uy
+                last_x, last_y = ux, uy
+                if ux * ux + uy * uy < epsilon * epsilon:
+                    break
+        out_d[n, 0] = dx
+        out_d[n, 1] = dy
+        # mean absolute difference of the windows at the final position
+        px, py = cx + guess[n, 0] + dx, cy + guess[n, 1] + dy
+        if not (-half <= px < w + half and -half <= py < h + half):
+            out_error[n] = np.inf
+            continue
+        x1, y1 = math.floor(px), math.floor(py)
+        bx_, by_ = px - x1, py - y1
+        v00, v01, v10, v11 = (1 - bx_) * (1 - by_), bx_ * (1 - by_), (1 - bx_) * by_, bx_ * by_
+        total = 0.0
+        for j in range(side):
+            yy = min(max(int(y1) - half + j, 0), h - 2)
+            for i in range(side):
+                xx = min(max(int(x1) - half + i, 0), w - 2)
+                total += abs(T[j, i] - (v00 * I1[yy, xx] + v01 * I1[yy, xx + 1] + v10 * I1[yy + 1, xx] + v11 * I1[yy + 1, xx + 1]))
+        out_error[n] = total / (side * side)
 
 
 def lk_sparse(image0: np.ndarray, image1: np.ndarray, points: np.ndarray, *, window: int, levels: int, iterations: int, epsilon: float) -> TrackedPoints:
     """Pyramidal iterative Lucas-Kanade of points (N, 2) on gray float32 images in [0, 255]."""
     p0, p1 = _pyramid(image0, levels), _pyramid(image1, levels)
     half = window // 2
-    grid = np.arange(-half, half + 1, dtype=np.float32)
-    offsets = np.stack(np.meshgrid(grid, grid), axis=-1)
     n = len(points)
     guess = np.zeros((n, 2))
     eigen = np.zeros(n)
+    error = np.zeros(n)
+    d = np.zeros((n, 2))
     for level in range(len(p0) - 1, -1, -1):
         scale = 2.0**level
-        I0, I1 = p0[level], p1[level]
-        gx, gy = _gradients(I0)
-        centre = points / scale
-        t = _windows(I0, centre, offsets)
-        ix, iy = _windows(gx, centre, offsets), _windows(gy, centre, offsets)
-        gxx, gxy, gyy = (ix * ix).sum((1, 2)), (ix * iy).sum((1, 2)), (iy * iy).sum((1, 2))
-        det = gxx * gyy - gxy * gxy
-        eigen = 0.5 * (gxx + gyy - np.sqrt((gxx - gyy) ** 2 + 4 * gxy * gxy)) / (window * window * 255.0**2)
-        d = np.zeros((n, 2))
-        active = np.flatnonzero(det > 1e-9)
-        for _ in range(iterations):
-            if len(active) == 0:
-                break
-            warped = _windows(I1, centre[active] + guess[active] + d[active], offsets)
-            diff = t[active] - warped
-            bx, by = (diff * ix[active]).sum((1, 2)), (diff * iy[active]).sum((1, 2))
-            g11, g12, g22, dt = gxx[active], gxy[active], gyy[active], det[active]
-            step = np.column_stack([(g22 * bx - g12 * by) / dt, (g11 * by - g12 * bx) / dt])
-            d[active] += step
-            active = active[np.linalg.norm(step, axis=1) >= epsilon]
+        I0, I1 = p0[level].astype(np.float64), p1[level].astype(np.float64)
+        gx, gy = (g.astype(np.float64) for g in _gradients(p0[level]))
+        _track_level(I0, I1, gx, gy, points / scale, guess, half, iterations, epsilon, d, eigen, error)
         guess = guess + d
         if level:
             guess *= 2.0
+    eigen = eigen / (window * window * 255.0**2)
     tracked = points + guess
     h, w = image0.shape
-    final = _windows(image1, tracked, offsets)
-    error = np.abs(_windows(image0, points, offsets) - final).mean(axis=(1, 2))
     inside = (tracked[:, 0] >= 0) & (tracked[:, 0] <= w - 1) & (tracked[:, 1] >= 0) & (tracked[:, 1] <= h - 1)
     status = inside & (eigen >= MIN_EIGENVALUE) & np.isfinite(tracked).all(axis=1)
     return TrackedPoints(points=np.where(status[:, None], tracked, np.nan), status=status, error=error, min_eigenvalue=eigen)
