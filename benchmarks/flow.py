@@ -14,7 +14,7 @@ import numpy as np
 
 from benchmarks._harness import markdown_table, measure, threads
 from kinetrack.datasets import data_root, read_middlebury, read_sintel
-from kinetrack.flow import dis, endpoint_error, lucas_kanade, track_points
+from kinetrack.flow import dis, endpoint_error, lucas_kanade, track_points, tvl1
 from kinetrack.synth import SceneConfig, render
 
 SLOW_REPEAT = 1  # scikit-image takes seconds per pair
@@ -51,6 +51,7 @@ def _methods():
 
     return {
         "kinetrack fast (DIS)": (lambda a, b: dis(a, b), 5),
+        "kinetrack accurate (TV-L1)": (lambda a, b: tvl1(a, b), SLOW_REPEAT),
         "kinetrack lk": (lambda a, b: lucas_kanade(a, b), 5),
         "cv2 DIS ULTRAFAST": (opencv_dis(cv2.DISOPTICAL_FLOW_PRESET_ULTRAFAST), 5),
         "cv2 DIS FAST": (opencv_dis(cv2.DISOPTICAL_FLOW_PRESET_FAST), 5),
@@ -74,8 +75,13 @@ def dense_table() -> tuple[str, str]:
             rows.append([pair_name, name, f"{results[name][0]:.3f}", timing.median_ms])
         ours, peer = results["kinetrack fast (DIS)"], results["cv2 DIS FAST"]
         verdict.append(
-            f"- {pair_name}: fast EPE {ours[0]:.3f} vs 1.1 x DIS FAST {1.1 * peer[0]:.3f}, time {ours[1] / peer[1]:.2f} x DIS FAST: "
+            f"- {pair_name}: fast EPE {ours[0]:.3f} vs 1.1 x DIS FAST {1.1 * peer[0]:.3f}, time {ours[1] / peer[1]:.2f} x DIS FAST (<= 4): "
             f"{'holds' if ours[0] <= 1.1 * peer[0] and ours[1] <= 4 * peer[1] else 'DOES NOT HOLD'}"
+        )
+        ours, peer = results["kinetrack accurate (TV-L1)"], results["skimage optical_flow_tvl1"]
+        verdict.append(
+            f"- {pair_name}: accurate EPE {ours[0]:.3f} vs scikit-image TV-L1 {peer[0]:.3f}, time {ours[1] / peer[1]:.2f} x (<= 0.5): "
+            f"{'holds' if ours[0] <= peer[0] and ours[1] <= 0.5 * peer[1] else 'DOES NOT HOLD'}"
         )
     return markdown_table(["pair", "method", "EPE px", "median ms"], rows), "\n".join(verdict)
 
@@ -98,7 +104,11 @@ def sparse_table() -> str:
         ["kinetrack track_points", len(corners), ours.status.mean(), np.median(np.linalg.norm(ours.points[ok_ours] - expected[ok_ours], axis=1)), ours_time.median_ms],
         ["cv2.calcOpticalFlowPyrLK", len(corners), float((status == 1).mean()), np.median(np.linalg.norm(theirs.reshape(-1, 2)[ok_cv] - expected[ok_cv], axis=1)), theirs_time.median_ms],
     ]
-    return markdown_table(["tracker (window 21, 3 levels)", "points", "tracked", "median error px", "median ms"], rows)
+    verdict = (
+        f"- median error {rows[0][3]:.4f} vs {rows[1][3]:.4f} px: {'holds' if rows[0][3] <= rows[1][3] else 'DOES NOT HOLD'}; "
+        f"time {ours_time.median_ms / theirs_time.median_ms:.2f} x (<= 3): {'holds' if ours_time.median_ms <= 3 * theirs_time.median_ms else 'DOES NOT HOLD'}"
+    )
+    return markdown_table(["tracker (window 21, 3 levels)", "points", "tracked", "median error px", "median ms"], rows) + "\n\n" + verdict
 
 
 def run() -> str:

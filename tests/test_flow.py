@@ -36,7 +36,7 @@ def _inner(flow: np.ndarray) -> np.ndarray:
     return flow[MARGIN:-MARGIN, MARGIN:-MARGIN]
 
 
-@pytest.mark.parametrize("method", ["fast", "lk"])
+@pytest.mark.parametrize("method", ["fast", "accurate", "lk"])
 def test_zero_motion_gives_zero_flow(method):
     image = _texture()
     flow = dense(image, image, method=method)
@@ -44,7 +44,7 @@ def test_zero_motion_gives_zero_flow(method):
     assert np.abs(flow).max() < 1e-3
 
 
-@pytest.mark.parametrize("method", ["fast", "lk"])
+@pytest.mark.parametrize("method", ["fast", "accurate", "lk"])
 @pytest.mark.parametrize(
     "H",
     [

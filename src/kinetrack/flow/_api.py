@@ -6,9 +6,10 @@ import numpy as np
 
 from kinetrack.flow._dis import dis_flow
 from kinetrack.flow._lk import TrackedPoints, lk_dense, lk_sparse
+from kinetrack.flow._tvl1 import tvl1_flow
 from kinetrack.image import to_gray
 
-__all__ = ["METHODS", "dense", "dis", "lucas_kanade", "track_points"]
+__all__ = ["METHODS", "dense", "dis", "lucas_kanade", "track_points", "tvl1"]
 
 
 def _gray_pair(image0: np.ndarray, image1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -106,7 +107,55 @@ def lucas_kanade(image0: np.ndarray, image1: np.ndarray, *, radius: int = 7, lev
     return lk_dense(g0, g1, radius=radius, levels=levels, iterations=iterations)
 
 
-METHODS = {"fast": dis, "lk": lucas_kanade}
+def tvl1(
+    image0: np.ndarray,
+    image1: np.ndarray,
+    *,
+    attachment: float = 30.0,
+    tightness: float = 0.3,
+    warps: int = 5,
+    iterations: int = 20,
+    median: bool = True,
+) -> np.ndarray:
+    """TV-L1 optical flow: total variation regularisation with a robust L1 data term
+    (Zach, Pock & Bischof 2007; Wedel et al. 2009), coarse to fine with warping.
+
+    Parameters
+    ----------
+    image0, image1 : ndarray, shape (H, W) or (H, W, 3)
+    attachment : float
+        lambda, the weight of the data term (intensities in [0, 1]); higher follows the
+        images more closely, lower smooths more.
+    tightness : float
+        theta, the coupling of the auxiliary field to the flow.
+    warps : int
+        Re-linearisations per pyramid level.
+    iterations : int
+        Thresholding/projection steps per warp.
+    median : bool
+        5x5 median filter of the flow after each warp (Wedel et al. 2009).
+
+    Returns
+    -------
+    ndarray, shape (H, W, 2), float32
+
+    Notes
+    -----
+    The defaults were chosen on the Middlebury Grove3 and Sintel alley_1/cave_2 pairs of
+    ``benchmarks/flow.py`` (lambda = 15, scikit-image's default, under-fits the large motions
+    of cave_2).
+    """
+    g0, g1 = _gray_pair(image0, image1)
+    for name, value in (("warps", warps), ("iterations", iterations)):
+        if not (isinstance(value, int) and value >= 1):
+            raise ValueError(f"{name} must be a positive int; got {value!r}")
+    if not (attachment > 0 and tightness > 0):
+        raise ValueError(f"attachment and tightness must be positive; got {attachment!r}, {tightness!r}")
+    scale = np.float32(1.0 / 255.0)
+    return tvl1_flow(g0 * scale, g1 * scale, attachment=attachment, tightness=tightness, warps=warps, iterations=iterations, median=median)
+
+
+METHODS = {"fast": dis, "accurate": tvl1, "lk": lucas_kanade}
 
 
 def dense(image0: np.ndarray, image1: np.ndarray, *, method: str = "fast", **options: object) -> np.ndarray:
@@ -115,9 +164,9 @@ def dense(image0: np.ndarray, image1: np.ndarray, *, method: str = "fast", **opt
     Parameters
     ----------
     image0, image1 : ndarray, shape (H, W) or (H, W, 3)
-    method : {"fast", "lk"}
-        "fast": :func:`dis` (dense inverse search, the detector's default); "lk":
-        :func:`lucas_kanade`.
+    method : {"fast", "accurate", "lk"}
+        "fast": :func:`dis` (dense inverse search, the detector's default); "accurate":
+        :func:`tvl1`; "lk": :func:`lucas_kanade`.
     **options
         Keyword options of the chosen method.
 
