@@ -73,6 +73,8 @@ def dense_table() -> tuple[str, str]:
             timing = measure(lambda: method(g0, g1), name=name, repeat=repeat, warmup=0 if repeat == 1 else 1)
             results[name] = (endpoint_error(flow, truth, mask=valid), timing.median_ms)
             rows.append([pair_name, name, f"{results[name][0]:.3f}", timing.median_ms])
+        if pair_name.startswith("synthetic"):
+            continue  # the criteria are on the three real pairs; the synthetic rows are for reference
         ours, peer = results["kinetrack fast (DIS)"], results["cv2 DIS FAST"]
         verdict.append(
             f"- {pair_name}: fast EPE {ours[0]:.3f} vs 1.1 x DIS FAST {1.1 * peer[0]:.3f}, time {ours[1] / peer[1]:.2f} x DIS FAST (<= 4): "
