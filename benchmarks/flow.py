@@ -7,7 +7,6 @@ median time of 5 runs after a warm-up, one thread.
 
 from __future__ import annotations
 
-import time
 
 import cv2
 import numpy as np

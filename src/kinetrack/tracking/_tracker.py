@@ -211,7 +211,6 @@ class MultiObjectTracker:
             Every live track, with its state; confirmed ones are what a tracker reports.
         """
         boxes, _ = self._check(boxes, scores)
-        config = self.config
         self.frame_count += 1
         # predict (SORT: an area that would go negative stops shrinking)
         shrinking = self._x[:, 2] + self._x[:, 6] <= 0
