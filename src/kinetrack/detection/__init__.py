@@ -1,10 +1,13 @@
 """Moving-object detection with minimum delay (``docs/REFERENCE.md`` sec. 5).
 
-So far: quickest change detection on scalar streams (:mod:`kinetrack.detection` exposes
-CUSUM, Shiryaev-Roberts, a window-limited GLR, the mean-change F-statistic, and threshold
-calibration). The minimum-delay detector on motion residuals is built on them.
+Quickest change detection on scalar streams (CUSUM, Shiryaev-Roberts, a window-limited GLR,
+the mean-change F-statistic, threshold calibration), the background motion from dense flow,
+and :class:`MinimumDelayDetector`, which accumulates the residual of the background-only model
+per scene point and declares regions whose log-likelihood ratio reaches the threshold.
 """
 
+from kinetrack.detection._background import BackgroundMotion, estimate_background
+from kinetrack.detection._detector import Declaration, DetectorConfig, DetectorState, MinimumDelayDetector
 from kinetrack.detection._quickest import (
     Cusum,
     MeanChange,
@@ -15,4 +18,18 @@ from kinetrack.detection._quickest import (
     mean_change_f,
 )
 
-__all__ = ["Cusum", "MeanChange", "MeanShiftGLR", "ShiryaevRoberts", "calibrate_threshold", "cusum_threshold", "mean_change_f"]
+__all__ = [
+    "BackgroundMotion",
+    "Cusum",
+    "Declaration",
+    "DetectorConfig",
+    "DetectorState",
+    "MeanChange",
+    "MeanShiftGLR",
+    "MinimumDelayDetector",
+    "ShiryaevRoberts",
+    "calibrate_threshold",
+    "cusum_threshold",
+    "estimate_background",
+    "mean_change_f",
+]

@@ -1,0 +1,217 @@
+"""The minimum-delay moving-object detector (after Lao & Sundaramoorthi, CVPR 2017;
+REFERENCE.md sec. 5).
+
+Per frame: dense flow; the background homography; the residual of the background-only model
+(the flow that the camera's motion does not explain, robustly normalised by its own spread);
+per-pixel evidence accumulated CUSUM-style along the composed background warps, so that each
+scene point keeps its own evidence and the run's start estimates its change time; candidate
+regions as connected components of positive evidence; a region's log-likelihood ratio is the
+sum of its pixels' evidence; an object is declared when it reaches the threshold b. Declared
+objects are followed (their masks carried by the warps) so they are declared once.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from kinetrack.detection._background import BackgroundMotion, estimate_background
+from kinetrack.flow import dense
+from kinetrack.image import check_image, to_gray
+
+__all__ = ["Declaration", "DetectorConfig", "DetectorState", "MinimumDelayDetector"]
+
+BORDER_MARGIN_PX = 16  # full-resolution px along the border where residuals are not trusted
+
+
+@dataclass(frozen=True, kw_only=True)
+class DetectorConfig:
+    """Settings of :class:`MinimumDelayDetector`.
+
+    Parameters
+    ----------
+    threshold : float
+        b: a region is declared when the sum of its pixels' log-likelihood ratios reaches it.
+        Larger: fewer false alarms, longer delay.
+    drift : float
+        kappa, subtracted from each pixel's normalised squared residual every frame; the
+        residual of a background pixel (chi-square with 2 degrees of freedom, mean 2) must
+        fall below it on average for its evidence to stay near 0.
+    saturation : float
+        beta, the largest normalised squared residual a pixel contributes per frame
+        (rho(y) = min(y^2, beta), robust to flow outliers).
+    min_area : int
+        Regions smaller than this (px) are not candidates.
+    flow_method : str
+        Method of :func:`kinetrack.flow.dense`.
+    downscale : int
+        Work at 1/downscale of the resolution (flow, residuals, evidence).
+    min_sigma : float
+        Floor of the residual's noise scale, px at the working resolution: dense flow is not
+        more accurate than this, so smaller residuals are noise however still the frame is.
+    """
+
+    threshold: float = 2500.0
+    drift: float = 4.0
+    saturation: float = 50.0
+    min_area: int = 30
+    flow_method: str = "fast"
+    downscale: int = 1
+    min_sigma: float = 0.3
+
+    def __post_init__(self) -> None:
+        for name in ("threshold", "drift", "saturation", "min_sigma"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be positive; got {getattr(self, name)!r}")
+        if not (isinstance(self.min_area, int) and self.min_area >= 1):
+            raise ValueError(f"min_area must be a positive int; got {self.min_area!r}")
+        if not (isinstance(self.downscale, int) and self.downscale >= 1):
+            raise ValueError(f"downscale must be a positive int; got {self.downscale!r}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Declaration:
+    """A moving object declared by the detector.
+
+    Attributes
+    ----------
+    frame : int
+        Declaration frame: the evidence up to this frame (flow into it included) reached the
+        threshold; the mask and box are in this frame.
+    change_frame : int
+        Estimated frame at which the object started to move.
+    box : ndarray, shape (4,)
+        ``(x, y, w, h)`` in full-resolution pixels.
+    mask : ndarray, shape (H, W), bool
+        Full resolution.
+    log_likelihood_ratio : float
+        The region's log Lambda at declaration.
+    """
+
+    frame: int
+    change_frame: int
+    box: np.ndarray
+    mask: np.ndarray
+    log_likelihood_ratio: float
+
+
+@dataclass(frozen=True, kw_only=True)
+class DetectorState:
+    """What :meth:`MinimumDelayDetector.update` reports after a frame.
+
+    Attributes
+    ----------
+    frame : int
+        Index of the frame just given.
+    background : BackgroundMotion or None
+        From the previous frame to this one (None for the first frame).
+    candidates : int
+        Candidate regions.
+    max_log_likelihood_ratio : float
+        Largest candidate log Lambda (0 when none).
+    declarations : list of Declaration
+        Objects declared at this frame.
+    """
+
+    frame: int
+    background: BackgroundMotion | None
+    candidates: int
+    max_log_likelihood_ratio: float
+    declarations: list[Declaration] = field(default_factory=list)
+
+
+class MinimumDelayDetector:
+    """Declare each independently moving object as soon as the evidence reaches the threshold.
+
+    Streaming: ``update(frame)`` per frame; memory holds the previous frame, the evidence map,
+    its run-start map and the declared objects' masks, whatever the video's length.
+
+    Parameters
+    ----------
+    config : DetectorConfig, optional
+    """
+
+    def __init__(self, config: DetectorConfig | None = None) -> None:
+        self.config = DetectorConfig() if config is None else config
+        self._frame = -1
+        self._previous: np.ndarray | None = None
+        self._evidence: np.ndarray | None = None
+        self._start: np.ndarray | None = None
+        self._declared: np.ndarray | None = None  # mask of already declared objects
+        self._full_size: tuple[int, int] | None = None
+
+    def _prepare(self, frame: np.ndarray) -> np.ndarray:
+        gray = to_gray(check_image(frame, "frame"))
+        if self._full_size is None:
+            self._full_size = (gray.shape[1], gray.shape[0])
+        elif (gray.shape[1], gray.shape[0]) != self._full_size:
+            raise ValueError(f"frame must be {self._full_size[0]}x{self._full_size[1]} like the first; got {gray.shape[1]}x{gray.shape[0]}")
+        d = self.config.downscale
+        if d > 1:
+            gray = cv2.resize(gray, (gray.shape[1] // d, gray.shape[0] // d), interpolation=cv2.INTER_AREA)
+        return gray
+
+    def update(self, frame: np.ndarray) -> DetectorState:
+        """Process the next frame."""
+        gray = self._prepare(frame)
+        self._frame += 1
+        if self._previous is None:
+            self._previous = gray
+            self._evidence = np.zeros(gray.shape, np.float32)
+            self._start = np.zeros(gray.shape, np.int32)
+            self._declared = np.zeros(gray.shape, bool)
+            return DetectorState(frame=self._frame, background=None, candidates=0, max_log_likelihood_ratio=0.0)
+        config = self.config
+        flow = dense(self._previous, gray, method=config.flow_method)
+        background = estimate_background(self._previous, flow)
+        h, w = gray.shape
+        xs, ys = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
+        points = np.stack([xs, ys], axis=-1).reshape(-1, 1, 2)
+        predicted = cv2.perspectiveTransform(points, background.H).reshape(h, w, 2) - np.stack([xs, ys], axis=-1)
+        residual = np.linalg.norm(flow - predicted, axis=2)
+        # robust noise scale of the background-only residual (median of a Rayleigh = 1.1774 sigma)
+        sigma = max(float(np.median(residual)) / 1.1774, config.min_sigma)
+        normalised = np.minimum((residual / sigma) ** 2, config.saturation)
+        # near the border, flow patches see past the image and points enter or leave the view
+        m = BORDER_MARGIN_PX // config.downscale
+        normalised[:m], normalised[-m:], normalised[:, :m], normalised[:, -m:] = 0, 0, 0, 0
+        # carry the evidence of frame t-1 into frame t along the background warp (inverse map)
+        carried = cv2.warpPerspective(self._evidence, background.H, (w, h), flags=cv2.INTER_LINEAR)
+        start = cv2.warpPerspective(self._start.astype(np.float32), background.H, (w, h), flags=cv2.INTER_NEAREST).astype(np.int32)
+        declared = cv2.warpPerspective(self._declared.astype(np.uint8), background.H, (w, h), flags=cv2.INTER_NEAREST).astype(bool)
+        # the residual of flow t-1 -> t lives in frame t-1's pixels: move it to frame t too
+        normalised_t = cv2.warpPerspective(normalised.astype(np.float32), background.H, (w, h), flags=cv2.INTER_LINEAR, borderValue=0)
+        seen = cv2.warpPerspective(np.ones((h, w), np.uint8), background.H, (w, h), flags=cv2.INTER_NEAREST, borderValue=0)
+        seen = cv2.erode(seen, np.ones((2 * m + 1, 2 * m + 1), np.uint8)).astype(bool)  # pixels also seen, well inside, in t-1
+        evidence = carried + normalised_t - config.drift  # CUSUM: W = max(0, W + llr)
+        evidence[~seen] = 0.0
+        restart = evidence <= 0
+        evidence[restart] = 0.0
+        start[restart] = self._frame
+        self._evidence, self._start = evidence, start
+        self._declared = declared & (evidence > 0)  # forget declared pixels whose evidence ended
+        self._previous = gray
+        count, labels, stats, _ = cv2.connectedComponentsWithStats((evidence > 0).astype(np.uint8), connectivity=8)
+        declarations = []
+        best = 0.0
+        candidates = 0
+        d = config.downscale
+        for label in range(1, count):
+            if stats[label, cv2.CC_STAT_AREA] < config.min_area:
+                continue
+            region = labels == label
+            if (declared & region).any():
+                self._declared |= region  # a declared object, followed as its evidence moves
+                continue
+            candidates += 1
+            score = float(evidence[region].sum())
+            best = max(best, score)
+            if score >= config.threshold:
+                x, y, bw, bh = (int(v) for v in stats[label, :4])
+                full = cv2.resize(region.astype(np.uint8), self._full_size, interpolation=cv2.INTER_NEAREST).astype(bool)
+                change = int(np.median(start[region]))
+                declarations.append(Declaration(frame=self._frame, change_frame=change, box=np.array([x * d, y * d, bw * d, bh * d], float), mask=full, log_likelihood_ratio=score))
+                self._declared |= region
+        return DetectorState(frame=self._frame, background=background, candidates=candidates, max_log_likelihood_ratio=best, declarations=declarations)

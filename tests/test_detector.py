@@ -1,0 +1,69 @@
+"""The minimum-delay detector on synthetic scenes with known motion onsets."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from kinetrack.detection import DetectorConfig, MinimumDelayDetector, estimate_background
+from kinetrack.evaluation import iou_matrix
+from kinetrack.flow import dense
+from kinetrack.image import to_gray
+from kinetrack.synth import SceneConfig, render
+
+
+def test_background_homography_matches_the_camera():
+    video = render(SceneConfig(camera="orbit", n_frames=6, n_objects=0, noise=1.0, rng=1))
+    truth = video.truth.homographies[5] @ np.linalg.inv(video.truth.homographies[4])
+    gray = to_gray(video.frames[4])
+    motion = estimate_background(gray, dense(video.frames[4], video.frames[5]))
+    assert motion.ok and motion.inlier_ratio > 0.8
+    corners = np.array([[0, 0, 1], [639, 0, 1], [639, 479, 1], [0, 479, 1.0]]).T
+    a, b = motion.H @ corners, truth @ corners
+    assert np.abs(a[:2] / a[2] - b[:2] / b[2]).max() < 0.5
+
+
+def test_objects_are_declared_soon_after_they_start_and_still_ones_never():
+    video = render(SceneConfig(camera="static", n_frames=40, n_objects=3, start_frames=(15, 39, 39), rng=2))
+    detector = MinimumDelayDetector()
+    declarations = []
+    for frame in video.frames:
+        declarations += detector.update(frame).declarations
+    assert len(declarations) == 1
+    (declared,) = declarations
+    assert 15 < declared.frame <= 18  # the first moving flow is 15 -> 16
+    assert abs(declared.change_frame - 15) <= 1
+    overlap = iou_matrix(declared.box[None], video.truth.boxes[declared.frame, :1])[0, 0]
+    assert overlap >= 0.5
+    assert declared.mask.shape == (480, 640) and declared.mask.any()
+
+
+def test_a_moving_camera_over_a_static_scene_declares_nothing():
+    video = render(SceneConfig(camera="shake", n_frames=300, n_objects=3, start_frames=(299, 299, 299), rng=4))
+    detector = MinimumDelayDetector()
+    peak = 0.0
+    for frame in video.frames:
+        state = detector.update(frame)
+        assert not state.declarations, f"false declaration at frame {state.frame}"
+        peak = max(peak, state.max_log_likelihood_ratio)
+    assert peak < detector.config.threshold  # recorded 2026-12: 2021 against b = 2500
+
+
+def test_memory_does_not_grow_with_the_video():
+    video = render(SceneConfig(size=(160, 120), camera="pan", n_frames=30, n_objects=1, rng=3))
+    detector = MinimumDelayDetector()
+    sizes = []
+    for t, frame in enumerate(video.frames):
+        detector.update(frame)
+        if t in (5, 29):
+            sizes.append(sum(a.nbytes for a in (detector._previous, detector._evidence, detector._start, detector._declared)))
+    assert sizes[0] == sizes[1]
+
+
+def test_bad_input():
+    detector = MinimumDelayDetector()
+    detector.update(np.zeros((48, 64), np.uint8))
+    with pytest.raises(ValueError, match="frame must be 64x48 like the first"):
+        detector.update(np.zeros((40, 64), np.uint8))
+    with pytest.raises(ValueError, match="threshold must be positive"):
+        DetectorConfig(threshold=0)
