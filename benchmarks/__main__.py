@@ -7,7 +7,7 @@ import sys
 
 from benchmarks._harness import record
 
-ALL = ("synth", "flow", "homography", "tracking", "meanshift")
+ALL = ("synth", "flow", "homography", "tracking", "meanshift", "detection")
 
 
 def main(argv: list[str]) -> int:
