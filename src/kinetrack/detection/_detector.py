@@ -209,8 +209,14 @@ class MinimumDelayDetector:
             score = float(evidence[region].sum())
             best = max(best, score)
             if score >= config.threshold:
-                x, y, bw, bh = (int(v) for v in stats[label, :4])
-                full = cv2.resize(region.astype(np.uint8), self._full_size, interpolation=cv2.INTER_NEAREST).astype(bool)
+                # the evidence region also holds the trail of scene points the object crossed;
+                # where it is now is where the residual of this frame is high
+                current = region & (normalised_t > config.drift)
+                if current.sum() < config.min_area:
+                    current = region
+                ys_, xs_ = np.nonzero(current)
+                x, y, bw, bh = int(xs_.min()), int(ys_.min()), int(xs_.max() - xs_.min() + 1), int(ys_.max() - ys_.min() + 1)
+                full = cv2.resize(current.astype(np.uint8), self._full_size, interpolation=cv2.INTER_NEAREST).astype(bool)
                 change = int(np.median(start[region]))
                 declarations.append(Declaration(frame=self._frame, change_frame=change, box=np.array([x * d, y * d, bw * d, bh * d], float), mask=full, log_likelihood_ratio=score))
                 self._declared |= region
