@@ -23,7 +23,9 @@ from kinetrack.image import check_image, to_gray
 
 __all__ = ["Declaration", "DetectorConfig", "DetectorState", "MinimumDelayDetector"]
 
-BORDER_MARGIN_PX = 16  # full-resolution px along the border where residuals are not trusted
+BORDER_MARGIN_PX = 16
+FOLLOW_GROWTH_PX = 3  # a followed object's mask may grow this much per frame
+ADJACENT_FRACTION = 0.5  # a region more than this much touching a declared object is its fringe  # full-resolution px along the border where residuals are not trusted
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -139,7 +141,8 @@ class MinimumDelayDetector:
         self._previous: np.ndarray | None = None
         self._evidence: np.ndarray | None = None
         self._start: np.ndarray | None = None
-        self._declared: np.ndarray | None = None  # mask of already declared objects
+        self._declared: np.ndarray | None = None  # union of the declared objects' masks
+        self._objects: list[np.ndarray] = []  # each declared object's mask, followed
         self._full_size: tuple[int, int] | None = None
 
     def _prepare(self, frame: np.ndarray) -> np.ndarray:
@@ -180,7 +183,6 @@ class MinimumDelayDetector:
         # carry the evidence of frame t-1 into frame t along the background warp (inverse map)
         carried = cv2.warpPerspective(self._evidence, background.H, (w, h), flags=cv2.INTER_LINEAR)
         start = cv2.warpPerspective(self._start.astype(np.float32), background.H, (w, h), flags=cv2.INTER_NEAREST).astype(np.int32)
-        declared = cv2.warpPerspective(self._declared.astype(np.uint8), background.H, (w, h), flags=cv2.INTER_NEAREST).astype(bool)
         # the residual of flow t-1 -> t lives in frame t-1's pixels: move it to frame t too
         normalised_t = cv2.warpPerspective(normalised.astype(np.float32), background.H, (w, h), flags=cv2.INTER_LINEAR, borderValue=0)
         seen = cv2.warpPerspective(np.ones((h, w), np.uint8), background.H, (w, h), flags=cv2.INTER_NEAREST, borderValue=0)
@@ -191,9 +193,24 @@ class MinimumDelayDetector:
         evidence[restart] = 0.0
         start[restart] = self._frame
         self._evidence, self._start = evidence, start
-        self._declared = declared & (evidence > 0)  # forget declared pixels whose evidence ended
+        # follow each declared object by the median flow of its pixels; its evidence is not a
+        # new candidate (an object next to it still is)
+        followed = []
+        grow = np.ones((2 * FOLLOW_GROWTH_PX + 1, 2 * FOLLOW_GROWTH_PX + 1), np.uint8)
+        for mask in self._objects:
+            shift = np.median(flow[mask], axis=0) if mask.any() else np.zeros(2)
+            moved = cv2.warpAffine(mask.astype(np.uint8), np.array([[1, 0, shift[0]], [0, 1, shift[1]]], np.float32), (w, h), flags=cv2.INTER_NEAREST)
+            moved = cv2.dilate(moved, grow).astype(bool) & (normalised_t > config.drift)
+            if moved.sum() >= config.min_area:
+                followed.append(moved)
+        self._objects = followed
+        declared = np.zeros((h, w), bool)
+        for mask in followed:
+            declared |= mask
+        self._declared = declared
+        evidence[declared] = 0.0  # a declared object's pixels are explained: no new evidence
         self._previous = gray
-        count, labels, stats, _ = cv2.connectedComponentsWithStats((evidence > 0).astype(np.uint8), connectivity=8)
+        count, labels, stats, _ = cv2.connectedComponentsWithStats(((evidence > 0) & ~declared).astype(np.uint8), connectivity=8)
         declarations = []
         best = 0.0
         candidates = 0
@@ -202,9 +219,8 @@ class MinimumDelayDetector:
             if stats[label, cv2.CC_STAT_AREA] < config.min_area:
                 continue
             region = labels == label
-            if (declared & region).any():
-                self._declared |= region  # a declared object, followed as its evidence moves
-                continue
+            if (cv2.dilate(region.astype(np.uint8), grow).astype(bool) & declared).sum() > ADJACENT_FRACTION * region.sum():
+                continue  # a fringe of a declared object's evidence
             candidates += 1
             score = float(evidence[region].sum())
             best = max(best, score)
@@ -219,5 +235,7 @@ class MinimumDelayDetector:
                 full = cv2.resize(current.astype(np.uint8), self._full_size, interpolation=cv2.INTER_NEAREST).astype(bool)
                 change = int(np.median(start[region]))
                 declarations.append(Declaration(frame=self._frame, change_frame=change, box=np.array([x * d, y * d, bw * d, bh * d], float), mask=full, log_likelihood_ratio=score))
-                self._declared |= region
+                self._objects.append(current)
+                self._declared |= current
+                evidence[region] = 0.0  # the evidence is spent on this declaration, trail included
         return DetectorState(frame=self._frame, background=background, candidates=candidates, max_log_likelihood_ratio=best, declarations=declarations)
