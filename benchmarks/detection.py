@@ -14,7 +14,7 @@ import numpy as np
 
 from benchmarks._harness import markdown_table, threads
 from kinetrack.detection import MinimumDelayDetector
-from kinetrack.evaluation import iou_matrix
+from kinetrack.evaluation import detection_metrics
 from kinetrack.synth import SceneConfig, render
 
 CAMERAS = ("static", "pan", "shake", "zoom")
@@ -25,39 +25,28 @@ STARTS = (10, 25, N_FRAMES - 1)
 
 def run() -> str:
     rows = []
-    totals = {"objects": 0, "declared": 0, "false": 0, "delays": [], "still_declared": 0}
+    delays, detected, correct, false = [], [], 0, 0
     with threads(1):
         for camera in CAMERAS:
             for seed in SEEDS:
                 video = render(SceneConfig(camera=camera, n_frames=N_FRAMES, n_objects=3, start_frames=STARTS, rng=seed))
-                truth = video.truth
                 detector = MinimumDelayDetector()
-                found: dict[int, int] = {}
-                false = 0
+                frames, boxes = [], []
                 start = time.perf_counter()
-                for t, frame in enumerate(video.frames):
+                for frame in video.frames:
                     for declaration in detector.update(frame).declarations:
-                        overlap = iou_matrix(declaration.box[None], np.nan_to_num(truth.boxes[t]))[0]
-                        k = int(np.argmax(overlap))
-                        if overlap[k] >= 0.5 and k not in found:
-                            found[k] = t
-                        else:
-                            false += 1
+                        frames.append(declaration.frame)
+                        boxes.append(declaration.box)
                 fps = N_FRAMES / (time.perf_counter() - start)
-                moving = [k for k in range(3) if truth.start_frames[k] < N_FRAMES - 1]
-                delays = [found[k] - truth.start_frames[k] if k in found else N_FRAMES - truth.start_frames[k] for k in moving]
-                still = sum(1 for k in range(3) if k not in moving and k in found)
-                totals["objects"] += len(moving)
-                totals["declared"] += sum(k in found for k in moving)
-                totals["false"] += false + still
-                totals["still_declared"] += still
-                totals["delays"] += delays
-                rows.append([camera, seed, f"{sum(k in found for k in moving)}/{len(moving)}", " ".join(map(str, delays)), false, still, fps])
-    correct = totals["declared"]
-    far = totals["false"] / max(correct + totals["false"], 1)
+                m = detection_metrics(np.array(frames), np.array(boxes).reshape(-1, 4), video.truth.boxes, video.truth.onsets)
+                moving = np.isfinite(m.delays)
+                delays += m.delays[moving].tolist()
+                detected += m.detected[moving].tolist()
+                correct, false = correct + m.correct, false + m.false_alarms
+                rows.append([camera, seed, f"{m.detected[moving].sum()}/{moving.sum()}", " ".join(str(int(d)) for d in m.delays[moving]), m.false_alarms, fps])
     summary = (
-        f"Declared {correct}/{totals['objects']} moving objects, mean delay {np.mean(totals['delays']):.1f} frames, "
-        f"FAR = #FA / (#correct + #FA) = {far:.2f}; never-moving objects declared: {totals['still_declared']}."
+        f"Declared {sum(detected)}/{len(detected)} moving objects, mean delay {np.mean(delays):.1f} frames (a miss costs its remaining frames), "
+        f"FAR = #FA / (#correct + #FA) = {false / max(correct + false, 1):.2f}."
     )
-    table = markdown_table(["camera", "seed", "declared", "delays (frames)", "false alarms", "still objects declared", "frames/s"], rows)
+    table = markdown_table(["camera", "seed", "declared", "delays (frames)", "false alarms (incl. never-moving objects)", "frames/s"], rows)
     return f"Default threshold b = 2500, 640x480, one thread.\n\n{table}\n\n{summary}"

@@ -67,3 +67,19 @@ def test_bad_input():
         detector.update(np.zeros((40, 64), np.uint8))
     with pytest.raises(ValueError, match="threshold must be positive"):
         DetectorConfig(threshold=0)
+
+
+def test_detection_metrics_protocol():
+    from kinetrack.evaluation import detection_metrics
+
+    truth = np.tile(np.array([[[0.0, 0, 10, 10], [50, 50, 10, 10]]]), (30, 1, 1))
+    onsets = np.array([5, 29])  # the second object never moves
+    frames = np.array([3, 8, 9, 12])
+    boxes = np.array([[0, 0, 10, 10], [0, 0, 10, 10], [0, 0, 10, 10], [50, 50, 10, 10.0]])
+    m = detection_metrics(frames, boxes, truth, onsets)
+    # frame 3: before the onset (false alarm); 8: correct, delay 3; 9: a second declaration (false
+    # alarm); 12: the never-moving object (false alarm)
+    assert m.correct == 1 and m.false_alarms == 3 and m.delays[0] == 3 and np.isnan(m.delays[1])
+    assert m.far == pytest.approx(0.75) and m.detection_rate == 1.0
+    missed = detection_metrics(np.zeros(0), np.zeros((0, 4)), truth, onsets)
+    assert missed.delays[0] == 25 and missed.detection_rate == 0.0  # a miss costs its visible frames

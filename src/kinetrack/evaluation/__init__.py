@@ -2,7 +2,8 @@
 identity measures). Formats and metrics only; no algorithm lives here."""
 
 from kinetrack.evaluation._boxes import box_iou, iou_matrix
+from kinetrack.evaluation._detection import DetectionMetrics, detection_metrics
 from kinetrack.evaluation._mot import MotMetrics, mot_metrics
 from kinetrack.evaluation._sot import SotMetrics, sot_metrics
 
-__all__ = ["MotMetrics", "SotMetrics", "box_iou", "iou_matrix", "mot_metrics", "sot_metrics"]
+__all__ = ["DetectionMetrics", "MotMetrics", "SotMetrics", "box_iou", "detection_metrics", "iou_matrix", "mot_metrics", "sot_metrics"]
