@@ -63,7 +63,28 @@ class _Detector:
         raise NotImplementedError
 
 
-class Cusum(_Detector):
+class _KnownShift(_Detector):
+    """A detector of a known shift of a Gaussian mean from mu0 to mu1."""
+
+    def __init__(self, *, mu0: float, mu1: float, sigma: float, threshold: float) -> None:
+        if mu0 == mu1:
+            raise ValueError("mu0 and mu1 must differ: the change must change the mean")
+        self.mu0, self.mu1 = float(mu0), float(mu1)
+        self.sigma = _check_positive("sigma", sigma)
+        self.threshold = _check_positive("threshold", threshold)
+        super().__init__()
+
+    @property
+    def kl(self) -> float:
+        """Kullback-Leibler divergence of the post- from the pre-change density per sample."""
+        return (self.mu1 - self.mu0) ** 2 / (2 * self.sigma**2)
+
+    def _llr(self, x: float) -> float:
+        """``log L(x) = (mu1 - mu0) / sigma^2 (x - (mu0 + mu1) / 2)``."""
+        return (self.mu1 - self.mu0) / self.sigma**2 * (x - 0.5 * (self.mu0 + self.mu1))
+
+
+class Cusum(_KnownShift):
     """Page's CUSUM for a known pre- and post-change Gaussian mean.
 
     ``W_n = max(0, W_{n-1} + log L(x_n))`` with the log-likelihood ratio
@@ -90,26 +111,13 @@ class Cusum(_Detector):
     50
     """
 
-    def __init__(self, *, mu0: float, mu1: float, sigma: float, threshold: float) -> None:
-        if mu0 == mu1:
-            raise ValueError("mu0 and mu1 must differ: the change must change the mean")
-        self.mu0, self.mu1 = float(mu0), float(mu1)
-        self.sigma = _check_positive("sigma", sigma)
-        self.threshold = _check_positive("threshold", threshold)
-        super().__init__()
-
     def reset(self) -> None:
         super().reset()
         self._start = 0
 
-    @property
-    def kl(self) -> float:
-        """Kullback-Leibler divergence of the post- from the pre-change density per sample."""
-        return (self.mu1 - self.mu0) ** 2 / (2 * self.sigma**2)
-
     def update(self, x: float) -> bool:
         x = self._finite(x)
-        step = (self.mu1 - self.mu0) / self.sigma**2 * (x - 0.5 * (self.mu0 + self.mu1))
+        step = self._llr(x)
         if self.statistic + step <= 0:
             self.statistic = 0.0
             self._start = self.n + 1  # the change, if any, starts after this sample
@@ -122,28 +130,18 @@ class Cusum(_Detector):
         return self.alarm_time is not None
 
 
-class ShiryaevRoberts(_Detector):
+class ShiryaevRoberts(_KnownShift):
     """Shiryaev-Roberts: ``R_n = (1 + R_{n-1}) L(x_n)``, alarm when ``log R_n >= threshold``
     (kept in log space). Its mean time to false alarm is about ``e^threshold`` (Pollak 1987:
     E_inf[T] = A / xi with xi <= 1 the overshoot constant, so e^b is a conservative estimate)."""
 
-    def __init__(self, *, mu0: float, mu1: float, sigma: float, threshold: float) -> None:
-        if mu0 == mu1:
-            raise ValueError("mu0 and mu1 must differ")
-        self.mu0, self.mu1 = float(mu0), float(mu1)
-        self.sigma = _check_positive("sigma", sigma)
-        self.threshold = _check_positive("threshold", threshold)
-        super().__init__()
-
     def reset(self) -> None:
         super().reset()
         self.statistic = -math.inf  # log R_0 = log 0
-        self._weights: list[float] = []
 
     def update(self, x: float) -> bool:
         x = self._finite(x)
-        llr = (self.mu1 - self.mu0) / self.sigma**2 * (x - 0.5 * (self.mu0 + self.mu1))
-        self.statistic = np.logaddexp(0.0, self.statistic) + llr  # log((1 + R) L)
+        self.statistic = float(np.logaddexp(0.0, self.statistic)) + self._llr(x)  # log((1 + R) L)
         self.n += 1
         if self.statistic >= self.threshold and self.alarm_time is None:
             self.alarm_time = self.n - 1
