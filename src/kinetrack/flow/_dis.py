@@ -223,14 +223,15 @@ def dis_flow(
     image0: np.ndarray,
     image1: np.ndarray,
     *,
-    finest_scale: int = 2,
-    patch_size: int = 8,
-    patch_stride: int = 4,
-    iterations: int = 16,
-    refine_iterations: int = 2,
-    smoothness: float = 0.1,
+    finest_scale: int,
+    patch_size: int,
+    patch_stride: int,
+    iterations: int,
+    refine_iterations: int,
+    smoothness: float,
 ) -> np.ndarray:
-    """Dense inverse search on gray float32 images in [0, 255] (see :func:`kinetrack.flow.dis`)."""
+    """Dense inverse search on gray float32 images in [0, 255]; the settings and their defaults
+    are documented once, in :func:`kinetrack.flow.dis`."""
     height, width = image0.shape
     coarsest = max(finest_scale, int(round(math.log2(max(width, height) / (4.0 * patch_size)))))
     pyramid0, pyramid1 = [image0], [image1]

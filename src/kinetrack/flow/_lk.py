@@ -31,7 +31,7 @@ def _gradients(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return cv2.Scharr(image, cv2.CV_32F, 1, 0) / 32.0, cv2.Scharr(image, cv2.CV_32F, 0, 1) / 32.0
 
 
-def lk_dense(image0: np.ndarray, image1: np.ndarray, *, radius: int = 7, levels: int = 4, iterations: int = 3) -> np.ndarray:
+def lk_dense(image0: np.ndarray, image1: np.ndarray, *, radius: int, levels: int, iterations: int) -> np.ndarray:
     """Dense pyramidal Lucas-Kanade on gray float32 images (see :func:`kinetrack.flow.lucas_kanade`)."""
     p0, p1 = _pyramid(image0, levels), _pyramid(image1, levels)
     flow = np.zeros(p0[-1].shape + (2,), np.float32)

@@ -76,13 +76,14 @@ def tvl1_flow(
     image0: np.ndarray,
     image1: np.ndarray,
     *,
-    attachment: float = 30.0,
-    tightness: float = 0.3,
-    warps: int = 5,
-    iterations: int = 20,
-    median: bool = True,
+    attachment: float,
+    tightness: float,
+    warps: int,
+    iterations: int,
+    median: bool,
 ) -> np.ndarray:
-    """TV-L1 on gray float32 images in [0, 1] (see :func:`kinetrack.flow.tvl1`)."""
+    """TV-L1 on gray float32 images in [0, 1]; the settings and their defaults are documented
+    once, in :func:`kinetrack.flow.tvl1`."""
     height, width = image0.shape
     p0, p1 = [image0.astype(np.float64)], [image1.astype(np.float64)]
     while min(p0[-1].shape) // 2 >= MIN_LEVEL_SIDE:
