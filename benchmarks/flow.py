@@ -16,7 +16,7 @@ from kinetrack.datasets import data_root, read_middlebury, read_sintel
 from kinetrack.flow import dis, endpoint_error, lucas_kanade, track_points, tvl1
 from kinetrack.synth import SceneConfig, render
 
-SLOW_REPEAT = 1  # scikit-image takes seconds per pair
+SLOW_REPEAT = 5  # scikit-image takes seconds per pair; the issue asks for >= 5 runs
 
 
 def _pairs():
@@ -69,7 +69,7 @@ def dense_table() -> tuple[str, str]:
         results = {}
         for name, (method, repeat) in methods.items():
             flow = method(g0, g1)
-            timing = measure(lambda: method(g0, g1), name=name, repeat=repeat, warmup=0 if repeat == 1 else 1)
+            timing = measure(lambda: method(g0, g1), name=name, repeat=repeat, warmup=0)  # the EPE run above warmed it up
             results[name] = (endpoint_error(flow, truth, mask=valid), timing.median_ms)
             rows.append([pair_name, name, f"{results[name][0]:.3f}", timing.median_ms])
         if pair_name.startswith("synthetic"):

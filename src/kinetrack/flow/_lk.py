@@ -182,9 +182,13 @@ def lk_sparse(image0: np.ndarray, image1: np.ndarray, points: np.ndarray, *, win
     d = np.zeros((n, 2))
     for level in range(len(p0) - 1, -1, -1):
         scale = 2.0**level
-        I0, I1 = p0[level].astype(np.float64), p1[level].astype(np.float64)
-        gx, gy = (g.astype(np.float64) for g in _gradients(p0[level]))
-        _track_level(I0, I1, gx, gy, points / scale, guess, half, iterations, epsilon, d, eigen, error)
+        # windows near the border: the images are reflected and the gradients are 0 outside, so
+        # pixels beyond the border add nothing to G or b (as OpenCV's pyramids with derivatives)
+        pad = half + 2
+        padded0 = cv2.copyMakeBorder(p0[level], pad, pad, pad, pad, cv2.BORDER_REFLECT_101)
+        padded1 = cv2.copyMakeBorder(p1[level], pad, pad, pad, pad, cv2.BORDER_REFLECT_101)
+        gx, gy = (cv2.copyMakeBorder(g, pad, pad, pad, pad, cv2.BORDER_CONSTANT, value=0).astype(np.float64) for g in _gradients(p0[level]))
+        _track_level(padded0.astype(np.float64), padded1.astype(np.float64), gx, gy, points / scale + pad, guess, half, iterations, epsilon, d, eigen, error)
         guess = guess + d
         if level:
             guess *= 2.0
