@@ -116,3 +116,18 @@ def test_flow_writes_a_flo_and_a_png(tmp_path):
     assert read_image(tmp_path / "f.png").shape == (120, 160, 3)
     missing = runner.invoke(app, ["flow", str(tmp_path / "nope.png"), str(tmp_path / "b.png"), "--out", str(tmp_path / "g.flo")])
     assert missing.exit_code == 1 and "image file not found" in missing.output
+
+
+def test_detect_writes_declarations_plot_and_overlay(tmp_path):
+    import json
+
+    from kinetrack.synth import SceneConfig, render, save
+
+    save(render(SceneConfig(size=(320, 240), n_frames=20, n_objects=2, start_frames=(5, 19), rng=2)), tmp_path / "scene", flow=False)
+    result = runner.invoke(app, ["-q", "detect", str(tmp_path / "scene" / "frames"), "--out", str(tmp_path / "det")])
+    assert result.exit_code == 0, result.output
+    report = json.loads((tmp_path / "det" / "declarations.json").read_text())
+    assert report["frames"] == 20 and len(report["declarations"]) == 1
+    assert 5 < report["declarations"][0]["frame"] <= 8
+    assert read_image(tmp_path / "det" / "statistics.png").shape[2] == 3
+    assert (tmp_path / "det" / "overlay.mp4").stat().st_size > 1000

@@ -83,3 +83,15 @@ def test_detection_metrics_protocol():
     assert m.far == pytest.approx(0.75) and m.detection_rate == 1.0
     missed = detection_metrics(np.zeros(0), np.zeros((0, 4)), truth, onsets)
     assert missed.delays[0] == 25 and missed.detection_rate == 0.0  # a miss costs its visible frames
+
+
+@pytest.mark.real_data
+def test_change_datasets_are_read(data_root):
+    from kinetrack.datasets import read_cdnet, read_davis
+
+    davis = read_davis(data_root / "change" / "davis2016" / "car-shadow")
+    assert len(davis.frames) == len(davis.labels) == 40 and davis.frames[0].shape == (480, 854, 3)
+    assert set(np.unique(davis.labels[0])) <= {0, 255} and (davis.labels[0] == 255).any()
+    cdnet = read_cdnet(data_root / "change" / "cdnet2014" / "highway")
+    assert len(cdnet.frames) == 1700 and cdnet.evaluated == (469, 1699)
+    assert cdnet.frames[0].shape == (240, 320, 3)

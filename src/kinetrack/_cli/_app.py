@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import itertools
 import os
 import re
 from collections.abc import Callable, Iterator
@@ -18,9 +19,10 @@ from rich.table import Table
 
 import kinetrack
 from kinetrack import flow, synth
+from kinetrack.detection import DetectorConfig, MinimumDelayDetector
 from kinetrack.datasets import read_mot, write_flo, write_mot
 from kinetrack.evaluation import mot_metrics
-from kinetrack.report import contact_sheet
+from kinetrack.report import DetectionRecorder, contact_sheet
 from kinetrack.tracking import TrackerConfig, track_records
 from kinetrack.video import open_video, read_image, write_image
 
@@ -193,6 +195,26 @@ def flow_command(
         write_image(png, flow.flow_to_color(field))
     magnitude = np.hypot(field[..., 0], field[..., 1])
     _console().print(f"{field.shape[1]}x{field.shape[0]} flow, median |flow| {np.median(magnitude):.2f} px, max {magnitude.max():.2f} px -> {out}")
+
+
+@app.command("detect")
+@_friendly_errors
+def detect_command(
+    source: Annotated[str, typer.Argument(help="Video file, image folder, glob pattern or camera index.")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Folder for declarations.json, statistics.png, overlay.mp4.")],
+    threshold: Annotated[float, typer.Option(help="b: the log-likelihood ratio that declares an object.")] = DetectorConfig.threshold,
+    max_frames: Annotated[int | None, typer.Option(help="Stop after this many frames.")] = None,
+) -> None:
+    """Declare moving objects with minimum delay (first version of the detector)."""
+    config = DetectorConfig(threshold=threshold)
+    detector = MinimumDelayDetector(config)
+    with open_video(int(source) if source.isdigit() else source) as video:
+        total = min(filter(None, (video.frame_count, max_frames)), default=0)
+        with _progress("detecting", total) as progress, DetectionRecorder(out, fps=video.fps, threshold=threshold) as recorder:
+            for frame in itertools.islice(video, max_frames):
+                recorder.add(frame.image, detector.update(frame.image))
+                progress(frame.index + 1, total)
+    _console().print(f"{len(recorder.declarations)} declarations in {len(recorder.statistics)} frames -> {out}")
 
 
 @app.command("track")

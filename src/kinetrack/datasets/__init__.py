@@ -5,6 +5,7 @@ frames in files, 0-based in memory), the CMP homography pairs, OTB sequences, an
 :func:`kinetrack.synth.save`.
 """
 
+from kinetrack.datasets._change import CDNET_LABELS, ChangeSequence, read_cdnet, read_davis
 from kinetrack.datasets._flo import read_flo, write_flo
 from kinetrack.datasets._flowsets import FlowPair, read_middlebury, read_sintel
 from kinetrack.datasets._homography import HOMOGRAPHY_PAIRS, HomographyPair, read_homography_pair
@@ -14,7 +15,9 @@ from kinetrack.datasets._root import DATA_ENV, data_path, data_root
 from kinetrack.datasets._synthetic import GroundTruth, RecordedScene, read_synthetic
 
 __all__ = [
+    "CDNET_LABELS",
     "DATA_ENV",
+    "ChangeSequence",
     "FlowPair",
     "HOMOGRAPHY_PAIRS",
     "GroundTruth",
@@ -24,6 +27,8 @@ __all__ = [
     "RecordedScene",
     "data_path",
     "data_root",
+    "read_cdnet",
+    "read_davis",
     "read_flo",
     "read_homography_pair",
     "read_middlebury",

@@ -239,3 +239,4 @@ class MinimumDelayDetector:
                 self._declared |= current
                 evidence[region] = 0.0  # the evidence is spent on this declaration, trail included
         return DetectorState(frame=self._frame, background=background, candidates=candidates, max_log_likelihood_ratio=best, declarations=declarations)
+

@@ -1,5 +1,7 @@
 """Pictures and pages for people: contact sheets now, the HTML run report later."""
 
 from kinetrack.report._contact import contact_sheet
+from kinetrack.report._detection import DetectionRecorder
+from kinetrack.report._plots import plot_statistics
 
-__all__ = ["contact_sheet"]
+__all__ = ["DetectionRecorder", "contact_sheet", "plot_statistics"]
