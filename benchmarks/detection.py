@@ -14,6 +14,7 @@ import numpy as np
 
 from benchmarks._harness import markdown_table, threads
 from kinetrack.detection import MinimumDelayDetector
+from kinetrack.datasets import data_root, read_davis
 from kinetrack.evaluation import detection_metrics
 from kinetrack.synth import SceneConfig, render
 
@@ -49,4 +50,31 @@ def run() -> str:
         f"FAR = #FA / (#correct + #FA) = {false / max(correct + false, 1):.2f}."
     )
     table = markdown_table(["camera", "seed", "declared", "delays (frames)", "false alarms (incl. never-moving objects)", "frames/s"], rows)
-    return f"Default threshold b = 2500, 640x480, one thread.\n\n{table}\n\n{summary}"
+    return f"Default threshold b = 2500, 640x480, one thread.\n\n{table}\n\n{summary}\n\n### DAVIS 2016 (moving camera, real 3-D scenes)\n\n{davis()}"
+
+
+def davis() -> str:
+    try:
+        root = data_root() / "change" / "davis2016"
+    except FileNotFoundError as error:
+        return f"(skipped: {error})"
+    rows = []
+    with threads(1):
+        for name in ("car-roundabout", "car-shadow"):
+            sequence = read_davis(root / name)
+            detector = MinimumDelayDetector()
+            frames, boxes, truth = [], [], []
+            start = time.perf_counter()
+            for t in range(len(sequence.frames)):
+                for declaration in detector.update(sequence.frames[t]).declarations:
+                    frames.append(t)
+                    boxes.append(declaration.box)
+                ys, xs = np.nonzero(sequence.labels[t] > 0)
+                truth.append([[xs.min(), ys.min(), xs.max() - xs.min() + 1, ys.max() - ys.min() + 1]] if len(xs) else [[np.nan] * 4])
+            fps = len(sequence.frames) / (time.perf_counter() - start)
+            m = detection_metrics(np.array(frames), np.array(boxes).reshape(-1, 4), np.array(truth, float), np.array([0]))
+            rows.append([name, len(sequence.frames), "yes" if m.detected[0] else "no", m.false_alarms, f"{m.far:.2f}", fps])
+    return markdown_table(["sequence", "frames", "object declared (IoU >= 0.5)", "false alarms", "FAR", "frames/s"], rows) + (
+        "\n\nThe planar background model does not explain parallax: static 3-D structure is declared. "
+        "The smooth residual background flow of the issue is not built yet."
+    )
