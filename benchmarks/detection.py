@@ -13,7 +13,7 @@ import time
 import numpy as np
 
 from benchmarks._harness import markdown_table, threads
-from kinetrack.detection import MinimumDelayDetector
+from kinetrack.detection import DetectorConfig, MinimumDelayDetector
 from kinetrack.datasets import data_root, read_davis
 from kinetrack.evaluation import detection_metrics
 from kinetrack.synth import SceneConfig, render
@@ -50,7 +50,38 @@ def run() -> str:
         f"FAR = #FA / (#correct + #FA) = {false / max(correct + false, 1):.2f}."
     )
     table = markdown_table(["camera", "seed", "declared", "delays (frames)", "false alarms (incl. never-moving objects)", "frames/s"], rows)
-    return f"Default threshold b = 2500, 640x480, one thread.\n\n{table}\n\n{summary}\n\n### DAVIS 2016 (moving camera, real 3-D scenes)\n\n{davis()}"
+    return (
+        f"Default threshold b = 2500, 640x480, one thread.\n\n{table}\n\n{summary}\n\n"
+        f"### Delay against FAR over thresholds (same suite)\n\n{sweep()}\n\n"
+        f"### DAVIS 2016 (moving camera, real 3-D scenes)\n\n{davis()}"
+    )
+
+
+SWEEP = (500.0, 1000.0, 2500.0, 5000.0, 10000.0, 20000.0)
+
+
+def sweep() -> str:
+    """Delay against FAR for the detector and its single-frame baseline, over thresholds."""
+    videos = [render(SceneConfig(camera=c, n_frames=N_FRAMES, n_objects=3, start_frames=STARTS, rng=s)) for c in CAMERAS for s in SEEDS]
+    rows = []
+    with threads(1):
+        for name, accumulate in (("minimum-delay (accumulated)", True), ("single-frame baseline", False)):
+            for b in SWEEP:
+                delays, detected, correct, false = [], [], 0, 0
+                for video in videos:
+                    detector = MinimumDelayDetector(DetectorConfig(threshold=b, accumulate=accumulate))
+                    frames, boxes = [], []
+                    for frame in video.frames:
+                        for declaration in detector.update(frame).declarations:
+                            frames.append(declaration.frame)
+                            boxes.append(declaration.box)
+                    m = detection_metrics(np.array(frames), np.array(boxes).reshape(-1, 4), video.truth.boxes, video.truth.onsets)
+                    moving = np.isfinite(m.delays)
+                    delays += m.delays[moving].tolist()
+                    detected += m.detected[moving].tolist()
+                    correct, false = correct + m.correct, false + m.false_alarms
+                rows.append([name, b, f"{false / max(correct + false, 1):.2f}", f"{np.mean(detected):.2f}", f"{np.mean(delays):.1f}"])
+    return markdown_table(["detector", "threshold b", "FAR", "detection rate", "mean delay (frames)"], rows)
 
 
 def davis() -> str:

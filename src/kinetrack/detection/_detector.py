@@ -53,6 +53,9 @@ class DetectorConfig:
     min_sigma : float
         Floor of the residual's noise scale, px at the working resolution: dense flow is not
         more accurate than this, so smaller residuals are noise however still the frame is.
+    accumulate : bool
+        Carry the evidence over frames (the method). False gives the single-frame residual
+        thresholding baseline with the same residual, regions and threshold.
     """
 
     threshold: float = 2500.0
@@ -62,6 +65,7 @@ class DetectorConfig:
     flow_method: str = "fast"
     downscale: int = 1
     min_sigma: float = 0.3
+    accumulate: bool = True
 
     def __post_init__(self) -> None:
         for name in ("threshold", "drift", "saturation", "min_sigma"):
@@ -187,6 +191,8 @@ class MinimumDelayDetector:
         normalised_t = cv2.warpPerspective(normalised.astype(np.float32), background.H, (w, h), flags=cv2.INTER_LINEAR, borderValue=0)
         seen = cv2.warpPerspective(np.ones((h, w), np.uint8), background.H, (w, h), flags=cv2.INTER_NEAREST, borderValue=0)
         seen = cv2.erode(seen, np.ones((2 * m + 1, 2 * m + 1), np.uint8)).astype(bool)  # pixels also seen, well inside, in t-1
+        if not config.accumulate:
+            carried = np.zeros_like(carried)  # the single-frame baseline: no memory
         evidence = carried + normalised_t - config.drift  # CUSUM: W = max(0, W + llr)
         evidence[~seen] = 0.0
         restart = evidence <= 0
