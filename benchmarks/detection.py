@@ -53,6 +53,7 @@ def run() -> str:
     return (
         f"Default threshold b = 2500, 640x480, one thread.\n\n{table}\n\n{summary}\n\n"
         f"### Delay against FAR over thresholds (same suite)\n\n{sweep()}\n\n"
+        f"### The same with small (24-40 px), slow (0.8-1.5 px/frame) objects and noise 3\n\n{sweep(**HARD)}\n\n"
         f"### DAVIS 2016 (moving camera, real 3-D scenes)\n\n{davis()}"
     )
 
@@ -60,9 +61,12 @@ def run() -> str:
 SWEEP = (500.0, 1000.0, 2500.0, 5000.0, 10000.0, 20000.0)
 
 
-def sweep() -> str:
+HARD = dict(object_size=(24.0, 40.0), object_speed=(0.8, 1.5), noise=3.0)  # small, slow, noisier
+
+
+def sweep(**scene) -> str:
     """Delay against FAR for the detector and its single-frame baseline, over thresholds."""
-    videos = [render(SceneConfig(camera=c, n_frames=N_FRAMES, n_objects=3, start_frames=STARTS, rng=s)) for c in CAMERAS for s in SEEDS]
+    videos = [render(SceneConfig(camera=c, n_frames=N_FRAMES, n_objects=3, start_frames=STARTS, rng=s, **scene)) for c in CAMERAS for s in SEEDS]
     rows = []
     with threads(1):
         for name, accumulate in (("minimum-delay (accumulated)", True), ("single-frame baseline", False)):
