@@ -196,7 +196,8 @@ class RansacOutcome:
     reason: str
 
 
-def _failure(n: int, iterations: int, reason: str) -> RansacOutcome:
+def failed_outcome(n: int, iterations: int, reason: str) -> RansacOutcome:
+    """The outcome of an estimation that found no model, for n correspondences."""
     return RansacOutcome(model=None, inliers=np.zeros(n, bool), residuals=np.full(n, np.inf), iterations=iterations, score=math.inf, ok=False, reason=reason)
 
 
@@ -258,7 +259,7 @@ def ransac(
         if scores.shape != (n,) or not np.isfinite(scores).all():
             raise ValueError(f"scores must be {n} finite values, one per correspondence; got shape {scores.shape}")
     if n < s:
-        return _failure(n, 0, f"needs at least {s} correspondences; got {n}")
+        return failed_outcome(n, 0, f"needs at least {s} correspondences; got {n}")
     rng = np.random.default_rng(rng)
     scorer = _Scorer(method, sigma, model.codimension)
     lo = method in ("lo-ransac", "magsac") if local_optimization is None else local_optimization
@@ -292,7 +293,7 @@ def ransac(
         if len(hypotheses) == 0:
             futile += count
             if futile >= DEGENERATE_GIVE_UP and best is None:
-                return _failure(n, iterations, f"no usable sample in {futile} tries: the points are degenerate (collinear or coincident)")
+                return failed_outcome(n, iterations, f"no usable sample in {futile} tries: the points are degenerate (collinear or coincident)")
             continue
         futile = 0
         residuals = model.residuals(hypotheses)
@@ -304,7 +305,7 @@ def ransac(
                 best, best_score, best_r2 = improve(best, best_score, best_r2)
             needed = sampler.trials_needed(best_r2 < scorer.t2, confidence)
     if best is None:
-        return _failure(n, iterations, "no usable sample: the points are degenerate (collinear or coincident)")
+        return failed_outcome(n, iterations, "no usable sample: the points are degenerate (collinear or coincident)")
     # final fit: IRLS (local optimisation), then least squares on the consensus set, re-selected
     # while it does not shrink. The set is taken wide (FINAL_ALPHA): cutting the inliers' noise
     # distribution at the 99 % quantile biases the fit towards itself (measured: 4 % larger

@@ -8,7 +8,7 @@ import numpy as np
 
 from kinetrack.geometry._checks import as_pair
 from kinetrack.geometry._models import AffineModel, FundamentalModel, HomographyModel
-from kinetrack.geometry._ransac import RansacOutcome, ransac
+from kinetrack.geometry._ransac import RansacOutcome, failed_outcome, ransac
 from kinetrack.geometry._refine import REFINE_ERRORS, refine_homography
 
 __all__ = ["AffineResult", "FundamentalResult", "HomographyResult", "RobustResult", "find_affine", "find_fundamental", "find_homography"]
@@ -73,13 +73,10 @@ def _common(outcome: RansacOutcome) -> dict[str, object]:
 
 
 def _fit(model_type: type, a: object, b: object, names: tuple[str, str], **settings: object) -> tuple[np.ndarray | None, RansacOutcome]:
-    """Validate the correspondences, run the engine, return (matrix in pixels or None, outcome).
-
-    With fewer correspondences than a sample the engine reports it without building a model.
-    """
+    """Validate the correspondences, run the engine, return (matrix in pixels or None, outcome)."""
     a, b = as_pair(a, b, minimum=0, names=names)
     if len(a) < model_type.sample_size:
-        return None, ransac(_TooFew(len(a), model_type.sample_size), method=settings["method"], sigma=settings["sigma"])
+        return None, failed_outcome(len(a), 0, f"needs at least {model_type.sample_size} correspondences; got {len(a)}")
     model = model_type(a, b)
     outcome = ransac(model, **settings)
     return (None if outcome.model is None else model.to_matrix(outcome.model)), outcome
@@ -182,17 +179,3 @@ def find_fundamental(
     """
     F, outcome = _fit(FundamentalModel, x1, x2, ("x1", "x2"), method=method, sigma=sigma, confidence=confidence, max_iterations=max_iterations, scores=scores, rng=rng)
     return FundamentalResult(F=F, **_common(outcome))
-
-
-class _TooFew:
-    """Stands in for a model when there are fewer points than a sample: the engine says so."""
-
-    codimension = 2
-
-    def __init__(self, n: int, s: int) -> None:
-        self.n_points, self.sample_size = n, s
-
-    def degenerate(self, samples: np.ndarray) -> np.ndarray:  # pragma: no cover - never sampled
-        raise AssertionError
-
-    fit_minimal = fit_weighted = residuals = degenerate
