@@ -11,27 +11,11 @@ from pathlib import Path
 import numpy as np
 
 from kinetrack.datasets._synthetic import _ImageFrames
-from kinetrack.video import read_image
 
 __all__ = ["CDNET_LABELS", "ChangeSequence", "read_cdnet", "read_davis"]
 
 CDNET_LABELS = {"static": 0, "shadow": 50, "outside_roi": 85, "unknown": 170, "moving": 255}
 """Grey levels of CDnet ground-truth images."""
-
-
-class _Masks(Sequence[np.ndarray]):
-    """Ground-truth label images read on access (one channel, uint8)."""
-
-    def __init__(self, paths: list[Path]) -> None:
-        self._paths = paths
-
-    def __len__(self) -> int:
-        return len(self._paths)
-
-    def __getitem__(self, index):  # type: ignore[override]
-        if isinstance(index, slice):
-            return [read_image(p, color=False) for p in self._paths[index]]
-        return read_image(self._paths[index], color=False)
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
@@ -67,7 +51,7 @@ def read_davis(folder: str | os.PathLike[str]) -> ChangeSequence:
     masks = _sorted_files(folder / "masks", (".png",))
     if len(frames) != len(masks) or not frames:
         raise ValueError(f"{folder}: {len(frames)} frames but {len(masks)} masks")
-    return ChangeSequence(name=folder.name, frames=_ImageFrames(frames), labels=_Masks(masks), evaluated=(0, len(frames) - 1))
+    return ChangeSequence(name=folder.name, frames=_ImageFrames(frames), labels=_ImageFrames(masks, color=False), evaluated=(0, len(frames) - 1))
 
 
 def read_cdnet(folder: str | os.PathLike[str]) -> ChangeSequence:
@@ -85,4 +69,4 @@ def read_cdnet(folder: str | os.PathLike[str]) -> ChangeSequence:
         if len(values) != 2:
             raise ValueError(f"{roi} must hold two frame numbers; got {roi.read_text()!r}")
         first, last = int(values[0]), int(values[1])
-    return ChangeSequence(name=folder.name, frames=_ImageFrames(frames), labels=_Masks(labels), evaluated=(first - 1, last - 1))
+    return ChangeSequence(name=folder.name, frames=_ImageFrames(frames), labels=_ImageFrames(labels, color=False), evaluated=(first - 1, last - 1))

@@ -170,10 +170,12 @@ class GroundTruth:
 
 
 class _ImageFrames(Sequence[np.ndarray]):
-    """Frames read from numbered files on access."""
+    """Images read from files on access: RGB frames, or one-channel label images with
+    ``color=False``."""
 
-    def __init__(self, paths: list[Path]) -> None:
+    def __init__(self, paths: list[Path], *, color: bool = True) -> None:
         self._paths = paths
+        self._color = color
 
     def __len__(self) -> int:
         return len(self._paths)
@@ -186,8 +188,8 @@ class _ImageFrames(Sequence[np.ndarray]):
 
     def __getitem__(self, index: int | slice) -> np.ndarray | list[np.ndarray]:
         if isinstance(index, slice):
-            return [read_image(p) for p in self._paths[index]]
-        return read_image(self._paths[index])
+            return [read_image(p, color=self._color) for p in self._paths[index]]
+        return read_image(self._paths[index], color=self._color)
 
 
 class _FolderDense:
