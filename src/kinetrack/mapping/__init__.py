@@ -1,0 +1,32 @@
+"""Continuous Gaussian-process maps (``docs/REFERENCE.md`` sec. 6)."""
+
+from kinetrack.mapping._covariance import (
+    Covariance,
+    Matern32,
+    Matern52,
+    Product,
+    Scaled,
+    SparseCovariance,
+    SquaredExponential,
+    Sum,
+)
+from kinetrack.mapping._gpc import GPClassifier
+from kinetrack.mapping._gpr import GPRegressor
+from kinetrack.mapping._sparse import SparseGP, fit_probit_squash, grid_inducing, probit_squash
+
+__all__ = [
+    "Covariance",
+    "GPClassifier",
+    "GPRegressor",
+    "Matern32",
+    "Matern52",
+    "Product",
+    "Scaled",
+    "SparseCovariance",
+    "SparseGP",
+    "SquaredExponential",
+    "Sum",
+    "fit_probit_squash",
+    "grid_inducing",
+    "probit_squash",
+]
