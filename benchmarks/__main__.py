@@ -7,7 +7,7 @@ import sys
 
 from benchmarks._harness import record
 
-ALL = ("synth", "flow", "homography", "tracking", "meanshift", "detection")
+ALL = ("synth", "flow", "homography", "tracking", "meanshift", "detection", "mapping")
 
 
 def main(argv: list[str]) -> int:

@@ -1,13 +1,14 @@
 """Standard formats and dataset readers; the data folder is named by ``KINETRACK_DATA``.
 
 Formats: Middlebury ``.flo`` flow files, MOTChallenge ``gt.txt``/``det.txt`` tables (1-based
-frames in files, 0-based in memory), the CMP homography pairs, OTB sequences, and the folders written by
+frames in files, 0-based in memory), the CMP homography pairs, OTB sequences, laser scans with poses (``.mat``), and the folders written by
 :func:`kinetrack.synth.save`.
 """
 
 from kinetrack.datasets._change import CDNET_LABELS, ChangeSequence, read_cdnet, read_davis
 from kinetrack.datasets._flo import read_flo, write_flo
 from kinetrack.datasets._flowsets import FlowPair, read_middlebury, read_sintel
+from kinetrack.datasets._laser import LaserScans, read_laser_scans
 from kinetrack.datasets._homography import HOMOGRAPHY_PAIRS, HomographyPair, read_homography_pair
 from kinetrack.datasets._mot import MotRecords, read_mot, write_mot
 from kinetrack.datasets._otb import OtbSequence, read_otb
@@ -22,6 +23,7 @@ __all__ = [
     "HOMOGRAPHY_PAIRS",
     "GroundTruth",
     "HomographyPair",
+    "LaserScans",
     "MotRecords",
     "OtbSequence",
     "RecordedScene",
@@ -31,6 +33,7 @@ __all__ = [
     "read_davis",
     "read_flo",
     "read_homography_pair",
+    "read_laser_scans",
     "read_middlebury",
     "read_mot",
     "read_otb",

@@ -12,16 +12,25 @@ from kinetrack.mapping._covariance import (
 )
 from kinetrack.mapping._gpc import GPClassifier
 from kinetrack.mapping._gpr import GPRegressor
+from kinetrack.mapping._grid import LogOddsGrid, SemanticGrid
+from kinetrack.mapping._maps import MapRaster, OccupancyMap, SemanticMap
+from kinetrack.mapping._samples import LaserSamples, scans_to_samples
 from kinetrack.mapping._sparse import SparseGP, fit_probit_squash, grid_inducing, probit_squash
 
 __all__ = [
     "Covariance",
     "GPClassifier",
     "GPRegressor",
+    "LaserSamples",
+    "LogOddsGrid",
+    "MapRaster",
     "Matern32",
     "Matern52",
+    "OccupancyMap",
     "Product",
     "Scaled",
+    "SemanticGrid",
+    "SemanticMap",
     "SparseCovariance",
     "SparseGP",
     "SquaredExponential",
@@ -29,4 +38,5 @@ __all__ = [
     "fit_probit_squash",
     "grid_inducing",
     "probit_squash",
+    "scans_to_samples",
 ]

@@ -113,14 +113,20 @@ def fit_probit_squash(mean: np.ndarray, var: np.ndarray, y: np.ndarray, weights=
     """Fit ``(a, b)`` of :func:`probit_squash` by maximum likelihood of labels y in {-1, +1}
     given leave-one-out predictions (GPML eq. 6.43)."""
     w = np.ones_like(mean) if weights is None else np.asarray(weights, dtype=np.float64)
+    w = w / w.sum()  # the mean log loss: well scaled for the optimiser whatever n is
 
     def nll(p):
-        a, b = p
+        a, b = math.exp(p[0]), p[1]
         z = y * (a * mean + b) / np.sqrt(1.0 + a * a * var)
         return -np.sum(w * special.log_ndtr(z))
 
-    res = optimize.minimize(nll, np.array([1.0, 0.0]), method="L-BFGS-B", bounds=[(1e-3, 1e3), (-1e2, 1e2)])
-    return float(res.x[0]), float(res.x[1])
+    # log a: the link saturates for large a, where a linear parametrisation lets the first
+    # line search jump onto a flat, poor plateau
+    best = min(
+        (optimize.minimize(nll, np.array([u0, 0.0]), method="L-BFGS-B", bounds=[(-7.0, 7.0), (-1e2, 1e2)]) for u0 in (0.0, 2.0)),
+        key=lambda r: r.fun,
+    )
+    return float(math.exp(best.x[0])), float(best.x[1])
 
 
 class SparseGP:

@@ -1,0 +1,630 @@
+"""Continuous occupancy and semantic maps from local sparse GPs fused by a Bayesian committee
+machine (REFERENCE.md sec. 6; Ghaffari, "Dense continuous robotic mapping"; O'Callaghan &
+Ramos, "Gaussian process occupancy maps", IJRR 2012; Tresp, "A Bayesian committee machine",
+Neural Computation 2000)."""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy import optimize
+from scipy.spatial import cKDTree
+
+from kinetrack._files import atomic_path
+from kinetrack.mapping._covariance import Covariance, Matern32, Matern52, SparseCovariance, SquaredExponential, _as_points
+from kinetrack.mapping._sparse import FitcFactor, fit_probit_squash, fitc_factor, fitc_predict, grid_inducing, probit_squash
+
+__all__ = ["MapRaster", "OccupancyMap", "SemanticMap"]
+
+_KERNELS = {k.name: k for k in (SquaredExponential, Matern32, Matern52, SparseCovariance)}
+_FORMAT = "kinetrack-gp-map/1"
+_OFFSET = 1 << 30  # cell/tile indices in (-2^30, 2^30): keys fit in int64
+
+
+def _keys(ix: np.ndarray, iy: np.ndarray) -> np.ndarray:
+    return (ix.astype(np.int64) + _OFFSET) * (1 << 31) + (iy.astype(np.int64) + _OFFSET)
+
+
+def _unkey(key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    return key // (1 << 31) - _OFFSET, key % (1 << 31) - _OFFSET
+
+
+@dataclass(frozen=True, eq=False)
+class MapRaster:
+    """A map rendered on a regular grid.
+
+    Attributes
+    ----------
+    probability : ndarray, shape (H, W) or (H, W, K)
+        Occupancy probability, or class probabilities (summing to 1 over the last axis).
+    variance : ndarray, shape (H, W)
+        Latent predictive variance (large where the map has no data).
+    bounds : tuple (xmin, ymin, xmax, ymax)
+        World extent; row 0 is ``ymin`` (flip vertically to draw north up).
+    resolution : float
+        Cell size in world units.
+    """
+
+    probability: np.ndarray
+    variance: np.ndarray
+    bounds: tuple[float, float, float, float]
+    resolution: float
+
+
+@dataclass(frozen=True)
+class _Tile:
+    factor: FitcFactor
+    n_cells: int
+
+
+class _TiledGPMap:
+    """Shared engine: samples are pooled into cells (position mean, label counts), space is cut
+    into square tiles, each tile is a FITC sparse GP (inducing points on a grid) over its cells
+    plus a margin, and predictions of overlapping tiles are fused by the Bayesian committee
+    machine. The regression targets are ±1 one-vs-rest labels (a cell's mean label, with noise
+    variance ``noise / count``), squashed to probabilities by the probabilistic least-squares
+    link fitted on the FITC leave-one-out predictions.
+    """
+
+    def __init__(
+        self,
+        *,
+        n_labels: int,
+        kernel: Covariance | None,
+        noise: float,
+        tile_size: float,
+        margin: float,
+        inducing_spacing: float,
+        cell_size: float,
+        optimize: bool = False,
+        optimize_tiles: int = 8,
+        jitter: float = 1e-6,
+    ) -> None:
+        kernel = kernel if kernel is not None else SquaredExponential(length_scale=0.2, variance=1.0)
+        if type(kernel).__name__ not in {c.__name__ for c in _KERNELS.values()}:
+            raise TypeError(f"kernel must be one of {sorted(_KERNELS)} (a base covariance), got {kernel!r}")
+        if inducing_spacing is not None and not (np.isfinite(inducing_spacing) and inducing_spacing > 0):
+            raise ValueError(f"inducing_spacing must be a positive number or None, got {inducing_spacing!r}")
+        for name, value in (("noise", noise), ("tile_size", tile_size), ("cell_size", cell_size)):
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a positive number, got {value!r}")
+        if not 0 <= margin < tile_size:
+            raise ValueError(f"margin must be in [0, tile_size), got {margin!r}")
+        self.kernel = kernel
+        self.noise = float(noise)
+        self.tile_size = float(tile_size)
+        self.margin = float(margin)
+        self.inducing_spacing = None if inducing_spacing is None else float(inducing_spacing)
+        self.cell_size = float(cell_size)
+        self.jitter = float(jitter)
+        self.optimize = bool(optimize)
+        self.optimize_tiles = int(optimize_tiles)
+        self._n_labels = n_labels
+        self._reset()
+
+    def _reset(self) -> None:
+        self._cell_key = np.zeros(0, np.int64)
+        self._cell_sum = np.zeros((0, 2))
+        self._cell_counts = np.zeros((0, self._n_labels))
+        self._tiles: dict[int, _Tile] = {}
+        self.squash_ = np.tile([1.0, 0.0], (self._n_outputs, 1))
+        self.prior_mean_ = np.zeros(self._n_outputs)
+        self.timings_: dict[str, float] = {}
+
+    # -- label conventions (overridden by the two maps) ------------------------------------
+    @property
+    def _n_outputs(self) -> int:
+        return 1 if self._n_labels == 2 else self._n_labels
+
+    def _targets(self, counts: np.ndarray) -> np.ndarray:
+        frac = counts / counts.sum(1, keepdims=True)
+        if self._n_labels == 2:
+            return 2.0 * frac[:, 1:2] - 1.0
+        return 2.0 * frac - 1.0
+
+    def _label_counts(self, labels: np.ndarray) -> np.ndarray:  # pragma: no cover - interface
+        raise NotImplementedError
+
+    # -- data ----------------------------------------------------------------------------------
+    def _merge(self, points, labels) -> np.ndarray:
+        """Pool samples into cells; returns the keys of the cells that changed."""
+        points = _as_points(points, "points")
+        if points.shape[1] != 2:
+            raise ValueError(f"points must have shape (n, 2), got {points.shape}")
+        counts = self._label_counts(np.asarray(labels), len(points))
+        c = self.cell_size
+        key = _keys(np.floor(points[:, 0] / c), np.floor(points[:, 1] / c))
+        keys = np.concatenate([self._cell_key, key])
+        sums = np.concatenate([self._cell_sum, points])
+        cnts = np.concatenate([self._cell_counts, counts])
+        ukey, inverse = np.unique(keys, return_inverse=True)
+        inverse = inverse.ravel()
+        self._cell_sum = np.stack([np.bincount(inverse, sums[:, j], len(ukey)) for j in range(2)], 1)
+        self._cell_counts = np.stack([np.bincount(inverse, cnts[:, j], len(ukey)) for j in range(cnts.shape[1])], 1)
+        self._cell_key = ukey
+        return np.unique(key)
+
+    def _cells(self):
+        n = self._cell_counts.sum(1)
+        return self._cell_sum / n[:, None], n
+
+    def _tiles_of_cells(self, xy: np.ndarray):
+        """(cell index, tile key) pairs: each cell belongs to every tile whose core + margin
+        holds it."""
+        T, m = self.tile_size, self.margin
+        lo = np.floor((xy - m) / T).astype(np.int64)
+        hi = np.floor((xy + m) / T).astype(np.int64)
+        cells, tiles = [], []
+        for dx in (0, 1):
+            for dy in (0, 1):
+                tx, ty = lo[:, 0] + dx, lo[:, 1] + dy
+                ok = (tx <= hi[:, 0]) & (ty <= hi[:, 1])
+                cells.append(np.flatnonzero(ok))
+                tiles.append(_keys(tx[ok], ty[ok]))
+        return np.concatenate(cells), np.concatenate(tiles)
+
+    def _fit_tiles(self, which: np.ndarray | None) -> None:
+        xy, n = self._cells()
+        y = self._targets(self._cell_counts) - self.prior_mean_
+        cell_idx, tile_key = self._tiles_of_cells(xy)
+        order = np.argsort(tile_key, kind="stable")
+        cell_idx, tile_key = cell_idx[order], tile_key[order]
+        ukeys, starts = np.unique(tile_key, return_index=True)
+        ends = np.r_[starts[1:], len(tile_key)]
+        todo = np.ones(len(ukeys), bool) if which is None else np.isin(ukeys, which)
+        for key, a, b in zip(ukeys[todo], starts[todo], ends[todo]):
+            idx = cell_idx[a:b]
+            self._tiles[int(key)] = self._fit_tile(int(key), xy[idx], y[idx], n[idx])
+        if which is not None:  # tiles that lost all their cells cannot happen: cells only grow
+            pass
+
+    def _fit_tile(self, key: int, xy, y, n) -> _Tile:
+        tx, ty = _unkey(np.array([key]))
+        T, m, s = self.tile_size, self.margin, self.inducing_spacing
+        bounds = (tx[0] * T - m, ty[0] * T - m, (tx[0] + 1) * T + m, (ty[0] + 1) * T + m)
+        if s is None:  # the tile's cells themselves: FITC is then the exact GP of the pooled data
+            Z = xy
+        else:
+            Z = grid_inducing(bounds, s)
+            near = cKDTree(xy).query(Z, distance_upper_bound=1.5 * s)[0] < np.inf
+            Z = Z[near] if near.any() else Z[:1]
+        factor = fitc_factor(self.kernel, xy, y, Z, self.noise / n, jitter=self.jitter)
+        return _Tile(factor, len(xy))
+
+    def _tile_groups(self):
+        xy, n = self._cells()
+        cell_idx, tile_key = self._tiles_of_cells(xy)
+        order = np.argsort(tile_key, kind="stable")
+        cell_idx, tile_key = cell_idx[order], tile_key[order]
+        ukeys, starts = np.unique(tile_key, return_index=True)
+        return xy, n, cell_idx, ukeys, starts, np.r_[starts[1:], len(tile_key)]
+
+    def _optimize_hyperparameters(self) -> None:
+        """Maximise the summed log marginal likelihood of the tiles holding the most cells over
+        the log length scale, log variance and log noise (L-BFGS-B, finite differences)."""
+        xy, n, cell_idx, ukeys, starts, ends = self._tile_groups()
+        y = self._targets(self._cell_counts) - self.prior_mean_
+        sizes = ends - starts
+        pick = np.argsort(sizes)[::-1][: self.optimize_tiles]
+        groups = [cell_idx[starts[i] : ends[i]] for i in pick]
+        T, mg = self.tile_size, self.margin
+        kernel0 = self.kernel
+
+        def objective(theta):
+            kernel = kernel0.with_theta(theta[:-1])
+            noise = math.exp(theta[-1])
+            total = 0.0
+            for idx in groups:
+                Z = xy[idx] if self.inducing_spacing is None else None
+                if Z is None:
+                    Z = grid_inducing((xy[idx, 0].min() - mg, xy[idx, 1].min() - mg, xy[idx, 0].max() + mg, xy[idx, 1].max() + mg), self.inducing_spacing)
+                    Z = Z[cKDTree(xy[idx]).query(Z, distance_upper_bound=1.5 * self.inducing_spacing)[0] < np.inf]
+                try:
+                    total += fitc_factor(kernel, xy[idx], y[idx], Z, noise / n[idx], jitter=self.jitter).log_marginal_likelihood
+                except ValueError:
+                    return 1e25
+            return -total / max(1, sum(len(g) for g in groups))
+
+        bounds = np.vstack([kernel0.bounds, [math.log(1e-3), math.log(1e2)]])
+        bounds[:-2] = np.clip(bounds[:-2], math.log(0.2 * self.cell_size), math.log(T))
+        x0 = np.clip(np.r_[kernel0.theta, math.log(self.noise)], bounds[:, 0], bounds[:, 1])
+        res = optimize.minimize(objective, x0, method="L-BFGS-B", bounds=bounds, options={"maxiter": 50})
+        self.kernel = kernel0.with_theta(res.x[:-1])
+        self.noise = float(math.exp(res.x[-1]))
+
+    def _calibrate(self, max_cells: int = 200_000, rng=0) -> None:
+        """Fit the squashing (a, b) per output on leave-one-out predictions of each tile's core
+        cells (GPML sec. 6.5)."""
+        T = self.tile_size
+        means, vars_, counts = [], [], []
+        xy_all, _ = self._cells()
+        cell_tile = _keys(np.floor(xy_all[:, 0] / T), np.floor(xy_all[:, 1] / T))
+        cell_idx, tile_key = self._tiles_of_cells(xy_all)
+        order = np.argsort(tile_key, kind="stable")
+        cell_idx, tile_key = cell_idx[order], tile_key[order]
+        ukeys, starts = np.unique(tile_key, return_index=True)
+        ends = np.r_[starts[1:], len(tile_key)]
+        for key, a, b in zip(ukeys, starts, ends):
+            idx = cell_idx[a:b]
+            core = cell_tile[idx] == key
+            f = self._tiles[int(key)].factor
+            means.append(f.loo_mean[core] + self.prior_mean_)
+            vars_.append(f.loo_var[core])
+            counts.append(self._cell_counts[idx[core]])
+        mean, var, cnt = np.concatenate(means), np.concatenate(vars_), np.concatenate(counts)
+        if len(mean) > max_cells:
+            pick = np.random.default_rng(rng).choice(len(mean), max_cells, replace=False)
+            mean, var, cnt = mean[pick], var[pick], cnt[pick]
+        squash = []
+        for k in range(self._n_outputs):
+            pos = cnt[:, 1] if self._n_labels == 2 else cnt[:, k]
+            neg = cnt.sum(1) - pos
+            mk = np.r_[mean[:, k], mean[:, k]]
+            latent = var - self.noise / cnt.sum(1)  # LOO variance of y minus the cell's noise
+            vk = np.r_[latent, latent]
+            squash.append(
+                fit_probit_squash(mk, np.maximum(vk, 0.0), np.r_[np.ones(len(pos)), -np.ones(len(neg))], np.r_[pos, neg])
+            )
+        self.squash_ = np.array(squash)
+
+    # -- public API ------------------------------------------------------------------------
+    def _fit(self, points, labels):
+        t0 = time.perf_counter()
+        self._reset()
+        self._merge(points, labels)
+        if len(self._cell_key) == 0:
+            raise ValueError("points must hold at least one sample")
+        # constant prior mean: the sample-weighted mean label, so that unexplored space reverts
+        # to the base rate (mostly free) rather than to "unknown" at p = 1/2
+        self.prior_mean_ = self._targets(self._cell_counts.sum(0, keepdims=True))[0]
+        t1 = time.perf_counter()
+        if self.optimize:
+            self._optimize_hyperparameters()
+        t15 = time.perf_counter()
+        self._fit_tiles(None)
+        t2 = time.perf_counter()
+        self._calibrate()
+        self.timings_ = {"pool": t1 - t0, "optimize": t15 - t1, "tiles": t2 - t15, "calibrate": time.perf_counter() - t2}
+        return self
+
+    def _update(self, points, labels):
+        if not self._tiles:
+            return self._fit(points, labels)
+        changed = self._merge(points, labels)
+        cx, cy = _unkey(changed)
+        c = self.cell_size
+        centres = np.column_stack([(cx + 0.5) * c, (cy + 0.5) * c])
+        _, tiles = self._tiles_of_cells(centres)
+        self._fit_tiles(np.unique(tiles))
+        return self
+
+    @property
+    def n_tiles(self) -> int:
+        """How many local GPs the map holds."""
+        return len(self._tiles)
+
+    @property
+    def n_cells(self) -> int:
+        """How many pooled sample cells the map holds."""
+        return len(self._cell_key)
+
+    def _latent(self, points) -> tuple[np.ndarray, np.ndarray]:
+        """BCM-fused latent mean (q, k) and variance (q,)."""
+        if not self._tiles:
+            raise RuntimeError(f"{type(self).__name__} is not fitted yet: call fit(points, labels) first")
+        q = _as_points(points, "points")
+        if q.shape[1] != 2:
+            raise ValueError(f"points must have shape (n, 2), got {q.shape}")
+        T, blend = self.tile_size, 0.5 * self.margin
+        prior = float(self.kernel.diag(np.zeros((1, 2)))[0])
+        prec = np.zeros(len(q))
+        wmean = np.zeros((len(q), self._n_outputs))
+        n_experts = np.zeros(len(q))
+        base = np.floor(q / T).astype(np.int64)
+        for dx in (-1, 0, 1):
+            for dy in (-1, 0, 1):
+                tx, ty = base[:, 0] + dx, base[:, 1] + dy
+                inside = (
+                    (q[:, 0] >= tx * T - blend) & (q[:, 0] < (tx + 1) * T + blend)
+                    & (q[:, 1] >= ty * T - blend) & (q[:, 1] < (ty + 1) * T + blend)
+                )
+                if not inside.any():
+                    continue
+                keys = _keys(tx[inside], ty[inside])
+                rows = np.flatnonzero(inside)
+                order = np.argsort(keys, kind="stable")
+                keys, rows = keys[order], rows[order]
+                ukeys, starts = np.unique(keys, return_index=True)
+                ends = np.r_[starts[1:], len(keys)]
+                for key, a, b in zip(ukeys, starts, ends):
+                    tile = self._tiles.get(int(key))
+                    if tile is None:
+                        continue
+                    r = rows[a:b]
+                    mean, var = fitc_predict(self.kernel, tile.factor, q[r])
+                    prec[r] += 1.0 / var
+                    wmean[r] += mean / var[:, None]
+                    n_experts[r] += 1
+        # BCM (Tresp 2000): precision = sum of the experts' - (M - 1) prior precisions
+        prec = prec - (n_experts - 1.0) / prior
+        none = n_experts == 0
+        prec[none] = 1.0 / prior
+        prec = np.maximum(prec, 1.0 / prior)
+        var = 1.0 / prec
+        mean = wmean * var[:, None]
+        mean[none] = 0.0
+        mean += self.prior_mean_
+        return mean, var
+
+    def _squashed(self, mean, var):
+        a, b = self.squash_[:, 0], self.squash_[:, 1]
+        return probit_squash(mean, var[:, None], a[None, :], b[None, :])
+
+    def _render_grid(self, bounds, resolution):
+        xmin, ymin, xmax, ymax = (float(v) for v in bounds)
+        if not (resolution > 0 and xmax > xmin and ymax > ymin):
+            raise ValueError(f"render needs bounds (xmin, ymin, xmax, ymax) with max > min and resolution > 0, got {bounds!r}, {resolution!r}")
+        xs = np.arange(xmin + resolution / 2, xmax, resolution)
+        ys = np.arange(ymin + resolution / 2, ymax, resolution)
+        gx, gy = np.meshgrid(xs, ys)
+        return np.column_stack([gx.ravel(), gy.ravel()]), (len(ys), len(xs)), (xmin, ymin, xmax, ymax)
+
+    @property
+    def bounds(self) -> tuple[float, float, float, float]:
+        """Extent of the mapped samples (xmin, ymin, xmax, ymax)."""
+        xy, _ = self._cells()
+        if len(xy) == 0:
+            raise RuntimeError("the map holds no data")
+        lo, hi = xy.min(0), xy.max(0)
+        return (float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1]))
+
+    # -- persistence -----------------------------------------------------------------------
+    def save(self, path: str | os.PathLike[str]) -> Path:
+        """Write the map to ``.npz`` (no pickle): settings, pooled cells and the squashing; the
+        local GPs are refitted from the cells by :meth:`load`."""
+        path = Path(path)
+        meta = dict(
+            format=_FORMAT,
+            kind=type(self).__name__,
+            kernel=self.kernel.name,
+            n_labels=self._n_labels,
+            noise=self.noise,
+            tile_size=self.tile_size,
+            margin=self.margin,
+            inducing_spacing=self.inducing_spacing,
+            cell_size=self.cell_size,
+            jitter=self.jitter,
+        )
+        import json
+
+        with atomic_path(path) as tmp:
+            with open(tmp, "wb") as fh:
+                np.savez_compressed(
+                    fh,
+                    meta=np.array(json.dumps(meta)),
+                    kernel_theta=self.kernel.theta,
+                    cell_key=self._cell_key,
+                    cell_sum=self._cell_sum,
+                    cell_counts=self._cell_counts,
+                    squash=self.squash_,
+                    prior_mean=self.prior_mean_,
+                )
+        return path
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]):
+        """Read a map written by :meth:`save` and refit its local GPs."""
+        import json
+
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"map file not found: {path}")
+        with np.load(path, allow_pickle=False) as data:
+            try:
+                meta = json.loads(str(data["meta"]))
+            except KeyError:
+                raise ValueError(f"{path} is not a Kinetrack map (no 'meta' entry)") from None
+            if meta.get("format") != _FORMAT or meta.get("kind") != cls.__name__:
+                raise ValueError(f"{path} holds a {meta.get('kind')!r} ({meta.get('format')}), not a {cls.__name__}")
+            kernel = _KERNELS[meta["kernel"]]().with_theta(data["kernel_theta"])
+            arrays = {k: data[k] for k in ("cell_key", "cell_sum", "cell_counts", "squash", "prior_mean")}
+        obj = cls._from_meta(meta, kernel)
+        obj._cell_key, obj._cell_sum, obj._cell_counts = arrays["cell_key"], arrays["cell_sum"], arrays["cell_counts"]
+        obj.prior_mean_ = arrays["prior_mean"]
+        obj._fit_tiles(None)
+        obj.squash_ = arrays["squash"]
+        return obj
+
+
+class OccupancyMap(_TiledGPMap):
+    """A continuous occupancy map: ``p(occupied | x)`` anywhere, with its uncertainty.
+
+    Parameters
+    ----------
+    kernel : Covariance, optional
+        One of the base covariances; ``Matern32(length_scale=0.2)`` by default (metres).
+    noise : float
+        Noise variance of one ±1 sample; a cell pooling c samples gets ``noise / c``.
+    tile_size : float
+        Side of the square tiles, each a local sparse GP (metres).
+    margin : float
+        Each tile also trains on the cells within this distance outside it, and predictions are
+        fused across tiles within ``margin / 2`` of their borders.
+    inducing_spacing : float
+        Inducing points on a grid of this spacing, kept where there are data.
+    cell_size : float
+        Samples within one cell of this size are pooled (mean position, label counts), which is
+        what makes the cost grow with the mapped area rather than the number of samples.
+
+    Notes
+    -----
+    ``fit`` costs O(A) in the mapped area A: at most ``((tile + 2 margin) / cell)²`` cells and
+    ``((tile + 2 margin) / spacing)²`` inducing points per tile, and one tile per ``tile²`` of
+    mapped area. ``update`` pools the new samples and refits only the tiles they touch. The
+    squashing (a, b) is fitted at ``fit`` and kept by ``update``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(0)
+    >>> pts = rng.uniform(0, 4, (2000, 2))
+    >>> occ = pts[:, 0] > 3.0                      # a thick wall beyond x = 3
+    >>> m = OccupancyMap(tile_size=2.0).fit(pts, occ)
+    >>> p, v = m.predict(np.array([[1.0, 2.0], [3.5, 2.0], [20.0, 20.0]]))
+    >>> bool(p[0] < 0.2), bool(p[1] > 0.8), bool(v[2] > v[0])
+    (True, True, True)
+    """
+
+    def __init__(
+        self,
+        *,
+        kernel: Covariance | None = None,
+        noise: float = 1.0,
+        tile_size: float = 1.0,
+        margin: float = 0.3,
+        inducing_spacing: float | None = None,
+        cell_size: float = 0.1,
+        optimize: bool = False,
+    ) -> None:
+        super().__init__(
+            n_labels=2,
+            kernel=kernel,
+            noise=noise,
+            tile_size=tile_size,
+            margin=margin,
+            inducing_spacing=inducing_spacing,
+            cell_size=cell_size,
+            optimize=optimize,
+        )
+
+    @classmethod
+    def _from_meta(cls, meta, kernel):
+        return cls(
+            kernel=kernel,
+            noise=meta["noise"],
+            tile_size=meta["tile_size"],
+            margin=meta["margin"],
+            inducing_spacing=meta["inducing_spacing"],
+            cell_size=meta["cell_size"],
+        )
+
+    def _label_counts(self, labels, n):
+        if labels.shape != (n,):
+            raise ValueError(f"labels must have shape ({n},) to match points, got {labels.shape}")
+        if labels.dtype != bool:
+            values = np.unique(labels)
+            if not set(values.tolist()) <= {0, 1}:
+                raise ValueError(f"labels must be bool or 0/1 (occupied), got values {values[:5].tolist()}")
+        occ = labels.astype(bool)
+        return np.column_stack([~occ, occ]).astype(np.float64)
+
+    def fit(self, points, labels) -> OccupancyMap:
+        """Build the map from samples: points (n, 2) and labels (n,) (True = occupied)."""
+        return self._fit(points, labels)
+
+    def update(self, points, labels) -> OccupancyMap:
+        """Add samples, refitting only the tiles they touch."""
+        return self._update(points, labels)
+
+    def predict(self, points):
+        """Occupancy probability (q,) and latent variance (q,) at points (q, 2)."""
+        mean, var = self._latent(points)
+        return self._squashed(mean, var)[:, 0], var
+
+    def render(self, bounds=None, resolution: float = 0.05) -> MapRaster:
+        """The map on a grid of cell size ``resolution`` over ``bounds`` (the data's by default)."""
+        pts, shape, bounds = self._render_grid(self.bounds if bounds is None else bounds, resolution)
+        p, v = self.predict(pts)
+        return MapRaster(p.reshape(shape), v.reshape(shape), bounds, float(resolution))
+
+
+class SemanticMap(_TiledGPMap):
+    """A continuous semantic map over ``n_classes`` classes: one-vs-rest GP regressions on ±1
+    labels sharing one factorisation per tile, squashed and normalised to class probabilities.
+
+    Parameters are those of :class:`OccupancyMap`; labels are integers in ``[0, n_classes)``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(0)
+    >>> pts = rng.uniform(0, 3, (1500, 2))
+    >>> m = SemanticMap(3).fit(pts, np.digitize(pts[:, 0], [1.0, 2.0]))
+    >>> p, v = m.predict(np.array([[0.5, 1.5], [2.5, 1.5]]))
+    >>> p.argmax(1).tolist(), bool(np.allclose(p.sum(1), 1))
+    ([0, 2], True)
+    """
+
+    def __init__(
+        self,
+        n_classes: int,
+        *,
+        kernel: Covariance | None = None,
+        noise: float = 1.0,
+        tile_size: float = 1.0,
+        margin: float = 0.3,
+        inducing_spacing: float | None = None,
+        cell_size: float = 0.1,
+        optimize: bool = False,
+    ) -> None:
+        if not (isinstance(n_classes, (int, np.integer)) and n_classes >= 2):
+            raise ValueError(f"n_classes must be an integer >= 2, got {n_classes!r}")
+        self.n_classes = int(n_classes)
+        super().__init__(
+            n_labels=self.n_classes,
+            kernel=kernel,
+            noise=noise,
+            tile_size=tile_size,
+            margin=margin,
+            inducing_spacing=inducing_spacing,
+            cell_size=cell_size,
+            optimize=optimize,
+        )
+
+    @property
+    def _n_outputs(self) -> int:
+        return self.n_classes
+
+    @classmethod
+    def _from_meta(cls, meta, kernel):
+        return cls(
+            int(meta["n_labels"]),
+            kernel=kernel,
+            noise=meta["noise"],
+            tile_size=meta["tile_size"],
+            margin=meta["margin"],
+            inducing_spacing=meta["inducing_spacing"],
+            cell_size=meta["cell_size"],
+        )
+
+    def _label_counts(self, labels, n):
+        if labels.shape != (n,):
+            raise ValueError(f"labels must have shape ({n},) to match points, got {labels.shape}")
+        if not np.issubdtype(labels.dtype, np.integer) or labels.min(initial=0) < 0 or labels.max(initial=0) >= self.n_classes:
+            raise ValueError(f"labels must be integers in [0, {self.n_classes}), got {np.unique(labels)[:8].tolist()}")
+        return np.eye(self.n_classes)[labels]
+
+    def fit(self, points, labels) -> SemanticMap:
+        """Build the map from points (n, 2) and integer class labels (n,)."""
+        return self._fit(points, labels)
+
+    def update(self, points, labels) -> SemanticMap:
+        """Add samples, refitting only the tiles they touch."""
+        return self._update(points, labels)
+
+    def predict(self, points):
+        """Class probabilities (q, n_classes), rows summing to 1, and latent variance (q,)."""
+        mean, var = self._latent(points)
+        p = self._squashed(mean, var)
+        return p / p.sum(1, keepdims=True), var
+
+    def render(self, bounds=None, resolution: float = 0.05) -> MapRaster:
+        """Class probabilities on a grid, shape (H, W, n_classes)."""
+        pts, shape, bounds = self._render_grid(self.bounds if bounds is None else bounds, resolution)
+        p, v = self.predict(pts)
+        return MapRaster(p.reshape(*shape, self.n_classes), v.reshape(shape), bounds, float(resolution))
