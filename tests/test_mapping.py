@@ -1,0 +1,295 @@
+"""Gaussian-process mapping: covariances, exact and sparse GPs, classification, maps."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from kinetrack.mapping import (
+    GPClassifier,
+    GPRegressor,
+    LogOddsGrid,
+    Matern32,
+    Matern52,
+    OccupancyMap,
+    SemanticGrid,
+    SemanticMap,
+    SparseCovariance,
+    SparseGP,
+    SquaredExponential,
+    scans_to_samples,
+)
+
+KERNELS = [
+    SquaredExponential(0.8, 1.5),
+    SquaredExponential([0.5, 1.7], 2.0),
+    Matern32(1.3, 0.7),
+    Matern52([0.6, 1.1], 1.2),
+    SparseCovariance(2.5, 1.5),
+    SparseCovariance([2.0, 3.0]),
+    SquaredExponential(1.0) + Matern32(2.0, 0.5),
+    SquaredExponential(1.0) * Matern52([1.0, 2.0]),
+    3.0 * Matern32(0.9),
+]
+
+
+@pytest.fixture()
+def data2d():
+    rng = np.random.default_rng(0)
+    X = rng.uniform(-3, 3, (50, 2))
+    return X, np.sin(X[:, 0]) + 0.1 * rng.normal(size=50), rng.uniform(-3, 3, (25, 2))
+
+
+@pytest.mark.parametrize("kernel", KERNELS, ids=repr)
+def test_gradient_matches_finite_differences(kernel, data2d):
+    X = data2d[0][:20]
+    theta, G = kernel.theta, kernel.gradient(X)
+    eps = 1e-6
+    fd = np.stack([(kernel.with_theta(theta + e)(X) - kernel.with_theta(theta - e)(X)) / (2 * eps) for e in np.eye(len(theta)) * eps], 2)
+    np.testing.assert_allclose(G, fd, atol=1e-6)
+
+
+@pytest.mark.parametrize("kernel", KERNELS, ids=repr)
+def test_covariance_is_positive_semidefinite_and_symmetric(kernel):
+    X = np.random.default_rng(1).uniform(-5, 5, (120, 2))
+    K = kernel(X)
+    np.testing.assert_allclose(K, K.T, atol=1e-12)
+    assert np.linalg.eigvalsh(K).min() > -1e-8 * len(X)
+    np.testing.assert_allclose(np.diag(K), kernel.diag(X), atol=1e-12)
+
+
+def test_sparse_covariance_is_exactly_zero_beyond_support():
+    k = SparseCovariance(1.5, 2.0)
+    X = np.array([[0.0, 0.0]])
+    d = np.array([[1.49, 0.0], [1.5, 0.0], [1.51, 0.0], [0.0, 3.0], [10.0, 10.0]])
+    K = k(X, d)[0]
+    assert K[0] > 0 and np.all(K[1:] == 0.0)
+    assert np.all(k.gradient(np.vstack([X, d[1:]]))[0, 1:] == 0.0)
+
+
+def test_kernel_rejects_bad_hyperparameters():
+    with pytest.raises(ValueError, match="length_scale"):
+        SquaredExponential(-1.0)
+    with pytest.raises(ValueError, match="variance"):
+        Matern32(1.0, 0.0)
+    with pytest.raises(ValueError, match="X must be finite"):
+        SquaredExponential()(np.array([[0.0, np.nan]]))
+
+
+def test_regressor_equals_scikit_learn_for_fixed_hyperparameters(data2d):
+    from sklearn.gaussian_process import GaussianProcessRegressor
+    from sklearn.gaussian_process.kernels import RBF, ConstantKernel, Matern
+
+    X, y, Xs = data2d
+    for ours, theirs in [
+        (SquaredExponential(0.8, 1.5), ConstantKernel(1.5) * RBF(0.8)),
+        (Matern52([0.6, 1.1], 1.2), ConstantKernel(1.2) * Matern([0.6, 1.1], nu=2.5)),
+        (Matern32(1.3, 0.7), ConstantKernel(0.7) * Matern(1.3, nu=1.5)),
+    ]:
+        gp = GPRegressor(ours, noise=0.01, optimize=False, jitter=0.0).fit(X, y)
+        sk = GaussianProcessRegressor(theirs, alpha=0.01, optimizer=None).fit(X, y)
+        mean, var = gp.predict(Xs)
+        sk_mean, sk_std = sk.predict(Xs, return_std=True)
+        np.testing.assert_allclose(mean, sk_mean, atol=1e-6)
+        np.testing.assert_allclose(var, sk_std**2, atol=1e-6)
+        assert gp.log_marginal_likelihood_ == pytest.approx(sk.log_marginal_likelihood_value_, abs=1e-6)
+
+
+def test_regressor_marginal_likelihood_gradient_and_optimisation(data2d):
+    X, y, _ = data2d
+    gp = GPRegressor(Matern52([0.8, 1.2], 1.0), noise=0.05, optimize=False).fit(X, y)
+    theta = np.r_[gp.kernel_.theta, np.log(gp.noise_)]
+    lml, grad = gp.log_marginal_likelihood(theta, gradient=True)
+    eps = 1e-6
+    fd = [(gp.log_marginal_likelihood(theta + e) - gp.log_marginal_likelihood(theta - e)) / (2 * eps) for e in np.eye(len(theta)) * eps]
+    np.testing.assert_allclose(grad, fd, rtol=1e-4, atol=1e-5)
+    fitted = GPRegressor(Matern52([0.8, 1.2], 1.0), noise=0.05, restarts=1, rng=0).fit(X, y)
+    assert fitted.log_marginal_likelihood_ > lml + 1.0
+    # the true noise is 0.01 (sd 0.1)
+    assert 0.002 < fitted.noise_ < 0.05
+
+
+def test_regressor_clear_errors():
+    X = np.array([[0.0, 0.0], [1.0, 1.0], [0.0, 0.0]])
+    with pytest.raises(ValueError, match=r"duplicate points \(rows 0 and 2\)"):
+        GPRegressor(SquaredExponential(), noise=0.0, optimize=False, jitter=0.0).fit(X, [1.0, 2.0, 3.0])
+    # with noise, repeated measurements are legitimate
+    GPRegressor(SquaredExponential(), noise=0.1, optimize=False).fit(X, [1.0, 2.0, 3.0])
+    with pytest.raises(ValueError, match="X must be finite; row 1"):
+        GPRegressor().fit(np.array([[0.0], [np.nan]]), [0.0, 1.0])
+    with pytest.raises(ValueError, match="y must be finite"):
+        GPRegressor().fit(np.array([[0.0], [1.0]]), [0.0, np.inf])
+    with pytest.raises(ValueError, match=r"y must have shape \(2,\)"):
+        GPRegressor().fit(np.array([[0.0], [1.0]]), [0.0])
+    with pytest.raises(RuntimeError, match="not fitted"):
+        GPRegressor().predict(np.zeros((1, 1)))
+
+
+def test_classifier_equals_scikit_learn_for_fixed_kernel(data2d):
+    from sklearn.gaussian_process import GaussianProcessClassifier
+    from sklearn.gaussian_process.kernels import RBF, ConstantKernel
+
+    X, _, Xs = data2d
+    y = X[:, 0] * X[:, 1] > 0
+    ours = GPClassifier(SquaredExponential(1.0, 4.0), optimize=False).fit(X, y)
+    theirs = GaussianProcessClassifier(ConstantKernel(4.0) * RBF(1.0), optimizer=None).fit(X, y)
+    np.testing.assert_allclose(ours.predict_proba(Xs), theirs.predict_proba(Xs)[:, 1], atol=1e-4)
+    assert ours.log_marginal_likelihood_ == pytest.approx(theirs.log_marginal_likelihood_value_, abs=1e-6)
+
+
+@pytest.mark.parametrize("likelihood", ["logistic", "probit"])
+def test_classifier_laplace_gradient_matches_finite_differences(likelihood, data2d):
+    X, _, _ = data2d
+    y = X[:, 0] * X[:, 1] > 0
+    gpc = GPClassifier(SquaredExponential([1.0, 0.7], 4.0), likelihood=likelihood, optimize=False).fit(X, y)
+    theta = gpc.kernel_.theta
+    _, grad = gpc.log_marginal_likelihood(theta, gradient=True)
+    eps = 1e-6
+    fd = [(gpc.log_marginal_likelihood(theta + e) - gpc.log_marginal_likelihood(theta - e)) / (2 * eps) for e in np.eye(3) * eps]
+    np.testing.assert_allclose(grad, fd, rtol=1e-4, atol=1e-5)
+
+
+def test_classifier_optimises_to_scikit_learns_optimum(data2d):
+    from sklearn.gaussian_process import GaussianProcessClassifier
+    from sklearn.gaussian_process.kernels import RBF, ConstantKernel
+
+    X, _, _ = data2d
+    y = X[:, 0] > 0.3
+    ours = GPClassifier(SquaredExponential(1.0, 1.0)).fit(X, y)
+    theirs = GaussianProcessClassifier(ConstantKernel(1.0) * RBF(1.0)).fit(X, y)
+    assert ours.log_marginal_likelihood_ >= theirs.log_marginal_likelihood_value_ - 1e-3
+    with pytest.raises(ValueError, match="binary"):
+        GPClassifier().fit(X, np.arange(len(X)) % 3)
+
+
+def test_fitc_with_inducing_points_at_the_data_is_the_exact_gp(data2d):
+    X, y, Xs = data2d
+    exact = GPRegressor(SquaredExponential(0.8, 1.5), noise=0.01, optimize=False).fit(X, y)
+    fitc = SparseGP(SquaredExponential(0.8, 1.5), inducing=X, noise=0.01).fit(X, y)
+    m1, v1 = exact.predict(Xs)
+    m2, v2 = fitc.predict(Xs)
+    np.testing.assert_allclose(m2, m1, atol=1e-5)
+    np.testing.assert_allclose(v2, v1, atol=1e-5)
+    assert fitc.log_marginal_likelihood_ == pytest.approx(exact.log_marginal_likelihood_, abs=1e-4)
+
+
+def test_fitc_with_few_inducing_points_approximates_a_smooth_function():
+    X = np.linspace(0, 10, 2000)[:, None]
+    y = np.sin(X[:, 0])
+    sgp = SparseGP(SquaredExponential(1.0), inducing=30, noise=1e-3, rng=0).fit(X, y)
+    mean, var = sgp.predict(np.array([[2.0], [7.5], [40.0]]))
+    assert np.abs(mean[:2] - np.sin([2.0, 7.5])).max() < 0.02
+    assert var[2] > 0.9 and var[0] < 0.01  # far from the data: the prior again
+
+
+def test_scans_to_samples_geometry():
+    poses = np.array([[1.0, 2.0, np.pi / 2]])
+    scan = np.array([[2.0, 0.0]])  # 2 m straight ahead = +y in the world
+    s = scans_to_samples(poses, [scan], free_spacing=0.5, free_margin=0.2)
+    np.testing.assert_allclose(s.points[s.occupied], [[1.0, 4.0]], atol=1e-12)
+    np.testing.assert_allclose(s.points[~s.occupied], [[1.0, 2.5], [1.0, 3.0], [1.0, 3.5]], atol=1e-12)
+    far = scans_to_samples(poses, [np.array([[30.0, 0.0]])], free_spacing=5.0, max_range=10.0)
+    assert not far.occupied.any() and len(far) == 2
+    with pytest.raises(ValueError, match="poses must have shape"):
+        scans_to_samples(np.zeros((1, 2)), [scan])
+
+
+def _room(rng, n_scans=40):
+    """A 6 m x 4 m room seen from random poses: walls are the ground truth."""
+    poses, scans = [], []
+    angles = np.linspace(-np.pi, np.pi, 90, endpoint=False)
+    for _ in range(n_scans):
+        x, y = rng.uniform([1, 1], [5, 3])
+        d = np.stack([np.cos(angles), np.sin(angles)], 1)
+        with np.errstate(divide="ignore"):
+            tx = np.where(d[:, 0] > 0, (6 - x) / d[:, 0], np.where(d[:, 0] < 0, -x / d[:, 0], np.inf))
+            ty = np.where(d[:, 1] > 0, (4 - y) / d[:, 1], np.where(d[:, 1] < 0, -y / d[:, 1], np.inf))
+        r = np.minimum(tx, ty)
+        poses.append([x, y, 0.0])
+        scans.append(d * r[:, None])
+    return np.array(poses), scans
+
+
+def test_occupancy_map_finds_the_walls_and_knows_what_it_has_not_seen():
+    poses, scans = _room(np.random.default_rng(0))
+    s = scans_to_samples(poses, scans, free_spacing=0.2)
+    m = OccupancyMap().fit(s.points, s.occupied)
+    walls = np.array([[0.0, 2.0], [6.0, 1.0], [3.0, 0.0], [2.0, 4.0]])
+    inside = np.array([[3.0, 2.0], [1.5, 1.5], [4.5, 2.5]])
+    outside = np.array([[12.0, 12.0]])
+    p, v = m.predict(np.vstack([walls, inside, outside]))
+    assert np.all(p[:4] > 0.7) and np.all(p[4:7] < 0.1)
+    assert v[7] > 10 * v[4:7].max()  # unexplored: large variance
+    raster = m.render(resolution=0.1)
+    assert raster.probability.shape == raster.variance.shape
+    assert 0.0 <= raster.probability.min() and raster.probability.max() <= 1.0
+
+
+def test_occupancy_map_update_refits_only_the_touched_tiles(tmp_path):
+    poses, scans = _room(np.random.default_rng(1))
+    s = scans_to_samples(poses, scans, free_spacing=0.2)
+    m = OccupancyMap().fit(s.points, s.occupied)
+    before = dict(m._tiles)
+    p_before = m.predict(np.array([[8.0, 2.0]]))[0][0]
+    # a new wall segment seen outside the room, in unexplored space
+    extra = np.column_stack([np.full(20, 8.0), np.linspace(1.7, 2.3, 20)])
+    m.update(extra, np.ones(20, bool))
+    changed = [k for k in m._tiles if m._tiles[k] is not before.get(k)]
+    assert 0 < len(changed) <= 4 < len(before)
+    assert p_before < 0.5 < m.predict(np.array([[8.0, 2.0]]))[0][0]
+    # save / load round trip gives the same map
+    path = m.save(tmp_path / "map.npz")
+    loaded = OccupancyMap.load(path)
+    q = np.random.default_rng(2).uniform(0, 6, (200, 2))
+    np.testing.assert_allclose(loaded.predict(q)[0], m.predict(q)[0], atol=1e-10)
+    with pytest.raises(ValueError, match="not a SemanticMap"):
+        SemanticMap.load(path)
+
+
+def test_semantic_map_probabilities_are_normalised_and_right():
+    rng = np.random.default_rng(0)
+    pts = rng.uniform(0, 3, (3000, 2))
+    labels = np.digitize(pts[:, 0], [1.0, 2.0])
+    m = SemanticMap(3).fit(pts, labels)
+    q = rng.uniform(0, 3, (500, 2))
+    p, v = m.predict(q)
+    np.testing.assert_allclose(p.sum(1), 1.0, atol=1e-12)
+    away = np.abs(q[:, 0] - 1.0) > 0.2
+    away &= np.abs(q[:, 0] - 2.0) > 0.2
+    assert np.mean(p.argmax(1)[away] == np.digitize(q[away, 0], [1.0, 2.0])) > 0.98
+    with pytest.raises(ValueError, match=r"labels must be integers in \[0, 3\)"):
+        SemanticMap(3).fit(pts, labels + 1)
+
+
+def test_maps_reject_bad_input():
+    with pytest.raises(ValueError, match="points must be finite"):
+        OccupancyMap().fit(np.array([[0.0, np.nan]]), np.array([True]))
+    with pytest.raises(ValueError, match="labels must be bool or 0/1"):
+        OccupancyMap().fit(np.zeros((2, 2)), np.array([0, 2]))
+    with pytest.raises(ValueError, match="margin"):
+        OccupancyMap(tile_size=1.0, margin=2.0)
+    with pytest.raises(RuntimeError, match="not fitted"):
+        OccupancyMap().predict(np.zeros((1, 2)))
+
+
+def test_grids():
+    g = LogOddsGrid(resolution=0.1).integrate(np.zeros((3, 2)), np.array([[1.0, 0.05]] * 3))
+    p, _ = g.predict(np.array([[0.55, 0.05], [1.0, 0.05], [-5.0, -5.0]]))
+    assert p[0] == pytest.approx(1 / (1 + np.exp(1.2)))  # three rays: 3 x l_free
+    assert p[1] == pytest.approx(1 / (1 + np.exp(-2.55)))  # three hits
+    assert p[2] == 0.5
+    sg = SemanticGrid(2, resolution=1.0).fit(np.array([[0.5, 0.5], [0.5, 0.6], [0.5, 0.7]]), np.array([1, 1, 0]))
+    np.testing.assert_allclose(sg.predict(np.array([[0.2, 0.2]]))[0], [[1 / 3, 2 / 3]])
+
+
+@pytest.mark.real_data
+def test_intel_scans(data_root):
+    from kinetrack.datasets import read_laser_scans
+
+    scans = read_laser_scans(data_root / "mapping/intel/sample_Intel_dataset.mat")
+    semantic = read_laser_scans(data_root / "mapping/intel/sample_Intel_dataset_semantic.mat")
+    assert len(scans) == 743 and scans.poses.shape == (743, 3) and scans.classes is None
+    assert sum(len(s) for s in scans.scans) == 130323
+    labels = np.concatenate(semantic.classes)
+    assert labels.min() == 1 and labels.max() == 6
+    np.testing.assert_allclose(scans.world(100), semantic.world(100), atol=1e-12)
