@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from typer.testing import CliRunner
 
 import kinetrack
@@ -131,3 +132,20 @@ def test_detect_writes_declarations_plot_and_overlay(tmp_path):
     assert 5 < report["declarations"][0]["frame"] <= 8
     assert read_image(tmp_path / "det" / "statistics.png").shape[2] == 3
     assert (tmp_path / "det" / "overlay.mp4").stat().st_size > 1000
+
+
+@pytest.mark.real_data
+def test_map_writes_png_and_npz(tmp_path, data_root):
+    from kinetrack.mapping import OccupancyMap
+
+    result = runner.invoke(app, ["map", str(data_root / "mapping/intel/sample_Intel_dataset.mat"), "--out", str(tmp_path), "--resolution", "0.2"])
+    assert result.exit_code == 0, result.output
+    assert (tmp_path / "map.png").stat().st_size > 10_000
+    m = OccupancyMap.load(tmp_path / "map.npz")
+    assert m.n_tiles > 500
+
+
+def test_map_reports_a_missing_file_in_one_line(tmp_path):
+    result = runner.invoke(app, ["map", str(tmp_path / "nope.mat"), "--out", str(tmp_path)])
+    assert result.exit_code != 0
+    assert "laser scan file not found" in result.output

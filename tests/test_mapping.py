@@ -252,7 +252,7 @@ def test_semantic_map_probabilities_are_normalised_and_right():
     labels = np.digitize(pts[:, 0], [1.0, 2.0])
     m = SemanticMap(3).fit(pts, labels)
     q = rng.uniform(0, 3, (500, 2))
-    p, v = m.predict(q)
+    p, _ = m.predict(q)
     np.testing.assert_allclose(p.sum(1), 1.0, atol=1e-12)
     away = np.abs(q[:, 0] - 1.0) > 0.2
     away &= np.abs(q[:, 0] - 2.0) > 0.2

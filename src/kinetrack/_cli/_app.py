@@ -20,9 +20,9 @@ from rich.table import Table
 import kinetrack
 from kinetrack import flow, synth
 from kinetrack.detection import DetectorConfig, MinimumDelayDetector
-from kinetrack.datasets import read_mot, write_flo, write_mot
+from kinetrack.datasets import read_laser_scans, read_mot, write_flo, write_mot
 from kinetrack.evaluation import mot_metrics
-from kinetrack.report import DetectionRecorder, contact_sheet
+from kinetrack.report import DetectionRecorder, contact_sheet, plot_map
 from kinetrack.tracking import TrackerConfig, track_records
 from kinetrack.video import open_video, read_image, write_image
 
@@ -215,6 +215,40 @@ def detect_command(
                 recorder.add(frame.image, detector.update(frame.image))
                 progress(frame.index + 1, total)
     _console().print(f"{len(recorder.declarations)} declarations in {len(recorder.statistics)} frames -> {out}")
+
+
+@app.command("map")
+@_friendly_errors
+def map_command(
+    scans: Annotated[Path, typer.Argument(help="Laser scans with poses (.mat, Intel layout).")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Folder for map.png and map.npz.")],
+    resolution: Annotated[float, typer.Option(help="Cell size of the rendered picture (metres).")] = 0.05,
+    semantic: Annotated[bool, typer.Option("--semantic/--occupancy", help="Map the endpoints' classes instead of occupancy.")] = False,
+    free_spacing: Annotated[float, typer.Option(help="Free samples every this many metres along each ray.")] = 0.3,
+) -> None:
+    """Build a continuous GP map from laser scans and render it."""
+    from kinetrack.mapping import OccupancyMap, SemanticMap, scans_to_samples
+
+    data = read_laser_scans(scans)
+    console = _console()
+    if semantic:
+        if data.classes is None:
+            raise ValueError(f"{scans} has no class labels (a third row per scan); drop --semantic")
+        samples = scans_to_samples(data.poses, data.scans, free_spacing=None, classes=data.classes)
+        labels = samples.classes - samples.classes.min()
+        model = SemanticMap(int(labels.max()) + 1)
+    else:
+        samples = scans_to_samples(data.poses, data.scans, free_spacing=free_spacing)
+        labels = samples.occupied
+        model = OccupancyMap()
+    with console.status(f"fitting a map to {len(samples)} samples from {len(data)} scans"):
+        model.fit(samples.points, labels)
+        raster = model.render(resolution=resolution)
+    out.mkdir(parents=True, exist_ok=True)
+    model.save(out / "map.npz")
+    plot_map(raster, out / "map.png", title=scans.stem)
+    h, w = raster.variance.shape
+    console.print(f"{model.n_tiles} tiles, {w}x{h} cells at {resolution:g} m -> {out / 'map.png'}, {out / 'map.npz'}")
 
 
 @app.command("track")

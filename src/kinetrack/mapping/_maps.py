@@ -5,6 +5,7 @@ Neural Computation 2000)."""
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import time
@@ -16,8 +17,22 @@ from scipy import optimize
 from scipy.spatial import cKDTree
 
 from kinetrack._files import atomic_path
-from kinetrack.mapping._covariance import Covariance, Matern32, Matern52, SparseCovariance, SquaredExponential, _as_points
-from kinetrack.mapping._sparse import FitcFactor, fit_probit_squash, fitc_factor, fitc_predict, grid_inducing, probit_squash
+from kinetrack.mapping._covariance import (
+    Covariance,
+    Matern32,
+    Matern52,
+    SparseCovariance,
+    SquaredExponential,
+    _as_points,
+)
+from kinetrack.mapping._sparse import (
+    FitcFactor,
+    fit_probit_squash,
+    fitc_factor,
+    fitc_predict,
+    grid_inducing,
+    probit_squash,
+)
 
 __all__ = ["MapRaster", "OccupancyMap", "SemanticMap"]
 
@@ -180,8 +195,6 @@ class _TiledGPMap:
         for key, a, b in zip(ukeys[todo], starts[todo], ends[todo]):
             idx = cell_idx[a:b]
             self._tiles[int(key)] = self._fit_tile(int(key), xy[idx], y[idx], n[idx])
-        if which is not None:  # tiles that lost all their cells cannot happen: cells only grow
-            pass
 
     def _fit_tile(self, key: int, xy, y, n) -> _Tile:
         tx, ty = _unkey(np.array([key]))
@@ -207,12 +220,12 @@ class _TiledGPMap:
     def _optimize_hyperparameters(self) -> None:
         """Maximise the summed log marginal likelihood of the tiles holding the most cells over
         the log length scale, log variance and log noise (L-BFGS-B, finite differences)."""
-        xy, n, cell_idx, ukeys, starts, ends = self._tile_groups()
+        xy, n, cell_idx, _, starts, ends = self._tile_groups()
         y = self._targets(self._cell_counts) - self.prior_mean_
         sizes = ends - starts
         pick = np.argsort(sizes)[::-1][: self.optimize_tiles]
         groups = [cell_idx[starts[i] : ends[i]] for i in pick]
-        T, mg = self.tile_size, self.margin
+        mg = self.margin
         kernel0 = self.kernel
 
         def objective(theta):
@@ -231,7 +244,7 @@ class _TiledGPMap:
             return -total / max(1, sum(len(g) for g in groups))
 
         bounds = np.vstack([kernel0.bounds, [math.log(1e-3), math.log(1e2)]])
-        bounds[:-2] = np.clip(bounds[:-2], math.log(0.2 * self.cell_size), math.log(T))
+        bounds[:-2] = np.clip(bounds[:-2], math.log(0.2 * self.cell_size), math.log(self.tile_size))
         x0 = np.clip(np.r_[kernel0.theta, math.log(self.noise)], bounds[:, 0], bounds[:, 1])
         res = optimize.minimize(objective, x0, method="L-BFGS-B", bounds=bounds, options={"maxiter": 50})
         self.kernel = kernel0.with_theta(res.x[:-1])
@@ -388,39 +401,34 @@ class _TiledGPMap:
         """Write the map to ``.npz`` (no pickle): settings, pooled cells and the squashing; the
         local GPs are refitted from the cells by :meth:`load`."""
         path = Path(path)
-        meta = dict(
-            format=_FORMAT,
-            kind=type(self).__name__,
-            kernel=self.kernel.name,
-            n_labels=self._n_labels,
-            noise=self.noise,
-            tile_size=self.tile_size,
-            margin=self.margin,
-            inducing_spacing=self.inducing_spacing,
-            cell_size=self.cell_size,
-            jitter=self.jitter,
-        )
-        import json
-
-        with atomic_path(path) as tmp:
-            with open(tmp, "wb") as fh:
-                np.savez_compressed(
-                    fh,
-                    meta=np.array(json.dumps(meta)),
-                    kernel_theta=self.kernel.theta,
-                    cell_key=self._cell_key,
-                    cell_sum=self._cell_sum,
-                    cell_counts=self._cell_counts,
-                    squash=self.squash_,
-                    prior_mean=self.prior_mean_,
-                )
+        meta = {
+            "format": _FORMAT,
+            "kind": type(self).__name__,
+            "kernel": self.kernel.name,
+            "n_labels": self._n_labels,
+            "noise": self.noise,
+            "tile_size": self.tile_size,
+            "margin": self.margin,
+            "inducing_spacing": self.inducing_spacing,
+            "cell_size": self.cell_size,
+            "jitter": self.jitter,
+        }
+        with atomic_path(path) as tmp, open(tmp, "wb") as fh:
+            np.savez_compressed(
+                fh,
+                meta=np.array(json.dumps(meta)),
+                kernel_theta=self.kernel.theta,
+                cell_key=self._cell_key,
+                cell_sum=self._cell_sum,
+                cell_counts=self._cell_counts,
+                squash=self.squash_,
+                prior_mean=self.prior_mean_,
+            )
         return path
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]):
         """Read a map written by :meth:`save` and refit its local GPs."""
-        import json
-
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"map file not found: {path}")
