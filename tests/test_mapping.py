@@ -244,6 +244,10 @@ def test_occupancy_map_update_refits_only_the_touched_tiles(tmp_path):
     np.testing.assert_allclose(loaded.predict(q)[0], m.predict(q)[0], atol=1e-10)
     with pytest.raises(ValueError, match="not a SemanticMap"):
         SemanticMap.load(path)
+    ard = OccupancyMap(kernel=SquaredExponential([0.2, 0.3])).fit(s.points, s.occupied)
+    again = OccupancyMap.load(ard.save(tmp_path / "ard.npz"))
+    np.testing.assert_allclose(again.kernel.length_scale, [0.2, 0.3])
+    np.testing.assert_allclose(again.predict(q)[0], ard.predict(q)[0], atol=1e-10)
 
 
 def test_semantic_map_probabilities_are_normalised_and_right():

@@ -439,7 +439,9 @@ class _TiledGPMap:
                 raise ValueError(f"{path} is not a Kinetrack map (no 'meta' entry)") from None
             if meta.get("format") != _FORMAT or meta.get("kind") != cls.__name__:
                 raise ValueError(f"{path} holds a {meta.get('kind')!r} ({meta.get('format')}), not a {cls.__name__}")
-            kernel = _KERNELS[meta["kernel"]]().with_theta(data["kernel_theta"])
+            theta = np.asarray(data["kernel_theta"], dtype=np.float64)
+            ls = np.exp(theta[:-1])
+            kernel = _KERNELS[meta["kernel"]](ls if ls.size > 1 else float(ls[0]), float(np.exp(theta[-1])))
             arrays = {k: data[k] for k in ("cell_key", "cell_sum", "cell_counts", "squash", "prior_mean")}
         obj = cls._from_meta(meta, kernel)
         obj._cell_key, obj._cell_sum, obj._cell_counts = arrays["cell_key"], arrays["cell_sum"], arrays["cell_counts"]
