@@ -9,6 +9,7 @@ from scipy import special
 
 from kinetrack.mapping._covariance import _as_points
 from kinetrack.mapping._maps import MapRaster
+from kinetrack.mapping._sparse import grid_points
 
 __all__ = ["LogOddsGrid", "SemanticGrid"]
 
@@ -49,15 +50,11 @@ class _Grid:
 
     def render(self, bounds=None, resolution: float | None = None) -> MapRaster:
         """The grid sampled at cell centres of ``resolution`` (its own by default)."""
-        bounds = self.bounds if bounds is None else bounds
         res = self.resolution if resolution is None else float(resolution)
-        xmin, ymin, xmax, ymax = bounds
-        xs = np.arange(xmin + res / 2, xmax, res)
-        ys = np.arange(ymin + res / 2, ymax, res)
-        gx, gy = np.meshgrid(xs, ys)
-        p, v = self.predict(np.column_stack([gx.ravel(), gy.ravel()]))
-        shape = (len(ys), len(xs))
-        return MapRaster(p.reshape(*shape, *p.shape[1:]), v.reshape(shape), tuple(map(float, bounds)), res)
+        bounds = tuple(float(b) for b in (self.bounds if bounds is None else bounds))
+        pts, shape = grid_points(bounds, res)
+        p, v = self.predict(pts)
+        return MapRaster(p.reshape(*shape, *p.shape[1:]), v.reshape(shape), bounds, res)
 
 
 class LogOddsGrid(_Grid):

@@ -31,6 +31,7 @@ from kinetrack.mapping._sparse import (
     fitc_factor,
     fitc_predict,
     grid_inducing,
+    grid_points,
     probit_squash,
 )
 
@@ -69,12 +70,6 @@ class MapRaster:
     variance: np.ndarray
     bounds: tuple[float, float, float, float]
     resolution: float
-
-
-@dataclass(frozen=True)
-class _Tile:
-    factor: FitcFactor
-    n_cells: int
 
 
 class _TiledGPMap:
@@ -126,7 +121,7 @@ class _TiledGPMap:
         self._cell_key = np.zeros(0, np.int64)
         self._cell_sum = np.zeros((0, 2))
         self._cell_counts = np.zeros((0, self._n_labels))
-        self._tiles: dict[int, _Tile] = {}
+        self._tiles: dict[int, FitcFactor] = {}
         self.squash_ = np.tile([1.0, 0.0], (self._n_outputs, 1))
         self.prior_mean_ = np.zeros(self._n_outputs)
         self.timings_: dict[str, float] = {}
@@ -183,65 +178,60 @@ class _TiledGPMap:
                 tiles.append(_keys(tx[ok], ty[ok]))
         return np.concatenate(cells), np.concatenate(tiles)
 
-    def _fit_tiles(self, which: np.ndarray | None) -> None:
-        xy, n = self._cells()
-        y = self._targets(self._cell_counts) - self.prior_mean_
-        cell_idx, tile_key = self._tiles_of_cells(xy)
-        order = np.argsort(tile_key, kind="stable")
-        cell_idx, tile_key = cell_idx[order], tile_key[order]
-        ukeys, starts = np.unique(tile_key, return_index=True)
-        ends = np.r_[starts[1:], len(tile_key)]
-        todo = np.ones(len(ukeys), bool) if which is None else np.isin(ukeys, which)
-        for key, a, b in zip(ukeys[todo], starts[todo], ends[todo]):
-            idx = cell_idx[a:b]
-            self._tiles[int(key)] = self._fit_tile(int(key), xy[idx], y[idx], n[idx])
-
-    def _fit_tile(self, key: int, xy, y, n) -> _Tile:
-        tx, ty = _unkey(np.array([key]))
-        T, m, s = self.tile_size, self.margin, self.inducing_spacing
-        bounds = (tx[0] * T - m, ty[0] * T - m, (tx[0] + 1) * T + m, (ty[0] + 1) * T + m)
-        if s is None:  # the tile's cells themselves: FITC is then the exact GP of the pooled data
-            Z = xy
-        else:
-            Z = grid_inducing(bounds, s)
-            near = cKDTree(xy).query(Z, distance_upper_bound=1.5 * s)[0] < np.inf
-            Z = Z[near] if near.any() else Z[:1]
-        factor = fitc_factor(self.kernel, xy, y, Z, self.noise / n, jitter=self.jitter)
-        return _Tile(factor, len(xy))
-
     def _tile_groups(self):
+        """Pooled cells (centroids, sample counts) and, per tile key, the indices of the cells
+        it trains on (its core plus the margin)."""
         xy, n = self._cells()
         cell_idx, tile_key = self._tiles_of_cells(xy)
         order = np.argsort(tile_key, kind="stable")
         cell_idx, tile_key = cell_idx[order], tile_key[order]
         ukeys, starts = np.unique(tile_key, return_index=True)
-        return xy, n, cell_idx, ukeys, starts, np.r_[starts[1:], len(tile_key)]
+        groups = [(int(k), cell_idx[a:b]) for k, a, b in zip(ukeys, starts, np.r_[starts[1:], len(tile_key)])]
+        return xy, n, groups
+
+    def _fit_tiles(self, which: np.ndarray | None) -> None:
+        xy, n, groups = self._tile_groups()
+        y = self._targets(self._cell_counts) - self.prior_mean_
+        wanted = None if which is None else set(np.asarray(which).tolist())
+        for key, idx in groups:
+            if wanted is None or key in wanted:
+                self._tiles[key] = self._fit_tile(key, xy[idx], y[idx], n[idx])
+
+    def _inducing(self, key: int, xy: np.ndarray) -> np.ndarray:
+        """Inducing inputs of tile ``key`` with cells at xy: the cells themselves (FITC is then
+        the exact GP of the pooled data) or the grid points near them."""
+        s = self.inducing_spacing
+        if s is None:
+            return xy
+        tx, ty = _unkey(np.array([key]))
+        T, m = self.tile_size, self.margin
+        Z = grid_inducing((tx[0] * T - m, ty[0] * T - m, (tx[0] + 1) * T + m, (ty[0] + 1) * T + m), s)
+        near = cKDTree(xy).query(Z, distance_upper_bound=1.5 * s)[0] < np.inf
+        return Z[near] if near.any() else Z[:1]
+
+    def _fit_tile(self, key: int, xy, y, n) -> FitcFactor:
+        return fitc_factor(self.kernel, xy, y, self._inducing(key, xy), self.noise / n, jitter=self.jitter)
 
     def _optimize_hyperparameters(self) -> None:
         """Maximise the summed log marginal likelihood of the tiles holding the most cells over
         the log length scale, log variance and log noise (L-BFGS-B, finite differences)."""
-        xy, n, cell_idx, _, starts, ends = self._tile_groups()
+        xy, n, groups = self._tile_groups()
         y = self._targets(self._cell_counts) - self.prior_mean_
-        sizes = ends - starts
-        pick = np.argsort(sizes)[::-1][: self.optimize_tiles]
-        groups = [cell_idx[starts[i] : ends[i]] for i in pick]
-        mg = self.margin
+        groups = sorted(groups, key=lambda g: len(g[1]), reverse=True)[: self.optimize_tiles]
+        inducing = [self._inducing(key, xy[idx]) for key, idx in groups]
+        total_cells = max(1, sum(len(idx) for _, idx in groups))
         kernel0 = self.kernel
 
         def objective(theta):
             kernel = kernel0.with_theta(theta[:-1])
             noise = math.exp(theta[-1])
             total = 0.0
-            for idx in groups:
-                Z = xy[idx] if self.inducing_spacing is None else None
-                if Z is None:
-                    Z = grid_inducing((xy[idx, 0].min() - mg, xy[idx, 1].min() - mg, xy[idx, 0].max() + mg, xy[idx, 1].max() + mg), self.inducing_spacing)
-                    Z = Z[cKDTree(xy[idx]).query(Z, distance_upper_bound=1.5 * self.inducing_spacing)[0] < np.inf]
+            for (_, idx), Z in zip(groups, inducing):
                 try:
                     total += fitc_factor(kernel, xy[idx], y[idx], Z, noise / n[idx], jitter=self.jitter).log_marginal_likelihood
                 except ValueError:
                     return 1e25
-            return -total / max(1, sum(len(g) for g in groups))
+            return -total / total_cells
 
         bounds = np.vstack([kernel0.bounds, [math.log(1e-3), math.log(1e2)]])
         bounds[:-2] = np.clip(bounds[:-2], math.log(0.2 * self.cell_size), math.log(self.tile_size))
@@ -255,17 +245,11 @@ class _TiledGPMap:
         cells (GPML sec. 6.5)."""
         T = self.tile_size
         means, vars_, counts = [], [], []
-        xy_all, _ = self._cells()
-        cell_tile = _keys(np.floor(xy_all[:, 0] / T), np.floor(xy_all[:, 1] / T))
-        cell_idx, tile_key = self._tiles_of_cells(xy_all)
-        order = np.argsort(tile_key, kind="stable")
-        cell_idx, tile_key = cell_idx[order], tile_key[order]
-        ukeys, starts = np.unique(tile_key, return_index=True)
-        ends = np.r_[starts[1:], len(tile_key)]
-        for key, a, b in zip(ukeys, starts, ends):
-            idx = cell_idx[a:b]
+        xy, _, groups = self._tile_groups()
+        cell_tile = _keys(np.floor(xy[:, 0] / T), np.floor(xy[:, 1] / T))
+        for key, idx in groups:
             core = cell_tile[idx] == key
-            f = self._tiles[int(key)].factor
+            f = self._tiles[key]
             means.append(f.loo_mean[core] + self.prior_mean_)
             vars_.append(f.loo_var[core])
             counts.append(self._cell_counts[idx[core]])
@@ -286,7 +270,9 @@ class _TiledGPMap:
         self.squash_ = np.array(squash)
 
     # -- public API ------------------------------------------------------------------------
-    def _fit(self, points, labels):
+    def fit(self, points, labels):
+        """Build the map from points (n, 2) and labels (n,): bool (True = occupied) for an
+        occupancy map, integers in ``[0, n_classes)`` for a semantic map."""
         t0 = time.perf_counter()
         self._reset()
         self._merge(points, labels)
@@ -305,9 +291,10 @@ class _TiledGPMap:
         self.timings_ = {"pool": t1 - t0, "optimize": t15 - t1, "tiles": t2 - t15, "calibrate": time.perf_counter() - t2}
         return self
 
-    def _update(self, points, labels):
+    def update(self, points, labels):
+        """Add samples (as for :meth:`fit`), refitting only the tiles they touch."""
         if not self._tiles:
-            return self._fit(points, labels)
+            return self.fit(points, labels)
         changed = self._merge(points, labels)
         cx, cy = _unkey(changed)
         c = self.cell_size
@@ -355,11 +342,11 @@ class _TiledGPMap:
                 ukeys, starts = np.unique(keys, return_index=True)
                 ends = np.r_[starts[1:], len(keys)]
                 for key, a, b in zip(ukeys, starts, ends):
-                    tile = self._tiles.get(int(key))
-                    if tile is None:
+                    factor = self._tiles.get(int(key))
+                    if factor is None:
                         continue
                     r = rows[a:b]
-                    mean, var = fitc_predict(self.kernel, tile.factor, q[r])
+                    mean, var = fitc_predict(self.kernel, factor, q[r])
                     prec[r] += 1.0 / var
                     wmean[r] += mean / var[:, None]
                     n_experts[r] += 1
@@ -378,14 +365,16 @@ class _TiledGPMap:
         a, b = self.squash_[:, 0], self.squash_[:, 1]
         return probit_squash(mean, var[:, None], a[None, :], b[None, :])
 
-    def _render_grid(self, bounds, resolution):
-        xmin, ymin, xmax, ymax = (float(v) for v in bounds)
-        if not (resolution > 0 and xmax > xmin and ymax > ymin):
-            raise ValueError(f"render needs bounds (xmin, ymin, xmax, ymax) with max > min and resolution > 0, got {bounds!r}, {resolution!r}")
-        xs = np.arange(xmin + resolution / 2, xmax, resolution)
-        ys = np.arange(ymin + resolution / 2, ymax, resolution)
-        gx, gy = np.meshgrid(xs, ys)
-        return np.column_stack([gx.ravel(), gy.ravel()]), (len(ys), len(xs)), (xmin, ymin, xmax, ymax)
+    def render(self, bounds=None, resolution: float = 0.05) -> MapRaster:
+        """The map on a grid of cell size ``resolution`` over ``bounds`` (the data's by default):
+        probability (H, W) for occupancy or (H, W, n_classes), variance (H, W)."""
+        bounds = tuple(float(b) for b in (self.bounds if bounds is None else bounds))
+        pts, shape = grid_points(bounds, resolution)
+        p, v = self.predict(pts)
+        return MapRaster(p.reshape(*shape, *p.shape[1:]), v.reshape(shape), bounds, float(resolution))
+
+    def predict(self, points):  # pragma: no cover - interface
+        raise NotImplementedError
 
     @property
     def bounds(self) -> tuple[float, float, float, float]:
@@ -533,24 +522,10 @@ class OccupancyMap(_TiledGPMap):
         occ = labels.astype(bool)
         return np.column_stack([~occ, occ]).astype(np.float64)
 
-    def fit(self, points, labels) -> OccupancyMap:
-        """Build the map from samples: points (n, 2) and labels (n,) (True = occupied)."""
-        return self._fit(points, labels)
-
-    def update(self, points, labels) -> OccupancyMap:
-        """Add samples, refitting only the tiles they touch."""
-        return self._update(points, labels)
-
     def predict(self, points):
         """Occupancy probability (q,) and latent variance (q,) at points (q, 2)."""
         mean, var = self._latent(points)
         return self._squashed(mean, var)[:, 0], var
-
-    def render(self, bounds=None, resolution: float = 0.05) -> MapRaster:
-        """The map on a grid of cell size ``resolution`` over ``bounds`` (the data's by default)."""
-        pts, shape, bounds = self._render_grid(self.bounds if bounds is None else bounds, resolution)
-        p, v = self.predict(pts)
-        return MapRaster(p.reshape(shape), v.reshape(shape), bounds, float(resolution))
 
 
 class SemanticMap(_TiledGPMap):
@@ -619,22 +594,8 @@ class SemanticMap(_TiledGPMap):
             raise ValueError(f"labels must be integers in [0, {self.n_classes}), got {np.unique(labels)[:8].tolist()}")
         return np.eye(self.n_classes)[labels]
 
-    def fit(self, points, labels) -> SemanticMap:
-        """Build the map from points (n, 2) and integer class labels (n,)."""
-        return self._fit(points, labels)
-
-    def update(self, points, labels) -> SemanticMap:
-        """Add samples, refitting only the tiles they touch."""
-        return self._update(points, labels)
-
     def predict(self, points):
         """Class probabilities (q, n_classes), rows summing to 1, and latent variance (q,)."""
         mean, var = self._latent(points)
         p = self._squashed(mean, var)
         return p / p.sum(1, keepdims=True), var
-
-    def render(self, bounds=None, resolution: float = 0.05) -> MapRaster:
-        """Class probabilities on a grid, shape (H, W, n_classes)."""
-        pts, shape, bounds = self._render_grid(self.bounds if bounds is None else bounds, resolution)
-        p, v = self.predict(pts)
-        return MapRaster(p.reshape(*shape, self.n_classes), v.reshape(shape), bounds, float(resolution))

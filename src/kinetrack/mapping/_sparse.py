@@ -13,7 +13,7 @@ from scipy.cluster.vq import kmeans2
 from kinetrack.mapping._covariance import Covariance, SquaredExponential, _as_points, _log_bounds
 from kinetrack.mapping._gpr import cholesky
 
-__all__ = ["FitcFactor", "SparseGP", "fit_probit_squash", "fitc_factor", "grid_inducing", "probit_squash"]
+__all__ = ["FitcFactor", "SparseGP", "fit_probit_squash", "fitc_factor", "grid_inducing", "grid_points", "probit_squash"]
 
 
 @dataclass(frozen=True)
@@ -91,16 +91,22 @@ def fitc_predict(kernel: Covariance, factor: FitcFactor, Xs: np.ndarray):
     return mean, np.maximum(var, 1e-12)
 
 
-def grid_inducing(bounds, spacing: float) -> np.ndarray:
-    """Inducing points on a regular grid over ``bounds = (xmin, ymin, xmax, ymax)``, cell centres
-    ``spacing`` apart, shape (m, 2)."""
+def grid_points(bounds, spacing: float) -> tuple[np.ndarray, tuple[int, int]]:
+    """Cell centres ``spacing`` apart over ``bounds = (xmin, ymin, xmax, ymax)``: points
+    (H*W, 2), row-major from ymin, and the grid shape (H, W)."""
     xmin, ymin, xmax, ymax = (float(b) for b in bounds)
     if not (spacing > 0 and xmax > xmin and ymax > ymin):
-        raise ValueError(f"grid_inducing needs spacing > 0 and non-empty bounds, got {bounds!r}, {spacing!r}")
+        raise ValueError(f"a grid needs spacing > 0 and bounds (xmin, ymin, xmax, ymax) with max > min, got {bounds!r}, {spacing!r}")
     xs = np.arange(xmin + spacing / 2, xmax, spacing)
     ys = np.arange(ymin + spacing / 2, ymax, spacing)
     gx, gy = np.meshgrid(xs, ys)
-    return np.column_stack([gx.ravel(), gy.ravel()])
+    return np.column_stack([gx.ravel(), gy.ravel()]), (len(ys), len(xs))
+
+
+def grid_inducing(bounds, spacing: float) -> np.ndarray:
+    """Inducing points on a regular grid over ``bounds = (xmin, ymin, xmax, ymax)``, cell centres
+    ``spacing`` apart, shape (m, 2)."""
+    return grid_points(bounds, spacing)[0]
 
 
 def probit_squash(mean: np.ndarray, var: np.ndarray, a: float, b: float) -> np.ndarray:
