@@ -12,6 +12,7 @@ objects are followed (their masks carried by the warps) so they are declared onc
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import cv2
@@ -119,6 +120,10 @@ class DetectorState:
         Largest candidate log Lambda (0 when none).
     declarations : list of Declaration
         Objects declared at this frame.
+    objects : ndarray, shape (K, 4)
+        Boxes ``(x, y, w, h)`` (full resolution) of the declared objects the detector still
+        follows in this frame by their residual, those declared now included: the
+        measurements a tracker associates to its tracks.
     """
 
     frame: int
@@ -126,6 +131,14 @@ class DetectorState:
     candidates: int
     max_log_likelihood_ratio: float
     declarations: list[Declaration] = field(default_factory=list)
+    objects: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
+
+
+def _box(mask: np.ndarray, scale: int) -> np.ndarray:
+    """The ``(x, y, w, h)`` box of a non-empty mask, scaled to full resolution."""
+    ys, xs = np.nonzero(mask)
+    x, y = int(xs.min()), int(ys.min())
+    return np.array([x, y, int(xs.max()) - x + 1, int(ys.max()) - y + 1], np.float64) * scale
 
 
 class MinimumDelayDetector:
@@ -148,6 +161,8 @@ class MinimumDelayDetector:
         self._declared: np.ndarray | None = None  # union of the declared objects' masks
         self._objects: list[np.ndarray] = []  # each declared object's mask, followed
         self._full_size: tuple[int, int] | None = None
+        self.timings: dict[str, float] = {"flow": 0.0, "background": 0.0, "evidence": 0.0}
+        """Seconds spent so far in each step of :meth:`update`."""
 
     def _prepare(self, frame: np.ndarray) -> np.ndarray:
         gray = to_gray(check_image(frame, "frame"))
@@ -171,8 +186,13 @@ class MinimumDelayDetector:
             self._declared = np.zeros(gray.shape, bool)
             return DetectorState(frame=self._frame, background=None, candidates=0, max_log_likelihood_ratio=0.0)
         config = self.config
+        t0 = time.perf_counter()
         flow = dense(self._previous, gray, method=config.flow_method)
+        t1 = time.perf_counter()
         background = estimate_background(self._previous, flow)
+        t2 = time.perf_counter()
+        self.timings["flow"] += t1 - t0
+        self.timings["background"] += t2 - t1
         h, w = gray.shape
         xs, ys = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
         points = np.stack([xs, ys], axis=-1).reshape(-1, 1, 2)
@@ -236,13 +256,13 @@ class MinimumDelayDetector:
                 current = region & (normalised_t > config.drift)
                 if current.sum() < config.min_area:
                     current = region
-                ys_, xs_ = np.nonzero(current)
-                x, y, bw, bh = int(xs_.min()), int(ys_.min()), int(xs_.max() - xs_.min() + 1), int(ys_.max() - ys_.min() + 1)
                 full = cv2.resize(current.astype(np.uint8), self._full_size, interpolation=cv2.INTER_NEAREST).astype(bool)
                 change = int(np.median(start[region]))
-                declarations.append(Declaration(frame=self._frame, change_frame=change, box=np.array([x * d, y * d, bw * d, bh * d], float), mask=full, log_likelihood_ratio=score))
+                declarations.append(Declaration(frame=self._frame, change_frame=change, box=_box(current, d), mask=full, log_likelihood_ratio=score))
                 self._objects.append(current)
                 self._declared |= current
                 evidence[region] = 0.0  # the evidence is spent on this declaration, trail included
-        return DetectorState(frame=self._frame, background=background, candidates=candidates, max_log_likelihood_ratio=best, declarations=declarations)
+        objects = np.array([_box(mask, d) for mask in self._objects]).reshape(-1, 4)
+        self.timings["evidence"] += time.perf_counter() - t2
+        return DetectorState(frame=self._frame, background=background, candidates=candidates, max_log_likelihood_ratio=best, declarations=declarations, objects=objects)
 

@@ -4,6 +4,7 @@ identity measures). Formats and metrics only; no algorithm lives here."""
 from kinetrack.evaluation._boxes import box_iou, iou_matrix
 from kinetrack.evaluation._detection import DetectionMetrics, detection_metrics
 from kinetrack.evaluation._mot import MotMetrics, mot_metrics
+from kinetrack.evaluation._roc import roc_auc
 from kinetrack.evaluation._sot import SotMetrics, sot_metrics
 
-__all__ = ["DetectionMetrics", "MotMetrics", "SotMetrics", "box_iou", "detection_metrics", "iou_matrix", "mot_metrics", "sot_metrics"]
+__all__ = ["DetectionMetrics", "MotMetrics", "SotMetrics", "box_iou", "detection_metrics", "iou_matrix", "mot_metrics", "roc_auc", "sot_metrics"]

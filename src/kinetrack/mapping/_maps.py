@@ -270,12 +270,22 @@ class _TiledGPMap:
         self.squash_ = np.array(squash)
 
     # -- public API ------------------------------------------------------------------------
-    def fit(self, points, labels):
+    def fit(self, points=None, labels=None):
         """Build the map from points (n, 2) and labels (n,): bool (True = occupied) for an
-        occupancy map, integers in ``[0, n_classes)`` for a semantic map."""
+        occupancy map, integers in ``[0, n_classes)`` for a semantic map.
+
+        Without arguments, fit the samples pooled so far by :meth:`add` (a stream that
+        gathers samples for a long time keeps only its cells: memory grows with the area)."""
         t0 = time.perf_counter()
-        self._reset()
-        self._merge(points, labels)
+        if (points is None) != (labels is None):
+            raise ValueError("give both points and labels, or neither (to fit what add() pooled)")
+        if points is not None:
+            self._reset()
+            self._merge(points, labels)
+        else:
+            cells = (self._cell_key, self._cell_sum, self._cell_counts)
+            self._reset()
+            self._cell_key, self._cell_sum, self._cell_counts = cells
         if len(self._cell_key) == 0:
             raise ValueError("points must hold at least one sample")
         # constant prior mean: the sample-weighted mean label, so that unexplored space reverts
@@ -290,6 +300,11 @@ class _TiledGPMap:
         self._calibrate()
         self.timings_ = {"pool": t1 - t0, "optimize": t15 - t1, "tiles": t2 - t15, "calibrate": time.perf_counter() - t2}
         return self
+
+    def add(self, points, labels) -> None:
+        """Pool samples (as for :meth:`fit`) into the map's cells without fitting anything;
+        :meth:`fit` with no arguments then fits them."""
+        self._merge(points, labels)
 
     def update(self, points, labels):
         """Add samples (as for :meth:`fit`), refitting only the tiles they touch."""

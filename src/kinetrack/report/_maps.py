@@ -14,7 +14,7 @@ from kinetrack._files import atomic_path
 __all__ = ["plot_map"]
 
 
-def plot_map(raster, path: str | os.PathLike[str], *, title: str = "map", class_names=None) -> Path:
+def plot_map(raster, path: str | os.PathLike[str], *, title: str = "map", class_names=None, y_down: bool = False, unit: str = "m") -> Path:
     """Write a :class:`kinetrack.mapping.MapRaster` as a PNG: occupancy probability (or the most
     probable class, shaded by its probability) on the left, the predictive variance on the
     right, north up, axes in world units.
@@ -27,14 +27,21 @@ def plot_map(raster, path: str | os.PathLike[str], *, title: str = "map", class_
     title : str
     class_names : sequence of str, optional
         Legend for a semantic map.
+    y_down : bool
+        Draw y growing downwards (image planes) instead of north up.
+    unit : str
+        Axis unit.
     """
     extent = (raster.bounds[0], raster.bounds[2], raster.bounds[1], raster.bounds[3])
+    origin = "upper" if y_down else "lower"
+    if y_down:
+        extent = (extent[0], extent[1], extent[3], extent[2])
     figure = Figure(figsize=(12, 5.5), dpi=100)
     FigureCanvasAgg(figure)
     left, right = figure.add_subplot(1, 2, 1), figure.add_subplot(1, 2, 2)
     p = raster.probability
     if p.ndim == 2:
-        image = left.imshow(p, origin="lower", extent=extent, cmap="gray_r", vmin=0, vmax=1)
+        image = left.imshow(p, origin=origin, extent=extent, cmap="gray_r", vmin=0, vmax=1)
         figure.colorbar(image, ax=left, shrink=0.8, label="p(occupied)")
     else:
         k = p.shape[2]
@@ -43,17 +50,17 @@ def plot_map(raster, path: str | os.PathLike[str], *, title: str = "map", class_
         best = p.argmax(2)
         shade = (p.max(2) - 1.0 / k) / (1 - 1.0 / k)
         rgb = 1.0 - shade[..., None] * (1.0 - colours[best])
-        left.imshow(rgb, origin="lower", extent=extent)
+        left.imshow(rgb, origin=origin, extent=extent)
         names = class_names or [f"class {i}" for i in range(k)]
         handles = [left.plot([], [], "s", color=colours[i], label=names[i])[0] for i in range(k)]
         left.legend(handles=handles, loc="lower right", fontsize=7)
     left.set_title(f"{title}: probability")
-    image = right.imshow(raster.variance, origin="lower", extent=extent, cmap="viridis")
+    image = right.imshow(raster.variance, origin=origin, extent=extent, cmap="viridis")
     figure.colorbar(image, ax=right, shrink=0.8, label="latent variance")
     right.set_title("uncertainty")
     for axes in (left, right):
-        axes.set_xlabel("x (m)")
-        axes.set_ylabel("y (m)")
+        axes.set_xlabel(f"x ({unit})")
+        axes.set_ylabel(f"y ({unit})")
     figure.tight_layout()
     path = Path(path)
     with atomic_path(path) as tmp:

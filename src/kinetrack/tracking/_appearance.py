@@ -216,6 +216,18 @@ class MeanShiftTracker:
                 q /= q.sum()
         self._q = q
 
+    def reposition(self, box: tuple[float, float, float, float]) -> None:
+        """Move the target to ``box`` ``(x, y, w, h)``, keeping its colour model: the next
+        :meth:`update` searches from there (a Kalman prediction, or a detection that
+        measured the target)."""
+        if self._q is None:
+            raise RuntimeError("call start(frame, box) before reposition(box)")
+        box = np.asarray(box, dtype=np.float64)
+        if box.shape != (4,) or not np.isfinite(box).all() or box[2] <= 0 or box[3] <= 0:
+            raise ValueError(f"box must be finite (x, y, w, h) with positive w and h; got {box.tolist()}")
+        self._centre = np.array([box[0] + (box[2] - 1) / 2, box[1] + (box[3] - 1) / 2])
+        self._half = np.maximum(np.array([box[2] / 2, box[3] / 2]), MIN_SIDE_PX / 2)
+
     def update(self, frame: np.ndarray) -> TrackState:
         """Locate the target in the next frame.
 

@@ -1,0 +1,29 @@
+"""The whole system in one streaming pass: frames -> flow -> background motion -> minimum-delay
+detection -> tracks -> a dynamic-occupancy map, with the run's files and report.
+
+:class:`Pipeline` runs it; :class:`PipelineConfig` holds every setting, one section per stage,
+read from TOML by :func:`resolve_config`; :func:`stabilize` writes a video warped into its
+first frame.
+"""
+
+from kinetrack.pipeline._config import MapConfig, OutputConfig, PipelineConfig, TrackConfig, config_to_toml, resolve_config
+from kinetrack.pipeline._evaluate import score_run
+from kinetrack.pipeline._run import RUN_FILES, Event, Pipeline, RunResult, remove_stale_temporaries
+from kinetrack.pipeline._tracks import ObjectTracks, TrackedObject
+
+__all__ = [
+    "Event",
+    "MapConfig",
+    "ObjectTracks",
+    "OutputConfig",
+    "Pipeline",
+    "PipelineConfig",
+    "RUN_FILES",
+    "RunResult",
+    "TrackConfig",
+    "TrackedObject",
+    "config_to_toml",
+    "remove_stale_temporaries",
+    "resolve_config",
+    "score_run",
+]

@@ -1,0 +1,257 @@
+"""The pipeline's settings: one frozen config of nested per-stage configs, read from TOML and
+overridden by command-line flags, resolved in one place (:func:`resolve_config`)."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import sys
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+from kinetrack.detection import DetectorConfig
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+
+__all__ = ["MapConfig", "OutputConfig", "PipelineConfig", "TrackConfig", "config_to_toml", "resolve_config"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class TrackConfig:
+    """How declared objects are followed (Kalman box state + mean-shift appearance).
+
+    Parameters
+    ----------
+    min_iou : float
+        Gate: a detector region updates a track only if its box overlaps the track's predicted
+        box by at least this IoU (global nearest neighbour on ``1 - IoU`` inside the gate).
+    min_similarity : float
+        Bhattacharyya coefficient below which the mean-shift appearance match is rejected.
+    max_age : int
+        Frames a track may go without any measurement (region or appearance) before it ends.
+    bins : int
+        Colour histogram bins per RGB channel of the mean-shift model.
+    """
+
+    min_iou: float = 0.2
+    min_similarity: float = 0.6
+    max_age: int = 10
+    bins: int = 16
+
+    def __post_init__(self) -> None:
+        if not 0 < self.min_iou <= 1:
+            raise ValueError(f"tracking.min_iou must be in (0, 1]; got {self.min_iou!r}")
+        if not 0 <= self.min_similarity <= 1:
+            raise ValueError(f"tracking.min_similarity must be in [0, 1]; got {self.min_similarity!r}")
+        if not (isinstance(self.max_age, int) and self.max_age >= 0):
+            raise ValueError(f"tracking.max_age must be a non-negative int; got {self.max_age!r}")
+        if not (isinstance(self.bins, int) and 2 <= self.bins <= 64):
+            raise ValueError(f"tracking.bins must be an int in [2, 64]; got {self.bins!r}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class MapConfig:
+    """The dynamic-occupancy map of where tracked objects were, on the stabilised plane.
+
+    The plane is frame 0's image plane; map units are ``pixels_per_unit`` pixels, so the
+    :class:`kinetrack.mapping.OccupancyMap` defaults (0.1 cells, 0.2 length scale, 1.0 tiles)
+    mean 10, 20 and 100 px at the default scale.
+
+    Parameters
+    ----------
+    enabled : bool
+    every : int
+        Sample the view every this many frames.
+    spacing : float
+        Pixels between samples of the view (free where no track is, occupied inside tracks).
+    pixels_per_unit : float
+    resolution : float
+        Cell size of the rendered ``map.png``, in map units.
+    """
+
+    enabled: bool = True
+    every: int = 3
+    spacing: float = 10.0
+    pixels_per_unit: float = 100.0
+    resolution: float = 0.1
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.every, int) and self.every >= 1):
+            raise ValueError(f"mapping.every must be a positive int; got {self.every!r}")
+        for name in ("spacing", "pixels_per_unit", "resolution"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"mapping.{name} must be positive; got {getattr(self, name)!r}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class OutputConfig:
+    """Which files a run writes (events.json, tracks.txt, run.json and the map always).
+
+    Parameters
+    ----------
+    overlay : bool
+        ``overlay.mp4``: masks, boxes, ids and the statistic against its threshold.
+    stabilized : bool
+        ``stabilized.mp4``: every frame warped into frame 0.
+    report : bool
+        ``report.html`` (with ``statistics.png``, ``map.png`` and declaration thumbnails).
+    max_frames : int or None
+        Stop after this many frames.
+    """
+
+    overlay: bool = True
+    stabilized: bool = False
+    report: bool = True
+    max_frames: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.max_frames is not None and not (isinstance(self.max_frames, int) and self.max_frames >= 2):
+            raise ValueError(f"output.max_frames must be an int >= 2; got {self.max_frames!r}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class PipelineConfig:
+    """Every setting of a run, one section per stage.
+
+    Sections: ``detector`` (:class:`kinetrack.detection.DetectorConfig`), ``tracking``
+    (:class:`TrackConfig`), ``mapping`` (:class:`MapConfig`), ``output``
+    (:class:`OutputConfig`).
+
+    Examples
+    --------
+    >>> config = resolve_config(overrides={"detector.threshold": 4000, "output.overlay": False})
+    >>> config.detector.threshold, config.output.overlay, config.tracking.max_age
+    (4000.0, False, 10)
+    >>> resolve_config(overrides={"detector.treshold": 1})
+    Traceback (most recent call last):
+    ...
+    ValueError: unknown setting 'detector.treshold' (from overrides); the detector section has: threshold, drift, saturation, min_area, flow_method, downscale, min_sigma, accumulate
+    """
+
+    detector: DetectorConfig = field(default_factory=DetectorConfig)
+    tracking: TrackConfig = field(default_factory=TrackConfig)
+    mapping: MapConfig = field(default_factory=MapConfig)
+    output: OutputConfig = field(default_factory=OutputConfig)
+
+
+def _field_types(cls: type) -> dict[str, Any]:
+    hints = typing.get_type_hints(cls)
+    return {f.name: hints[f.name] for f in dataclasses.fields(cls)}
+
+
+def _coerce(value: Any, kind: Any, name: str, origin: str) -> Any:
+    """Check ``value`` against the annotation ``kind``; ints are accepted for floats."""
+    args = typing.get_args(kind)
+    if typing.get_origin(kind) in (typing.Union, types.UnionType):
+        if value is None and type(None) in args:
+            return None
+        kinds = [a for a in args if a is not type(None)]
+        errors = []
+        for k in kinds:
+            try:
+                return _coerce(value, k, name, origin)
+            except ValueError as error:
+                errors.append(error)
+        raise errors[0]
+    if typing.get_origin(kind) is Literal:
+        if value not in args:
+            raise ValueError(f"{name} must be one of {list(args)} (from {origin}); got {value!r}")
+        return value
+    if kind is float and isinstance(value, (int, float)) and not isinstance(value, bool):
+        return float(value)
+    if kind in (int, bool, str) and type(value) is kind:
+        return value
+    expected = {float: "a number", int: "an integer", bool: "true or false", str: "a string"}.get(kind, str(kind))
+    raise ValueError(f"{name} must be {expected} (from {origin}); got {value!r}")
+
+
+def _section_names() -> dict[str, type]:
+    return {f.name: f.default_factory for f in dataclasses.fields(PipelineConfig)}  # type: ignore[misc]
+
+
+def _apply(values: dict[str, dict[str, Any]], settings: dict[str, Any], origin: str) -> None:
+    sections = _section_names()
+    for key, value in settings.items():
+        section, _, name = key.partition(".")
+        if section not in sections:
+            raise ValueError(f"unknown section {section!r} in {key!r} (from {origin}); sections: {', '.join(sections)}")
+        fields = _field_types(sections[section])
+        if name not in fields:
+            raise ValueError(f"unknown setting {key!r} (from {origin}); the {section} section has: {', '.join(fields)}")
+        values[section][name] = _coerce(value, fields[name], key, origin)
+
+
+def _flatten(table: dict[str, Any], origin: str) -> dict[str, Any]:
+    flat = {}
+    for section, body in table.items():
+        if not isinstance(body, dict):
+            raise ValueError(f"{section!r} must be a [section] table (from {origin}); got {body!r}")
+        for name, value in body.items():
+            flat[f"{section}.{name}"] = value
+    return flat
+
+
+def resolve_config(file: str | os.PathLike[str] | None = None, *, overrides: dict[str, Any] | None = None) -> PipelineConfig:
+    """The effective configuration: defaults, then the TOML ``file``, then ``overrides``.
+
+    Parameters
+    ----------
+    file : path-like, optional
+        TOML with ``[detector]``, ``[tracking]``, ``[mapping]``, ``[output]`` tables.
+    overrides : dict, optional
+        ``{"section.name": value}``, e.g. from command-line flags; ``None`` values are ignored
+        (a flag that was not given).
+
+    Raises
+    ------
+    ValueError
+        Naming the key and its origin for an unknown key, a value of the wrong type or one the
+        stage's config rejects; also for a file that is not valid TOML.
+    FileNotFoundError
+        If ``file`` does not exist.
+    """
+    values: dict[str, dict[str, Any]] = {name: {} for name in _section_names()}
+    if file is not None:
+        path = Path(file)
+        if not path.is_file():
+            raise FileNotFoundError(f"config file not found: {path}")
+        try:
+            table = tomllib.loads(path.read_text())
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
+            raise ValueError(f"{path} is not valid TOML: {error}") from None
+        _apply(values, _flatten(table, str(path)), str(path))
+    _apply(values, {k: v for k, v in (overrides or {}).items() if v is not None}, "overrides")
+    sections = {}
+    for name, cls in _section_names().items():
+        try:
+            sections[name] = cls(**values[name])
+        except ValueError as error:
+            message = str(error)
+            raise ValueError(message if message.startswith(f"{name}.") else f"{name}.{message}") from None
+    return PipelineConfig(**sections)
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    return repr(value)
+
+
+def config_to_toml(config: PipelineConfig) -> str:
+    """The configuration as TOML that :func:`resolve_config` reads back (None values, which
+    TOML cannot hold, are written as comments)."""
+    lines = []
+    for section in dataclasses.fields(config):
+        lines.append(f"[{section.name}]")
+        for name, value in dataclasses.asdict(getattr(config, section.name)).items():
+            lines.append(f"# {name} = (none)" if value is None else f"{name} = {_toml_value(value)}")
+        lines.append("")
+    return "\n".join(lines)

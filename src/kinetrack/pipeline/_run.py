@@ -1,0 +1,434 @@
+"""One streaming pass over a video: frames -> flow -> background motion -> minimum-delay
+detection -> tracks -> a dynamic-occupancy map on the stabilised plane, and the run's files."""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import json
+import os
+import platform
+import sys
+import time
+import warnings
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+import kinetrack
+from kinetrack._files import atomic_path
+from kinetrack.datasets import GroundTruth, MotRecords, write_mot
+from kinetrack.detection import MinimumDelayDetector
+from kinetrack.evaluation import iou_matrix
+from kinetrack.mapping import OccupancyMap
+from kinetrack.pipeline._config import PipelineConfig, config_to_toml
+from kinetrack.pipeline._tracks import ObjectTracks
+from kinetrack.report import draw_overlay, plot_map, plot_statistics, thumbnail, write_report
+from kinetrack.video import CorruptFrameWarning, FrameProblem, VideoWriter, open_video, write_image
+
+__all__ = ["RUN_FILES", "Event", "Pipeline", "RunResult", "remove_stale_temporaries"]
+
+MAX_THUMBNAILS = 48  # declarations shown in the report (all of them are in events.json)
+RUN_FILES = ("events.json", "tracks.txt", "statistics.png", "map.npz", "map.png", "run.json")
+"""Files every complete run writes (``overlay.mp4``, ``report.html`` and ``stabilized.mp4``
+follow the output settings); ``run.json`` is written last and says whether the run completed."""
+
+Progress = Callable[[int, "int | None"], None]
+
+
+@dataclass(frozen=True, kw_only=True)
+class Event:
+    """A declaration as the run records it.
+
+    Attributes
+    ----------
+    frame : int
+        Index of the frame in the source at which the object was declared.
+    time : float
+        Seconds from the start.
+    change_frame : int
+        Estimated frame (source index) at which it started to move.
+    box : ndarray, shape (4,)
+    log_likelihood_ratio : float
+    area : int
+        Pixels of its mask.
+    mask : str
+        The mask PNG, relative to the run's folder.
+    track : int or None
+        The track it started or updated.
+    """
+
+    frame: int
+    time: float
+    change_frame: int
+    box: np.ndarray
+    log_likelihood_ratio: float
+    area: int
+    mask: str
+    track: int | None
+
+    def to_json(self) -> dict[str, Any]:
+        out = dataclasses.asdict(self)
+        out["box"] = [round(float(v), 2) for v in self.box]
+        return out
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class RunResult:
+    """What a run produced (its files are in ``out_dir``).
+
+    Attributes
+    ----------
+    out_dir : Path
+    source : str
+    config : PipelineConfig
+    frames : int
+        Frames processed.
+    frame_indices : ndarray, shape (T,)
+        Source index of each processed frame (corrupt frames skipped leave gaps).
+    size : (int, int)
+    fps : float
+        The source's frame rate.
+    throughput : float
+        Frames processed per second of wall time, outputs included.
+    events : list of Event
+    tracks : MotRecords
+        Every measured track box (0-based frames).
+    homographies : ndarray, shape (T, 3, 3)
+        Estimated background chain from frame 0 into each processed frame.
+    occupancy : OccupancyMap or None
+        The map of where tracked objects were, in plane units (``mapping.pixels_per_unit``).
+    timings : dict
+        Seconds per stage.
+    files : dict
+        Name to path of each file written.
+    problems : list of FrameProblem
+        Frames the source could not deliver.
+    scores : dict
+        Against ground truth, when the run was given it.
+    """
+
+    out_dir: Path
+    source: str
+    config: PipelineConfig
+    frames: int
+    frame_indices: np.ndarray
+    size: tuple[int, int]
+    fps: float
+    throughput: float
+    events: list[Event]
+    tracks: MotRecords
+    homographies: np.ndarray
+    occupancy: OccupancyMap | None
+    timings: dict[str, float]
+    files: dict[str, Path]
+    problems: list[FrameProblem] = field(default_factory=list)
+    scores: dict[str, float] = field(default_factory=dict)
+
+
+def _versions() -> dict[str, str]:
+    import matplotlib
+    import scipy
+
+    return {"kinetrack": kinetrack.__version__, "python": platform.python_version(), "numpy": np.__version__, "scipy": scipy.__version__, "opencv": cv2.__version__, "matplotlib": matplotlib.__version__}
+
+
+def _write_json(path: Path, data: dict[str, Any]) -> Path:
+    with atomic_path(path) as tmp:
+        tmp.write_text(json.dumps(data, indent=2, default=_json_default))
+    return path
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, Path):
+        return str(value)
+    raise TypeError(f"{type(value).__name__} is not JSON serialisable")
+
+
+@contextlib.contextmanager
+def _rich_progress(description: str) -> Iterator[Progress]:
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress as Bar, TextColumn, TimeRemainingColumn
+
+    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[rate]}"), TimeRemainingColumn())
+    with Bar(*columns, console=Console(stderr=True), transient=True) as bar:
+        task = bar.add_task(description, total=None, rate="")
+
+        def update(done: int, total: int | None) -> None:
+            speed = bar.tasks[0].speed
+            bar.update(task, completed=done, total=total, rate=f"{speed:6.1f} frames/s" if speed else "")
+
+        yield update
+
+
+def remove_stale_temporaries(folder: Path) -> int:
+    """Delete the hidden temporary files that a killed run left in ``folder`` (written by
+    :func:`kinetrack._files.atomic_path`, never renamed); returns how many."""
+    removed = 0
+    if folder.is_dir():
+        for path in list(folder.glob(".*.tmp*")) + list(folder.glob("*/.*.tmp*")):
+            with contextlib.suppress(FileNotFoundError):
+                path.unlink()
+                removed += 1
+    return removed
+
+
+class _Sampler:
+    """Samples of the view for the map: a grid in each sampled frame, occupied inside the
+    tracks' boxes, moved into the plane of frame 0."""
+
+    def __init__(self, size: tuple[int, int], spacing: float) -> None:
+        w, h = size
+        xs, ys = np.meshgrid(np.arange(spacing / 2, w, spacing), np.arange(spacing / 2, h, spacing))
+        self.points = np.column_stack([xs.ravel(), ys.ravel()])
+
+    def labels(self, boxes: np.ndarray) -> np.ndarray:
+        x, y = self.points[:, :1], self.points[:, 1:]
+        b = boxes.reshape(1, -1, 4)
+        inside = (x >= b[..., 0]) & (x < b[..., 0] + b[..., 2]) & (y >= b[..., 1]) & (y < b[..., 1] + b[..., 3])
+        return inside.any(axis=1)
+
+    def to_plane(self, chain: np.ndarray) -> np.ndarray:
+        return cv2.perspectiveTransform(self.points.reshape(-1, 1, 2), np.linalg.inv(chain)).reshape(-1, 2)
+
+
+class Pipeline:
+    """The whole system in one streaming pass.
+
+    Per frame: dense flow and the background homography, minimum-delay detection
+    (:class:`kinetrack.detection.MinimumDelayDetector`), tracks of the declared objects
+    (:class:`ObjectTracks`), and samples of where they are for an
+    :class:`kinetrack.mapping.OccupancyMap` on the stabilised plane (frame 0, through the
+    chained background homographies). Memory is bounded: the detector keeps its maps, the
+    tracker its tracks, the map its cells; videos stream to disk as they are drawn.
+
+    Parameters
+    ----------
+    config : PipelineConfig, optional
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from kinetrack.synth import SceneConfig
+    >>> from kinetrack.pipeline import resolve_config
+    >>> config = resolve_config(overrides={"output.overlay": False, "output.report": False})
+    >>> scene = SceneConfig(size=(160, 120), n_frames=12, n_objects=1, start_frames=(3,))
+    >>> result = Pipeline(config).run(scene, tempfile.mkdtemp(), progress=False)
+    >>> result.frames, sorted(result.files)[:3]
+    (12, ['events.json', 'map.npz', 'map.png'])
+    """
+
+    def __init__(self, config: PipelineConfig | None = None) -> None:
+        if config is not None and not isinstance(config, PipelineConfig):
+            raise TypeError(f"config must be a PipelineConfig; got {type(config).__name__}")
+        self.config = PipelineConfig() if config is None else config
+
+    def run(
+        self,
+        source: Any,
+        out_dir: str | os.PathLike[str],
+        *,
+        progress: bool | Progress = True,
+        truth: GroundTruth | None = None,
+    ) -> RunResult:
+        """Process ``source`` (anything :func:`kinetrack.video.open_video` opens) and write the
+        run's files into ``out_dir``.
+
+        Parameters
+        ----------
+        source : str, path-like, int, SceneConfig or SyntheticVideo
+        out_dir : path-like
+            Created if needed. Files are written atomically; ``run.json`` last, with
+            ``"complete": true`` only when the whole source was processed. A run that fails
+            (a frame of another size, say) still writes what it computed and a ``run.json``
+            saying why, then raises.
+        progress : bool or callable
+            True: a progress bar on stderr; a callable receives ``(frames done, total or None)``.
+        truth : GroundTruth, optional
+            Score the run against it (detection delay and FAR, MOTA/IDF1, map AUC); the scores
+            go into ``run.json``, the report and :attr:`RunResult.scores`.
+
+        Returns
+        -------
+        RunResult
+        """
+        out = Path(out_dir)
+        if out.exists() and not out.is_dir():
+            raise ValueError(f"out_dir must be a folder; {out} is a file")
+        out.mkdir(parents=True, exist_ok=True)
+        remove_stale_temporaries(out)
+        with contextlib.ExitStack() as stack:
+            if progress is True:
+                progress = stack.enter_context(_rich_progress("kinetrack run"))
+            elif progress is False:
+                progress = None
+            video = stack.enter_context(open_video(source))
+            return self._run(video, out, progress, truth, stack)
+
+    def _run(self, video: Any, out: Path, progress: Progress | None, truth: GroundTruth | None, stack: contextlib.ExitStack) -> RunResult:
+        config = self.config
+        size, fps = video.size, float(video.fps)
+        total = min(filter(None, (video.frame_count, config.output.max_frames)), default=None)
+        detector = MinimumDelayDetector(config.detector)
+        tracks = ObjectTracks(config.tracking)
+        occupancy = OccupancyMap() if config.mapping.enabled else None
+        sampler = _Sampler(size, config.mapping.spacing)
+        overlay = stack.enter_context(VideoWriter(out / "overlay.mp4", fps=fps)) if config.output.overlay else None
+        stabilized = stack.enter_context(VideoWriter(out / "stabilized.mp4", fps=fps)) if config.output.stabilized else None
+        (out / "masks").mkdir(exist_ok=True)
+        timings = {"read": 0.0, "tracking": 0.0, "mapping": 0.0, "outputs": 0.0}
+        statistics: list[float] = []
+        indices: list[int] = []
+        chains: list[np.ndarray] = []
+        events: list[Event] = []
+        thumbs: list[tuple[str, np.ndarray]] = []
+        rows: list[tuple[int, int, float, float, float, float, float]] = []
+        chain = np.eye(3)
+        error: BaseException | None = None
+        started = time.perf_counter()
+        frames = iter(video)
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", CorruptFrameWarning)  # recorded in video.problems
+                while config.output.max_frames is None or len(indices) < config.output.max_frames:
+                    t0 = time.perf_counter()
+                    frame = next(frames, None)
+                    timings["read"] += time.perf_counter() - t0
+                    if frame is None:
+                        break
+                    image = frame.image
+                    state = detector.update(image)
+                    if state.background is not None:
+                        chain = state.background.H @ chain
+                        chain /= chain[2, 2]
+                    indices.append(frame.index)
+                    chains.append(chain.copy())
+                    t1 = time.perf_counter()
+                    tracked = tracks.update(image, state.objects)
+                    t2 = time.perf_counter()
+                    boxes = np.array([t.box for t in tracked]).reshape(-1, 4)
+                    ids = [t.id for t in tracked]
+                    for t in tracked:
+                        rows.append((frame.index, t.id, *map(float, t.box), t.similarity))
+                    if occupancy is not None and len(indices) % config.mapping.every == 1 % config.mapping.every:
+                        occupancy.add(sampler.to_plane(chain) / config.mapping.pixels_per_unit, sampler.labels(boxes))
+                    t3 = time.perf_counter()
+                    statistic = max([state.max_log_likelihood_ratio] + [d.log_likelihood_ratio for d in state.declarations])
+                    statistics.append(statistic)
+                    for d in state.declarations:
+                        number = len(events) + 1
+                        mask_path = write_image(out / "masks" / f"{number:04d}.png", d.mask.astype(np.uint8) * 255)
+                        overlap = iou_matrix(d.box[None], boxes)[0] if len(boxes) else np.zeros(0)
+                        track_id = ids[int(np.argmax(overlap))] if len(overlap) and overlap.max() > 0 else None
+                        change = indices[min(d.change_frame, len(indices) - 1)]
+                        events.append(Event(frame=frame.index, time=frame.index / fps, change_frame=change, box=d.box, log_likelihood_ratio=float(d.log_likelihood_ratio), area=int(d.mask.sum()), mask=str(mask_path.relative_to(out)), track=track_id))
+                        if len(thumbs) < MAX_THUMBNAILS:
+                            thumbs.append((f"#{number} frame {frame.index}, track {track_id}", thumbnail(image, d.box, d.mask)))
+                    if overlay is not None:
+                        overlay.write(draw_overlay(image, boxes=boxes, ids=ids, masks=[d.mask for d in state.declarations], statistics=statistics, threshold=config.detector.threshold, label=f"frame {frame.index}"))
+                    if stabilized is not None:
+                        stabilized.write(cv2.warpPerspective(image, np.linalg.inv(chain), size, flags=cv2.INTER_LINEAR))
+                    timings["tracking"] += t2 - t1
+                    timings["mapping"] += t3 - t2
+                    timings["outputs"] += time.perf_counter() - t3
+                    if progress is not None:
+                        progress(len(indices), total)
+        except (Exception, KeyboardInterrupt) as caught:
+            error = caught
+        elapsed = time.perf_counter() - started
+        if not indices and error is None:
+            error = ValueError(f"{video.description} delivered no frames (empty or unreadable video)")
+        timings = {**detector.timings, **timings}
+        files: dict[str, Path] = {}
+        t4 = time.perf_counter()
+        records = MotRecords.from_arrays([], [], np.zeros((0, 4)))
+        if rows:
+            table = np.array(rows, dtype=np.float64)
+            records = MotRecords.from_arrays(table[:, 0], table[:, 1], table[:, 2:6], table[:, 6])
+        files["tracks.txt"] = write_mot(out / "tracks.txt", records)
+        files["events.json"] = _write_json(out / "events.json", {"source": video.description, "threshold": config.detector.threshold, "fps": fps, "frames": len(indices), "events": [e.to_json() for e in events]})
+        if statistics:
+            files["statistics.png"] = plot_statistics(np.array(statistics), config.detector.threshold, out / "statistics.png", declarations=[e.frame for e in events], title=f"detection statistic: {video.description}")
+        if occupancy is not None and occupancy.n_cells:
+            occupancy.fit()
+            files["map.npz"] = occupancy.save(out / "map.npz")
+            files["map.png"] = plot_map(occupancy.render(resolution=config.mapping.resolution), out / "map.png", title="where tracked objects were", y_down=True, unit=f"{config.mapping.pixels_per_unit:g} px")
+        timings["finish"] = time.perf_counter() - t4
+        if overlay is not None:
+            overlay.close()
+            files["overlay.mp4"] = overlay.path
+        if stabilized is not None:
+            stabilized.close()
+            files["stabilized.mp4"] = stabilized.path
+        result = RunResult(
+            out_dir=out, source=video.description, config=config, frames=len(indices), frame_indices=np.array(indices, np.int64), size=size, fps=fps,
+            throughput=len(indices) / elapsed if elapsed > 0 else 0.0, events=events, tracks=records,
+            homographies=np.array(chains).reshape(-1, 3, 3), occupancy=occupancy if occupancy is not None and occupancy.n_tiles else None,
+            timings=timings, files=files, problems=list(video.problems),
+        )
+        if truth is not None and error is None:
+            from kinetrack.pipeline._evaluate import score_run
+
+            result = dataclasses.replace(result, scores=score_run(result, truth))
+        if config.output.report and indices:
+            files["report.html"] = _report(result, thumbs, error)
+        summary = {
+            "complete": error is None,
+            "error": None if error is None else f"{type(error).__name__}: {error}",
+            "source": video.description,
+            "size": list(size),
+            "fps": fps,
+            "frames": len(indices),
+            "declarations": len(events),
+            "tracks": int(len(np.unique(records.ids))),
+            "throughput_fps": result.throughput,
+            "timings_s": timings,
+            "problems": [dataclasses.asdict(p) for p in video.problems],
+            "scores": result.scores,
+            "files": {name: str(path.relative_to(out)) for name, path in files.items()},
+            "config": dataclasses.asdict(config),
+            "versions": _versions(),
+            "command": sys.argv,
+        }
+        files["run.json"] = _write_json(out / "run.json", summary)
+        if error is not None:
+            raise error
+        return result
+
+
+def _report(result: RunResult, thumbs: list[tuple[str, np.ndarray]], error: BaseException | None) -> Path:
+    out = result.out_dir
+    frames = max(result.frames, 1)
+    summary: dict[str, object] = {
+        "source": result.source,
+        "frames": result.frames,
+        "size": f"{result.size[0]}x{result.size[1]} at {result.fps:g} fps",
+        "objects declared": len(result.events),
+        "tracks": int(len(np.unique(result.tracks.ids))),
+        "threshold b": result.config.detector.threshold,
+        "processing speed": f"{result.throughput:.1f} frames/s",
+    }
+    if error is not None:
+        summary["stopped early"] = f"{type(error).__name__}: {error}"
+    if result.problems:
+        summary["frames skipped"] = ", ".join(f"{p.index} ({p.reason})" for p in result.problems[:5])
+    sections = []
+    if result.scores:
+        sections.append(("Scores against ground truth", "Detection: a declaration is correct when its box overlaps a moving object by IoU >= 0.5; delay counts frames from the onset of motion. Tracking: CLEAR MOT and IDF1. Map: ROC AUC of the map's occupancy at sampled points.", [(k, v) for k, v in result.scores.items()], ("measure", "value")))
+    sections.append(("Declarations", "Each object declared: when (frame, and the estimated frame it started to move), where (box x, y, w, h), and its evidence log Λ at declaration.",
+                     [(e.frame, e.change_frame, " ".join(f"{v:.0f}" for v in e.box), e.log_likelihood_ratio, e.track if e.track is not None else "-") for e in result.events],
+                     ("frame", "moving since", "box", "log Λ", "track")))
+    sections.append(("Time per stage", "Milliseconds per frame spent in each stage of the pass.", [(k, 1000 * v / frames) for k, v in result.timings.items()], ("stage", "ms / frame")))
+    plots = [
+        ("Detection statistic", out / "statistics.png", "The largest log-likelihood ratio among candidate regions at each frame (log scale), against the threshold b; green lines mark declarations."),
+        ("Map", out / "map.png", "Dynamic occupancy on the plane of the first frame (camera motion removed): the probability that a tracked object is at each place at a random time (left), and how uncertain the map is (right)."),
+    ]
+    return write_report(out / "report.html", title=f"Kinetrack run: {Path(result.source).name}", summary=summary, sections=sections, plots=plots, thumbnails=thumbs, details=config_to_toml(result.config))

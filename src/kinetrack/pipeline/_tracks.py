@@ -1,0 +1,130 @@
+"""Following declared objects: a Kalman box tracker fed with the detector's regions, and a
+mean-shift appearance model that measures an object when its residual region is gone (it
+stopped, or is hard to see in the flow)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from kinetrack.evaluation import iou_matrix
+from kinetrack.pipeline._config import TrackConfig
+from kinetrack.tracking import MeanShiftTracker, MultiObjectTracker, TrackerConfig
+
+__all__ = ["ObjectTracks", "TrackedObject"]
+
+MIN_BOX_PX = 4.0  # a box narrower than this (after clipping to the frame) is not measured
+
+
+@dataclass(frozen=True, kw_only=True)
+class TrackedObject:
+    """One object as the pipeline reports it after a frame.
+
+    Attributes
+    ----------
+    id : int
+        1-based, in order of birth.
+    box : ndarray, shape (4,)
+        ``(x, y, w, h)`` of the Kalman state after this frame's update.
+    source : {"region", "appearance"}
+        What measured it in this frame: the detector's residual region, or mean shift.
+    similarity : float
+        Bhattacharyya coefficient of the appearance match (1 when measured by a region).
+    """
+
+    id: int
+    box: np.ndarray
+    source: str
+    similarity: float
+
+
+def _clip(box: np.ndarray, width: int, height: int) -> np.ndarray | None:
+    x0, y0 = max(box[0], 0.0), max(box[1], 0.0)
+    x1, y1 = min(box[0] + box[2], width), min(box[1] + box[3], height)
+    if x1 - x0 < MIN_BOX_PX or y1 - y0 < MIN_BOX_PX:
+        return None
+    return np.array([x0, y0, x1 - x0, y1 - y0])
+
+
+class ObjectTracks:
+    """Tracks of declared objects, one ``update`` per frame.
+
+    Each frame, the detector's regions of declared objects are the measurements of a
+    :class:`kinetrack.tracking.MultiObjectTracker` (constant-velocity Kalman filter on the box,
+    IoU gate, global nearest neighbour). A live track that no region measures is searched by
+    its :class:`kinetrack.tracking.MeanShiftTracker` from the Kalman prediction; a match above
+    ``min_similarity`` measures it instead. A track without any measurement for ``max_age``
+    frames ends. New tracks are born only from regions no track explains (the detector's
+    declarations), so every track starts with a declaration.
+
+    Parameters
+    ----------
+    config : TrackConfig, optional
+    """
+
+    def __init__(self, config: TrackConfig | None = None) -> None:
+        self.config = TrackConfig() if config is None else config
+        self._tracker = MultiObjectTracker(TrackerConfig(min_iou=self.config.min_iou, min_hits=0, max_age=self.config.max_age))
+        self._appearance: dict[int, MeanShiftTracker] = {}
+        self._predicted: dict[int, np.ndarray] = {}
+
+    def update(self, image: np.ndarray, regions: np.ndarray) -> list[TrackedObject]:
+        """Advance one frame.
+
+        Parameters
+        ----------
+        image : ndarray, shape (H, W, 3), uint8
+            The frame (RGB), for the appearance models.
+        regions : ndarray, shape (R, 4)
+            Boxes of the detector's regions of declared objects in this frame.
+
+        Returns
+        -------
+        list of TrackedObject
+            The tracks measured in this frame.
+        """
+        height, width = image.shape[:2]
+        regions = np.asarray(regions, dtype=np.float64).reshape(-1, 4)
+        measurements = [regions]
+        similarity: dict[int, float] = {}
+        if self._predicted:
+            ids = list(self._predicted)
+            predicted = np.array([self._predicted[i] for i in ids])
+            overlap = iou_matrix(predicted, regions) if len(regions) else np.zeros((len(ids), 0))
+            for row, track_id in enumerate(ids):
+                if overlap.shape[1] and overlap[row].max() >= self.config.min_iou:
+                    continue  # a region will measure it
+                box = _clip(predicted[row], width, height)
+                tracker = self._appearance.get(track_id)
+                if box is None or tracker is None:
+                    continue
+                tracker.reposition(box)
+                state = tracker.update(image)
+                if state.similarity >= self.config.min_similarity and not state.lost:
+                    measurements.append(state.box[None])
+                    similarity[len(np.concatenate(measurements)) - 1] = state.similarity
+        boxes = np.concatenate(measurements)
+        tracks = self._tracker.update(boxes)
+        out = []
+        self._predicted = {}
+        alive = set()
+        for track in tracks:
+            alive.add(track.id)
+            # the next frame's prediction: constant velocity on the centre
+            self._predicted[track.id] = track.box + np.array([track.velocity[0], track.velocity[1], 0.0, 0.0])
+            if track.time_since_update > 0:
+                continue
+            box = _clip(track.box, width, height)
+            if box is None:
+                continue
+            match = int(np.argmax(iou_matrix(track.box[None], boxes)[0])) if len(boxes) else -1
+            from_appearance = match in similarity
+            if track.id not in self._appearance:
+                self._appearance[track.id] = MeanShiftTracker(bins=(self.config.bins,) * 3)
+                self._appearance[track.id].start(image, tuple(box))
+            out.append(TrackedObject(id=track.id, box=track.box.copy(), source="appearance" if from_appearance else "region", similarity=similarity.get(match, 1.0)))
+        for track_id in list(self._appearance):
+            if track_id not in alive:
+                del self._appearance[track_id]
+        return out
