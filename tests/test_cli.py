@@ -66,16 +66,149 @@ def test_debug_shows_the_exception(tmp_path):
     assert result.exit_code != 0 and isinstance(result.exception, FileNotFoundError)
 
 
-def test_demo_writes_frames_truth_and_contact_sheet(tmp_path):
+def test_demo_runs_the_pipeline_and_scores_it(tmp_path):
+    import json
+
     out = tmp_path / "demo"
     result = runner.invoke(app, ["--quiet", "demo", "--out", str(out)])
     assert result.exit_code == 0, result.output
-    scene = read_synthetic(out)
-    assert scene.truth.n_frames == 60 and scene.frames[0].shape == (480, 640, 3)
-    assert (out / "gt" / "gt.txt").is_file() and (out / "video.mp4").is_file()
-    sheet = read_image(out / "contact_sheet.png")
-    assert sheet.shape[0] > 240 and sheet.shape[1] > 640 and sheet.std() > 10
-    assert np.isfinite(scene.truth.flow(0)).mean() > 0.9
+    for name in ("events.json", "tracks.txt", "overlay.mp4", "statistics.png", "map.png", "map.npz", "run.json", "report.html"):
+        assert (out / name).is_file() and (out / name).stat().st_size > 0, name
+    for column in ("declared", "FAR", "mean delay", "MOTA", "IDF1", "map AUC"):
+        assert column in result.output
+    run = json.loads((out / "run.json").read_text())
+    assert run["complete"] and run["frames"] == 60
+    scores = run["scores"]
+    assert scores["detection_rate"] == 1.0 and scores["false_alarm_rate"] == 0.0
+    assert scores["mean_delay"] < 5 and scores["map_auc"] > 0.8 and scores["idf1"] > 0.5
+    scene = read_synthetic(out / "scene")  # the scene itself, to rerun or inspect
+    assert scene.truth.n_frames == 60 and (out / "scene" / "video.mp4").is_file()
+    sheet = read_image(out / "scene" / "contact_sheet.png")
+    assert sheet.shape[1] > 640 and sheet.std() > 10
+
+
+def _scene_folder(tmp_path, **kwargs):
+    from kinetrack.synth import SceneConfig, render, save
+
+    config = dict(size=(320, 240), n_frames=20, n_objects=1, start_frames=(5,), rng=2) | kwargs
+    save(render(SceneConfig(**config)), tmp_path / "scene", flow=False)
+    return tmp_path / "scene" / "frames"
+
+
+def test_run_writes_every_output(tmp_path):
+    import json
+
+    frames = _scene_folder(tmp_path)
+    out = tmp_path / "run"
+    result = runner.invoke(app, ["-q", "run", str(frames), "--out", str(out), "--stabilized", "--max-frames", "15"])
+    assert result.exit_code == 0, result.output
+    for name in ("events.json", "tracks.txt", "overlay.mp4", "stabilized.mp4", "statistics.png", "map.png", "map.npz", "run.json", "report.html"):
+        assert (out / name).is_file(), name
+    events = json.loads((out / "events.json").read_text())["events"]
+    assert len(events) == 1 and 5 < events[0]["frame"] <= 8 and (out / events[0]["mask"]).is_file()
+    assert json.loads((out / "run.json").read_text())["frames"] == 15
+    assert not list(out.rglob(".*.tmp*"))
+
+
+def test_config_show_prints_what_run_uses(tmp_path):
+    import tomllib
+
+    from kinetrack.pipeline import resolve_config
+
+    toml = tmp_path / "k.toml"
+    toml.write_text("[detector]\nthreshold = 900\n[tracking]\nmax_age = 4\n")
+    result = runner.invoke(app, ["config", "--show", "--config", str(toml), "--max-frames", "50"])
+    assert result.exit_code == 0, result.output
+    shown = tomllib.loads(result.output)
+    assert shown["detector"]["threshold"] == 900 and shown["tracking"]["max_age"] == 4 and shown["output"]["max_frames"] == 50
+    (tmp_path / "shown.toml").write_text(result.output)
+    assert resolve_config(tmp_path / "shown.toml") == resolve_config(toml, overrides={"output.max_frames": 50})
+    flag = runner.invoke(app, ["config", "--show", "--config", str(toml), "--threshold", "1200"])  # flags win
+    assert tomllib.loads(flag.output)["detector"]["threshold"] == 1200
+
+
+def _bad_inputs(tmp_path):
+    """(name, argv) of inputs a user gets wrong; each must fail in one line."""
+    import cv2
+
+    cases = [("missing path", ["run", str(tmp_path / "nope.mp4"), "--out", str(tmp_path / "o1")])]
+    corrupt = tmp_path / "corrupt.mp4"
+    corrupt.write_bytes(np.random.default_rng(0).integers(0, 256, 20_000, dtype=np.uint8).tobytes())
+    cases.append(("corrupt video", ["run", str(corrupt), "--out", str(tmp_path / "o2")]))
+    empty = tmp_path / "empty.mp4"
+    empty.write_bytes(b"")
+    cases.append(("empty video", ["run", str(empty), "--out", str(tmp_path / "o3")]))
+    sizes = tmp_path / "sizes"
+    sizes.mkdir()
+    for i, (w, h) in enumerate([(64, 48), (64, 48), (80, 48)]):
+        cv2.imwrite(str(sizes / f"f{i}.png"), np.random.default_rng(i).integers(0, 255, (h, w, 3), dtype=np.uint8))
+    cases.append(("frames that change size", ["run", str(sizes), "--out", str(tmp_path / "o4")]))
+    junk = tmp_path / "junk"
+    junk.mkdir()
+    (junk / "notes.txt").write_text("not an image")
+    (junk / "data.csv").write_text("1,2,3")
+    cases.append(("folder with non-images", ["run", str(junk), "--out", str(tmp_path / "o5")]))
+    key = tmp_path / "key.toml"
+    key.write_text("[detector]\ntreshold = 3\n")
+    cases.append(("invalid config key", ["run", str(sizes), "--out", str(tmp_path / "o6"), "--config", str(key)]))
+    value = tmp_path / "value.toml"
+    value.write_text("[detector]\nthreshold = -3\n")
+    cases.append(("invalid config value", ["run", str(sizes), "--out", str(tmp_path / "o7"), "--config", str(value)]))
+    kind = tmp_path / "kind.toml"
+    kind.write_text("[tracking]\nmax_age = 'long'\n")
+    cases.append(("config value of the wrong type", ["config", "--config", str(kind)]))
+    broken = tmp_path / "broken.toml"
+    broken.write_text("[detector\nthreshold = 3\n")
+    cases.append(("config that is not TOML", ["config", "--config", str(broken)]))
+    return cases
+
+
+def test_bad_input_gives_one_line_and_a_nonzero_exit(tmp_path):
+    expected = {
+        "missing path": "no such file",
+        "corrupt video": "not a readable video",
+        "empty video": "not a readable video",
+        "frames that change size": "64x48",
+        "folder with non-images": "no images",
+        "invalid config key": "treshold",
+        "invalid config value": "detector.threshold must be positive",
+        "config value of the wrong type": "tracking.max_age must be an integer",
+        "config that is not TOML": "not valid TOML",
+    }
+    for name, argv in _bad_inputs(tmp_path):
+        result = runner.invoke(app, ["-q", *argv])
+        lines = result.output.strip().splitlines()
+        assert result.exit_code == 1, (name, result.output)
+        assert len(lines) == 1 and lines[0].startswith("error:"), (name, result.output)
+        assert expected[name] in lines[0], (name, lines[0])
+
+
+def test_a_run_that_fails_midway_keeps_what_it_computed(tmp_path):
+    import json
+
+    import cv2
+
+    frames = _scene_folder(tmp_path, n_frames=12)
+    odd = cv2.imread(str(sorted(frames.iterdir())[-1]))
+    cv2.imwrite(str(frames / "zz_last.png"), cv2.resize(odd, (160, 120)))  # sorts last
+    out = tmp_path / "run"
+    result = runner.invoke(app, ["-q", "run", str(frames), "--out", str(out)])
+    assert result.exit_code == 1 and "160x120" in result.output
+    run = json.loads((out / "run.json").read_text())
+    assert run["complete"] is False and run["frames"] == 12 and "160x120" in run["error"]
+    assert json.loads((out / "events.json").read_text())["frames"] == 12 and len(json.loads((out / "events.json").read_text())["events"]) == 1
+    assert (out / "overlay.mp4").is_file() and (out / "tracks.txt").stat().st_size > 0
+    assert not list(out.rglob(".*.tmp*"))
+
+
+def test_stabilize_writes_a_video(tmp_path):
+    frames = _scene_folder(tmp_path, camera="pan", n_frames=8)
+    result = runner.invoke(app, ["-q", "stabilize", str(frames), "--out", str(tmp_path / "s.mp4")])
+    assert result.exit_code == 0, result.output
+    from kinetrack.video import open_video
+
+    with open_video(tmp_path / "s.mp4") as video:
+        assert video.frame_count == 8 and video.size == (320, 240)
 
 
 def test_track_and_eval_on_a_synthetic_scene(tmp_path):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import itertools
 import os
@@ -22,6 +23,7 @@ from kinetrack import flow, synth
 from kinetrack.detection import DetectorConfig, MinimumDelayDetector
 from kinetrack.datasets import read_laser_scans, read_mot, write_flo, write_mot
 from kinetrack.evaluation import mot_metrics
+from kinetrack.pipeline import Pipeline, PipelineConfig, RunResult, config_to_toml, resolve_config, stabilize, threshold_for_false_alarm_rate
 from kinetrack.report import DetectionRecorder, contact_sheet, plot_map
 from kinetrack.tracking import TrackerConfig, track_records
 from kinetrack.video import open_video, read_image, write_image
@@ -68,7 +70,7 @@ def _friendly_errors(command: _F) -> _F:
 
 
 @contextmanager
-def _progress(description: str, total: int) -> Iterator[Callable[[int, int], None]]:
+def _progress(description: str, total: int | None) -> Iterator[Callable[[int, int | None], None]]:
     """A rich progress bar with frames/s and ETA, silent with --quiet."""
     if _state.quiet:
         yield lambda done, total: None
@@ -81,11 +83,11 @@ def _progress(description: str, total: int) -> Iterator[Callable[[int, int], Non
         TimeRemainingColumn(),
     )
     with Progress(*columns, console=_console(stderr=True), transient=True) as bar:
-        task = bar.add_task(description, total=total, rate="")
+        task = bar.add_task(description, total=total or None, rate="")
 
-        def update(done: int, total: int) -> None:
+        def update(done: int, total: int | None) -> None:
             speed = bar.tasks[0].speed
-            bar.update(task, completed=done, rate=f"{speed:6.1f} frames/s" if speed else "")
+            bar.update(task, completed=done, total=total or None, rate=f"{speed:6.1f} frames/s" if speed else "")
 
         yield update
 
@@ -294,6 +296,117 @@ def eval_mot_command(
     _console().print(table)
 
 
+def _source(text: str) -> str | int:
+    return int(text) if text.isdigit() else text
+
+
+def _resolve(config: Path | None, **flags: Any) -> PipelineConfig:
+    """The one place where defaults, the TOML file and flags meet (flags win)."""
+    names = {"threshold": "detector.threshold", "max_frames": "output.max_frames", "stabilized": "output.stabilized", "overlay": "output.overlay", "report": "output.report"}
+    return resolve_config(config, overrides={names[k]: v for k, v in flags.items() if v is not None})
+
+
+_CONFIG_HELP = "TOML file with [detector], [tracking], [mapping], [output] tables (see `kinetrack config --show`)."
+
+
+def _print_run(result: RunResult, console: Console) -> None:
+    table = Table(title=f"{result.source}: {result.frames} frames at {result.throughput:.1f} frames/s")
+    for column in ("frame", "moving since", "box (x y w h)", "log Λ", "track"):
+        table.add_column(column, justify="right")
+    for e in result.events:
+        table.add_row(str(e.frame), str(e.change_frame), " ".join(f"{v:.0f}" for v in e.box), f"{e.log_likelihood_ratio:.0f}", str(e.track or "-"))
+    console.print(table)
+    for problem in result.problems:
+        console.print(f"[yellow]warning:[/yellow] frame {problem.index}: {problem.reason}", markup=True)
+    console.print(f"{len(result.events)} declarations, {len(np.unique(result.tracks.ids))} tracks -> {result.out_dir} ({', '.join(sorted(result.files))})")
+
+
+@app.command("run")
+@_friendly_errors
+def run_command(
+    source: Annotated[str, typer.Argument(help="Video file, image folder, glob pattern or camera index.")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Folder for the run's files.")],
+    config: Annotated[Path | None, typer.Option("--config", "-c", help=_CONFIG_HELP)] = None,
+    threshold: Annotated[float | None, typer.Option(help="b: the log-likelihood ratio that declares an object.")] = None,
+    far: Annotated[float | None, typer.Option(help="Instead of b: false declarations per frame allowed on a scene with nothing moving (calibrated on a synthetic null scene).")] = None,
+    max_frames: Annotated[int | None, typer.Option(help="Stop after this many frames.")] = None,
+    stabilized: Annotated[bool | None, typer.Option("--stabilized/--no-stabilized", help="Also write stabilized.mp4.")] = None,
+) -> None:
+    """Detect, track and map what moves in SOURCE; write events, tracks, videos, map and report."""
+    if threshold is not None and far is not None:
+        raise ValueError("give --threshold or --far, not both")
+    settings = _resolve(config, threshold=threshold, max_frames=max_frames, stabilized=stabilized)
+    if far is not None:
+        with open_video(_source(source)) as video:
+            size = video.size
+        with _console(stderr=True).status(f"calibrating b for {far:g} false alarms per frame at {size[0]}x{size[1]}"):
+            b = threshold_for_false_alarm_rate(far, size=size, config=settings)
+        settings = dataclasses.replace(settings, detector=dataclasses.replace(settings.detector, threshold=b))
+        _console(stderr=True).print(f"threshold b = {b:.0f} for {far:g} false alarms per frame")
+    with _progress("kinetrack run", 0) as progress:
+        result = Pipeline(settings).run(_source(source), out, progress=progress)
+    _print_run(result, _console())
+
+
+@app.command("stabilize")
+@_friendly_errors
+def stabilize_command(
+    source: Annotated[str, typer.Argument(help="Video file, image folder, glob pattern or camera index.")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="The stabilised video (.mp4).")],
+    max_frames: Annotated[int | None, typer.Option(help="Stop after this many frames.")] = None,
+) -> None:
+    """Warp every frame of SOURCE into its first frame (background homographies from dense flow)."""
+    with _progress("stabilizing", 0) as progress:
+        result = stabilize(_source(source), out, max_frames=max_frames, progress=progress)
+    failed = int((~result.ok).sum())
+    _console().print(f"{len(result.ok)} frames -> {result.path}" + (f" ({failed} frames without a background fit kept the previous warp)" if failed else ""))
+
+
+@app.command("config")
+@_friendly_errors
+def config_command(
+    show: Annotated[bool, typer.Option("--show", help="Print the effective configuration as TOML.")] = False,
+    config: Annotated[Path | None, typer.Option("--config", "-c", help=_CONFIG_HELP)] = None,
+    threshold: Annotated[float | None, typer.Option(help="b, as for `kinetrack run`.")] = None,
+    max_frames: Annotated[int | None, typer.Option(help="As for `kinetrack run`.")] = None,
+) -> None:
+    """Check a configuration (defaults < --config FILE < flags); --show prints the result."""
+    settings = _resolve(config, threshold=threshold, max_frames=max_frames)
+    if show:
+        typer.echo(config_to_toml(settings), nl=False)
+    else:
+        _console().print(f"configuration OK ({config or 'defaults'}); --show prints it")
+
+
+@app.command("batch")
+@_friendly_errors
+def batch_command(
+    pattern: Annotated[str, typer.Argument(help='Videos: a quoted glob pattern, e.g. "videos/*.mp4".')],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Folder: one subfolder per video, batch.json and batch.csv.")],
+    config: Annotated[Path | None, typer.Option("--config", "-c", help=_CONFIG_HELP)] = None,
+    workers: Annotated[int | None, typer.Option(help="Worker processes of a local Dask cluster (default: one per CPU).")] = None,
+    scheduler: Annotated[str | None, typer.Option(help="Address of an existing Dask scheduler, instead of a local cluster.")] = None,
+    threshold: Annotated[float | None, typer.Option(help="b, as for `kinetrack run`.")] = None,
+    max_frames: Annotated[int | None, typer.Option(help="Stop each video after this many frames.")] = None,
+) -> None:
+    """Run the pipeline on many videos on Dask; a rerun skips videos already done."""
+    from kinetrack.batch import run_batch
+
+    settings = _resolve(config, threshold=threshold, max_frames=max_frames)
+    with _progress("videos", 0) as progress:
+        result = run_batch(pattern, out, config=settings, workers=workers, scheduler=scheduler, progress=progress)
+    table = Table(title=f"batch -> {out}")
+    for column in ("video", "status", "frames", "declarations", "seconds", "error"):
+        table.add_column(column)
+    for o in result.outcomes:
+        table.add_row(o.source, o.status, str(o.frames), str(o.declarations), f"{o.seconds:.1f}", o.error or "")
+    console = _console()
+    console.print(table)
+    console.print(f"{sum(o.status == 'done' for o in result.outcomes)} done, {sum(o.status == 'skipped' for o in result.outcomes)} skipped (already complete), {len(result.failed)} failed -> {result.summary}")
+    if result.failed:
+        raise typer.Exit(1)
+
+
 DEMO_SHEET_FRAMES = 8
 
 
@@ -302,17 +415,28 @@ DEMO_SHEET_FRAMES = 8
 def demo_command(
     out: Annotated[Path, typer.Option("--out", "-o", help="Folder for the demo's outputs.")] = Path("results/demo"),
 ) -> None:
-    """Render the default synthetic scene, save it with its ground truth and a contact sheet."""
+    """Render the default synthetic scene, run the whole pipeline on it and score it against
+    the scene's ground truth (detection delay and FAR, MOTA/IDF1, map AUC)."""
     video = synth.render(synth.SceneConfig())
-    _write_scene(video, out, mp4=True, flow=True)
+    console = _console()
+    if not _state.quiet:
+        _describe_scene(video, console)
+    scene = out / "scene"
+    _write_scene(video, scene, mp4=True, flow=False)
     truth = video.truth
     indices = np.linspace(0, truth.n_frames - 1, DEMO_SHEET_FRAMES).round().astype(int)
     moving = np.arange(truth.n_frames)[:, None] > truth.start_frames[None, :]
-    sheet = contact_sheet(video.frames, list(indices), boxes=truth.boxes, ids=truth.ids, moving=moving)
-    sheet_path = write_image(out / "contact_sheet.png", sheet)
-    console = _console()
-    _describe_scene(video, console)
-    console.print(f"wrote {out} (frames, ground truth, video.mp4) and {sheet_path}")
+    write_image(scene / "contact_sheet.png", contact_sheet(video.frames, list(indices), boxes=truth.boxes, ids=truth.ids, moving=moving))
+    with _progress("kinetrack demo", 0) as progress:
+        result = Pipeline().run(video, out, progress=progress, truth=video.truth)
+    _print_run(result, console)
+    s = result.scores
+    table = Table(title="against the scene's ground truth")
+    for column in ("declared", "FAR", "mean delay (frames)", "MOTA", "IDF1", "map AUC"):
+        table.add_column(column, justify="right")
+    table.add_row(f"{100 * s['detection_rate']:.0f} %", f"{s['false_alarm_rate']:.2f}", f"{s['mean_delay']:.1f}", f"{100 * s['mota']:.1f}", f"{100 * s['idf1']:.1f}", f"{s['map_auc']:.3f}")
+    console.print(table)
+    console.print(f"report: {result.files.get('report.html', '-')}; the scene and its ground truth: {scene}")
 
 
 FFMPEG_QUIET = "-8"  # AV_LOG_QUIET: the tool reports decoding failures itself, in one line

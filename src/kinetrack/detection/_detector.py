@@ -256,13 +256,17 @@ class MinimumDelayDetector:
                 current = region & (normalised_t > config.drift)
                 if current.sum() < config.min_area:
                     current = region
-                full = cv2.resize(current.astype(np.uint8), self._full_size, interpolation=cv2.INTER_NEAREST).astype(bool)
+                # the residual of flow t-1 -> t marks where the object was in t-1: its own
+                # median flow carries the mask into frame t
+                dx, dy = np.median(flow[current], axis=0) * d
+                full = cv2.resize(current.astype(np.uint8), self._full_size, interpolation=cv2.INTER_NEAREST)
+                full = cv2.warpAffine(full, np.array([[1, 0, dx], [0, 1, dy]], np.float32), self._full_size, flags=cv2.INTER_NEAREST).astype(bool)
                 change = int(np.median(start[region]))
-                declarations.append(Declaration(frame=self._frame, change_frame=change, box=_box(current, d), mask=full, log_likelihood_ratio=score))
+                declarations.append(Declaration(frame=self._frame, change_frame=change, box=_box(current, d) + np.array([dx, dy, 0.0, 0.0]), mask=full, log_likelihood_ratio=score))
                 self._objects.append(current)
                 self._declared |= current
                 evidence[region] = 0.0  # the evidence is spent on this declaration, trail included
-        objects = np.array([_box(mask, d) for mask in self._objects]).reshape(-1, 4)
+        objects = np.array([_box(mask, d) + np.r_[np.median(flow[mask], axis=0) * d, 0.0, 0.0] for mask in self._objects]).reshape(-1, 4)
         self.timings["evidence"] += time.perf_counter() - t2
         return DetectorState(frame=self._frame, background=background, candidates=candidates, max_log_likelihood_ratio=best, declarations=declarations, objects=objects)
 

@@ -8,6 +8,7 @@ first frame.
 
 from kinetrack.pipeline._config import MapConfig, OutputConfig, PipelineConfig, TrackConfig, config_to_toml, resolve_config
 from kinetrack.pipeline._evaluate import score_run
+from kinetrack.pipeline._stabilize import StabilizationResult, stabilize, threshold_for_false_alarm_rate
 from kinetrack.pipeline._run import RUN_FILES, Event, Pipeline, RunResult, remove_stale_temporaries
 from kinetrack.pipeline._tracks import ObjectTracks, TrackedObject
 
@@ -20,10 +21,13 @@ __all__ = [
     "PipelineConfig",
     "RUN_FILES",
     "RunResult",
+    "StabilizationResult",
     "TrackConfig",
     "TrackedObject",
     "config_to_toml",
     "remove_stale_temporaries",
     "resolve_config",
     "score_run",
+    "stabilize",
+    "threshold_for_false_alarm_rate",
 ]

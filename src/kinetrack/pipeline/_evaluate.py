@@ -17,7 +17,8 @@ __all__ = ["score_run"]
 
 def _map_auc(result: RunResult, truth: GroundTruth) -> float:
     """ROC AUC of the map's occupancy probability at grid points of the frames between the
-    sampled ones, labelled by the true masks, placed on the plane by the true homographies."""
+    sampled ones, labelled by the true masks of the objects moving then, placed on the plane by
+    the true homographies."""
     config = result.config.mapping
     if result.occupancy is None:
         return float("nan")
@@ -32,7 +33,8 @@ def _map_auc(result: RunResult, truth: GroundTruth) -> float:
         to_frame0 = frame0 @ np.linalg.inv(truth.homographies[t])
         q = pixels @ to_frame0.T
         points.append(q[:, :2] / q[:, 2:])
-        labels.append(truth.labels(t)[rows, cols] > 0)
+        moving = truth.ids[(truth.onsets >= 0) & (truth.onsets <= t)]  # a still object is background
+        labels.append(np.isin(truth.labels(t)[rows, cols], moving))
     if not points:
         return float("nan")
     y = np.concatenate(labels)

@@ -304,6 +304,7 @@ class Pipeline:
                     timings["read"] += time.perf_counter() - t0
                     if frame is None:
                         break
+                    _check_sizes(video)
                     image = frame.image
                     state = detector.update(image)
                     if state.background is not None:
@@ -343,6 +344,11 @@ class Pipeline:
                         progress(len(indices), total)
         except (Exception, KeyboardInterrupt) as caught:
             error = caught
+        if error is None:
+            try:
+                _check_sizes(video)
+            except ValueError as caught:
+                error = caught
         elapsed = time.perf_counter() - started
         if not indices and error is None:
             error = ValueError(f"{video.description} delivered no frames (empty or unreadable video)")
@@ -402,6 +408,14 @@ class Pipeline:
         if error is not None:
             raise error
         return result
+
+
+def _check_sizes(video: Any) -> None:
+    """A frame of another size means the source mixes sequences: stop (what was computed is
+    written) rather than skip it as a damaged frame."""
+    for problem in video.problems:
+        if problem.kind == "size":
+            raise ValueError(f"{video.description}: frame {problem.index}: {problem.reason.removesuffix('; skipped')}; every frame must have the size of the first")
 
 
 def _report(result: RunResult, thumbs: list[tuple[str, np.ndarray]], error: BaseException | None) -> Path:

@@ -47,10 +47,13 @@ class Frame:
 
 @dataclass(frozen=True, kw_only=True)
 class FrameProblem:
-    """A frame that could not be delivered: where, and why."""
+    """A frame that could not be delivered: where, why, and what kind of problem (``"decode"``:
+    unreadable; ``"size"``: another size than the first frame; ``"truncated"``: the stream
+    ended before the frames its header announces)."""
 
     index: int
     reason: str
+    kind: str = "decode"
 
 
 class CorruptFrameWarning(UserWarning):
@@ -103,8 +106,8 @@ class VideoSource(abc.ABC):
     def __iter__(self) -> Iterator[Frame]:
         return self._frames()
 
-    def _report(self, index: int, reason: str) -> None:
-        problem = FrameProblem(index=index, reason=reason)
+    def _report(self, index: int, reason: str, kind: str = "decode") -> None:
+        problem = FrameProblem(index=index, reason=reason, kind=kind)
         self.problems.append(problem)
         warnings.warn(f"{self.description}: frame {index}: {reason}", CorruptFrameWarning, stacklevel=3)
 
@@ -174,6 +177,7 @@ class _CaptureSource(VideoSource):
                         index - failures + 1,
                         f"the stream ends after {index - failures + 1} of the {self._count} frames "
                         "its header announces (the file is truncated or damaged)",
+                        kind="truncated",
                     )
                     return
                 index += 1
@@ -189,6 +193,7 @@ class _CaptureSource(VideoSource):
                 index - failures,
                 f"the stream ends after {index - failures} of the {self._count} frames "
                 "its header announces (the file is truncated or damaged)",
+                kind="truncated",
             )
 
     def close(self) -> None:
@@ -238,7 +243,7 @@ class _ImageSequence(VideoSource):
                 self._report(index, f"{error}; skipped")
                 continue
             if (image.shape[1], image.shape[0]) != self._size:
-                self._report(index, f"{path.name} is {image.shape[1]}x{image.shape[0]}, not {self._size[0]}x{self._size[1]}; skipped")
+                self._report(index, f"{path.name} is {image.shape[1]}x{image.shape[0]}, not {self._size[0]}x{self._size[1]}; skipped", kind="size")
                 continue
             yield Frame(index=index, timestamp=index / self._fps, image=image)
 

@@ -1,0 +1,208 @@
+"""The pipeline: configuration, one streaming run end to end, its files, tracks, map and
+stabilisation, and the threshold calibration."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from kinetrack.datasets import read_mot
+from kinetrack.detection import DetectorConfig
+from kinetrack.evaluation import roc_auc
+from kinetrack.mapping import OccupancyMap
+from kinetrack.pipeline import (
+    ObjectTracks,
+    Pipeline,
+    PipelineConfig,
+    config_to_toml,
+    resolve_config,
+    stabilize,
+    threshold_for_false_alarm_rate,
+)
+from kinetrack.synth import SceneConfig, render
+
+QUIET = {"output.overlay": False, "output.report": False}
+
+
+# -- configuration -------------------------------------------------------------------------
+def test_defaults_file_and_overrides_resolve_in_that_order(tmp_path):
+    assert resolve_config() == PipelineConfig()
+    path = tmp_path / "run.toml"
+    path.write_text('[detector]\nthreshold = 800\nflow_method = "fast"\n[mapping]\nevery = 5\n')
+    config = resolve_config(path, overrides={"mapping.every": 2, "output.max_frames": None})
+    assert config.detector.threshold == 800.0 and isinstance(config.detector.threshold, float)
+    assert config.mapping.every == 2  # the override wins over the file
+    assert config.output.max_frames is None and config.tracking == PipelineConfig().tracking
+
+
+def test_config_round_trips_through_toml(tmp_path):
+    config = resolve_config(overrides={"detector.threshold": 1234.5, "detector.accumulate": False, "output.max_frames": 99, "tracking.bins": 8})
+    path = tmp_path / "c.toml"
+    path.write_text(config_to_toml(config))
+    assert resolve_config(path) == config
+
+
+@pytest.mark.parametrize(
+    ("settings", "message"),
+    [
+        ({"detector.treshold": 1}, "unknown setting 'detector.treshold'"),
+        ({"tracker.max_age": 1}, "unknown section 'tracker'"),
+        ({"detector.threshold": "high"}, "detector.threshold must be a number"),
+        ({"detector.threshold": -1.0}, "detector.threshold must be positive"),
+        ({"tracking.max_age": 2.5}, "tracking.max_age must be an integer"),
+        ({"output.overlay": 1}, "output.overlay must be true or false"),
+        ({"mapping.every": 0}, "mapping.every must be a positive int"),
+    ],
+)
+def test_bad_settings_name_the_key(settings, message):
+    with pytest.raises(ValueError, match=message):
+        resolve_config(overrides=settings)
+
+
+def test_a_file_that_is_not_a_table_of_sections_is_rejected(tmp_path):
+    path = tmp_path / "flat.toml"
+    path.write_text("threshold = 3\n")
+    with pytest.raises(ValueError, match="must be a \\[section\\] table"):
+        resolve_config(path)
+    with pytest.raises(FileNotFoundError, match="config file not found"):
+        resolve_config(tmp_path / "missing.toml")
+
+
+# -- a run ---------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def scene():
+    return render(SceneConfig(size=(320, 240), n_frames=30, n_objects=2, start_frames=(8, 29), camera="shake", rng=4))
+
+
+@pytest.fixture(scope="module")
+def run(scene, tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    return Pipeline(resolve_config(overrides={"output.stabilized": True})).run(scene, out, progress=False, truth=scene.truth)
+
+
+def test_a_run_declares_the_mover_not_the_still_object(run, scene):
+    onset = scene.truth.onsets[0]
+    assert len(run.events) == 1
+    event = run.events[0]
+    assert onset < event.frame <= onset + 4 and abs(event.change_frame - onset) <= 2
+    assert run.scores["detection_rate"] == 1.0 and run.scores["false_alarms"] == 0
+
+
+def test_tracks_follow_the_declared_object(run, scene):
+    tracks = read_mot(run.out_dir / "tracks.txt")
+    assert len(np.unique(tracks.ids)) == 1 and tracks.frames.min() == run.events[0].frame
+    assert tracks.frames.max() == scene.truth.n_frames - 1  # followed to the end
+    assert run.scores["idf1"] > 0.6
+
+
+def test_every_file_of_a_run_is_written(run):
+    out = run.out_dir
+    for name in ("events.json", "tracks.txt", "overlay.mp4", "stabilized.mp4", "statistics.png", "map.png", "map.npz", "run.json", "report.html"):
+        assert (out / name).is_file() and (out / name).stat().st_size > 0, name
+    meta = json.loads((out / "run.json").read_text())
+    assert meta["complete"] and meta["frames"] == 30 and meta["config"]["output"]["stabilized"]
+    assert {"flow", "background", "evidence", "tracking", "mapping"} <= set(meta["timings_s"])
+    events = json.loads((out / "events.json").read_text())["events"]
+    assert events[0]["frame"] == run.events[0].frame and (out / events[0]["mask"]).is_file()
+    assert "data:image/png;base64" in (out / "report.html").read_text()
+    assert not list(out.rglob(".*.tmp*"))
+
+
+def test_the_chain_of_background_homographies_matches_the_camera(run, scene):
+    corners = np.array([[40.0, 40.0, 1.0], [280.0, 40.0, 1.0], [280.0, 200.0, 1.0], [40.0, 200.0, 1.0]])
+    truth = scene.truth.homographies
+    for t in (10, 29):
+        true = corners @ (truth[t] @ np.linalg.inv(truth[0])).T
+        est = corners @ run.homographies[t].T
+        error = np.linalg.norm(true[:, :2] / true[:, 2:] - est[:, :2] / est[:, 2:], axis=1)
+        assert error.max() < 1.5, (t, error)
+
+
+def test_the_map_says_where_the_object_went(run, scene):
+    loaded = OccupancyMap.load(run.out_dir / "map.npz")
+    assert run.scores["map_auc"] > 0.8
+    track = read_mot(run.out_dir / "tracks.txt")
+    x, y, w, h = track.boxes[-1]
+    ppu = run.config.mapping.pixels_per_unit
+    centre = np.array([[x + w / 2, y + h / 2, 1.0]]) @ np.linalg.inv(run.homographies[-1]).T
+    p_object, _ = loaded.predict(centre[:, :2] / centre[:, 2:] / ppu)
+    p_corner, _ = loaded.predict(np.array([[20.0, 220.0]]) / ppu)
+    assert p_object[0] > p_corner[0] + 0.1
+
+
+def test_stabilize_undoes_the_camera(tmp_path):
+    scene = render(SceneConfig(size=(320, 240), n_frames=10, camera="pan", n_objects=0, rng=1))
+    result = stabilize(scene, tmp_path / "s.mp4")
+    corners = np.array([[40.0, 40.0, 1.0], [280.0, 200.0, 1.0]])
+    true = corners @ (scene.truth.homographies[-1] @ np.linalg.inv(scene.truth.homographies[0])).T
+    est = corners @ result.homographies[-1].T
+    moved = np.abs(true[:, :2] / true[:, 2:] - corners[:, :2]).max()
+    error = np.abs(true[:, :2] / true[:, 2:] - est[:, :2] / est[:, 2:]).max()
+    assert result.ok.all() and moved > 10 and error < 1.0, (moved, error)
+
+
+def test_a_static_scene_with_a_moving_camera_declares_nothing(tmp_path):
+    scene = render(SceneConfig(size=(320, 240), n_frames=40, camera="shake", n_objects=2, start_frames=(39, 39), rng=7))
+    result = Pipeline(resolve_config(overrides=QUIET)).run(scene, tmp_path, progress=False)
+    assert result.events == [] and len(result.tracks) == 0
+
+
+def test_memory_is_bounded_by_the_state_not_the_length(tmp_path):
+    """What the run keeps per frame is a few numbers (statistic, index, homography); the map
+    keeps its cells, which stop growing once the view is covered."""
+    config = resolve_config(overrides=QUIET | {"mapping.every": 1})
+    short = Pipeline(config).run(SceneConfig(size=(160, 120), n_frames=20, n_objects=0, rng=2), tmp_path / "a", progress=False)
+    long = Pipeline(config).run(SceneConfig(size=(160, 120), n_frames=80, n_objects=0, rng=2), tmp_path / "b", progress=False)
+    assert long.occupancy is not None and short.occupancy is not None
+    assert long.occupancy.n_cells <= 1.05 * short.occupancy.n_cells
+
+
+# -- tracks --------------------------------------------------------------------------------
+def test_appearance_keeps_a_track_when_the_regions_stop():
+    rng = np.random.default_rng(0)
+    ground = rng.integers(90, 110, (120, 160, 3), dtype=np.uint8)
+    target = rng.integers(0, 256, (20, 24, 3), dtype=np.uint8)
+    tracks = ObjectTracks()
+    for t in range(12):
+        frame = ground.copy()
+        x = 30 + 3 * t
+        frame[50:70, x : x + 24] = target
+        regions = np.array([[x, 50, 24, 20]], float) if t < 4 else np.zeros((0, 4))  # the residual vanishes
+        reported = tracks.update(frame, regions)
+        assert len(reported) == 1 and reported[0].id == 1
+        assert abs(reported[0].box[0] - x) < 4, (t, reported[0].box)
+        assert reported[0].source == ("region" if t < 4 else "appearance")
+
+
+def test_a_lost_track_ends_after_max_age():
+    ground = np.full((120, 160, 3), 100, np.uint8)
+    ground[50:70, 30:54] = 250
+    tracks = ObjectTracks(resolve_config(overrides={"tracking.max_age": 2}).tracking)
+    assert len(tracks.update(ground, np.array([[30.0, 50, 24, 20]]))) == 1
+    blank = np.full_like(ground, 100)  # the object is gone: no region, no appearance match
+    assert [len(tracks.update(blank, np.zeros((0, 4)))) for _ in range(4)] == [0, 0, 0, 0]
+    assert len(tracks._tracker) == 0
+
+
+# -- calibration and metrics ---------------------------------------------------------------
+def test_a_lower_false_alarm_rate_needs_a_higher_threshold():
+    config = PipelineConfig(detector=DetectorConfig(threshold=100.0))
+    loose = threshold_for_false_alarm_rate(0.05, size=(160, 120), config=config, frames=60)
+    strict = threshold_for_false_alarm_rate(0.001, size=(160, 120), config=config, frames=60)
+    assert 1.0 <= loose < strict
+    with pytest.raises(ValueError, match="far must be"):
+        threshold_for_false_alarm_rate(1.5, size=(160, 120))
+
+
+def test_roc_auc_matches_scikit_learn_with_ties():
+    from sklearn.metrics import roc_auc_score
+
+    rng = np.random.default_rng(3)
+    labels = rng.random(500) < 0.3
+    scores = np.round(rng.normal(labels * 0.8, 1.0), 1)  # rounded: many ties
+    assert roc_auc(labels, scores) == pytest.approx(roc_auc_score(labels, scores), abs=1e-12)
+    assert roc_auc(labels, -scores) == pytest.approx(1 - roc_auc(labels, scores))
+    with pytest.raises(ValueError, match="both classes"):
+        roc_auc(np.ones(3, bool), np.arange(3.0))
