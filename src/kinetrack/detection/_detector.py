@@ -24,9 +24,10 @@ from kinetrack.image import check_image, to_gray
 
 __all__ = ["Declaration", "DetectorConfig", "DetectorState", "MinimumDelayDetector"]
 
-BORDER_MARGIN_PX = 16
+BORDER_MARGIN_PX = 16  # full-resolution px along the border where residuals are not trusted
 FOLLOW_GROWTH_PX = 3  # a followed object's mask may grow this much per frame
-ADJACENT_FRACTION = 0.5  # a region more than this much touching a declared object is its fringe  # full-resolution px along the border where residuals are not trusted
+ADJACENT_FRACTION = 0.5  # a region more than this much touching a declared object is its fringe
+MERGE_OVERLAP = 0.5  # followed objects sharing this much of the smaller one's mask are one object
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -123,7 +124,8 @@ class DetectorState:
     objects : ndarray, shape (K, 4)
         Boxes ``(x, y, w, h)`` (full resolution) of the declared objects the detector still
         follows in this frame by their residual, those declared now included: the
-        measurements a tracker associates to its tracks.
+        measurements a tracker associates to its tracks. Those declared in this frame come
+        last, in the order of ``declarations``.
     """
 
     frame: int
@@ -134,11 +136,87 @@ class DetectorState:
     objects: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
 
 
-def _box(mask: np.ndarray, scale: int) -> np.ndarray:
-    """The ``(x, y, w, h)`` box of a non-empty mask, scaled to full resolution."""
-    ys, xs = np.nonzero(mask)
-    x, y = int(xs.min()), int(ys.min())
-    return np.array([x, y, int(xs.max()) - x + 1, int(ys.max()) - y + 1], np.float64) * scale
+class _Object:
+    """A followed object: its mask in its bounding box at the working resolution, and the
+    median flow of its pixels (where it was headed)."""
+
+    __slots__ = ("mask", "shift", "x0", "y0")
+
+    def __init__(self, mask: np.ndarray, x0: int, y0: int, shift: np.ndarray | None = None) -> None:
+        self.mask, self.x0, self.y0 = mask, x0, y0
+        self.shift = np.zeros(2) if shift is None else shift
+
+    @classmethod
+    def tight(cls, mask: np.ndarray, x0: int, y0: int) -> _Object:
+        ys, xs = np.nonzero(mask)
+        return cls(mask[ys.min() : ys.max() + 1, xs.min() : xs.max() + 1], x0 + int(xs.min()), y0 + int(ys.min()))
+
+    @property
+    def bounds(self) -> tuple[int, int, int, int]:
+        return self.x0, self.y0, self.x0 + self.mask.shape[1], self.y0 + self.mask.shape[0]
+
+    def paste(self, canvas: np.ndarray) -> None:
+        x0, y0, x1, y1 = self.bounds
+        canvas[y0:y1, x0:x1] |= self.mask
+
+    def box(self, scale: int) -> np.ndarray:
+        """``(x, y, w, h)`` at full resolution, carried into the current frame by its flow."""
+        x0, y0, x1, y1 = self.bounds
+        return np.array([x0 + self.shift[0], y0 + self.shift[1], x1 - x0, y1 - y0], np.float64) * scale
+
+
+def _follow(obj: _Object, flow: np.ndarray, strong: np.ndarray, min_area: int) -> _Object | None:
+    """Move an object by the median flow of its pixels, let it grow by FOLLOW_GROWTH_PX and keep
+    the pixels whose residual is still strong; None when too little is left."""
+    h, w = strong.shape
+    ys, xs = np.nonzero(obj.mask)
+    ys, xs = ys + obj.y0, xs + obj.x0
+    shift = np.median(flow[ys, xs], axis=0)
+    nx = np.clip(np.rint(xs + shift[0]).astype(np.int64), 0, w - 1)
+    ny = np.clip(np.rint(ys + shift[1]).astype(np.int64), 0, h - 1)
+    g = FOLLOW_GROWTH_PX
+    x0, y0 = max(int(nx.min()) - g, 0), max(int(ny.min()) - g, 0)
+    x1, y1 = min(int(nx.max()) + g + 1, w), min(int(ny.max()) + g + 1, h)
+    moved = np.zeros((y1 - y0, x1 - x0), np.uint8)
+    moved[ny - y0, nx - x0] = 1
+    moved = cv2.dilate(moved, np.ones((2 * g + 1, 2 * g + 1), np.uint8)).astype(bool) & strong[y0:y1, x0:x1]
+    if moved.sum() < min_area:
+        return None
+    followed = _Object.tight(moved, x0, y0)
+    followed.shift = shift
+    return followed
+
+
+def _merge_overlapping(objects: list[_Object]) -> list[_Object]:
+    """Objects whose masks overlap by more than MERGE_OVERLAP of the smaller one have become
+    one (their followed masks grew into each other): keep their union, once."""
+    merged = True
+    while merged:
+        merged = False
+        for i in range(len(objects)):
+            a = objects[i]
+            ax0, ay0, ax1, ay1 = a.bounds
+            for j in range(i + 1, len(objects)):
+                b = objects[j]
+                bx0, by0, bx1, by1 = b.bounds
+                x0, y0, x1, y1 = max(ax0, bx0), max(ay0, by0), min(ax1, bx1), min(ay1, by1)
+                if x1 <= x0 or y1 <= y0:
+                    continue
+                inter = (a.mask[y0 - ay0 : y1 - ay0, x0 - ax0 : x1 - ax0] & b.mask[y0 - by0 : y1 - by0, x0 - bx0 : x1 - bx0]).sum()
+                if inter <= MERGE_OVERLAP * min(a.mask.sum(), b.mask.sum()):
+                    continue
+                ux0, uy0, ux1, uy1 = min(ax0, bx0), min(ay0, by0), max(ax1, bx1), max(ay1, by1)
+                union = np.zeros((uy1 - uy0, ux1 - ux0), bool)
+                union[ay0 - uy0 : ay1 - uy0, ax0 - ux0 : ax1 - ux0] |= a.mask
+                union[by0 - uy0 : by1 - uy0, bx0 - ux0 : bx1 - ux0] |= b.mask
+                weight = a.mask.sum() / (a.mask.sum() + b.mask.sum())
+                objects[i] = _Object(union, ux0, uy0, weight * a.shift + (1 - weight) * b.shift)
+                del objects[j]
+                merged = True
+                break
+            if merged:
+                break
+    return objects
 
 
 class MinimumDelayDetector:
@@ -159,7 +237,7 @@ class MinimumDelayDetector:
         self._evidence: np.ndarray | None = None
         self._start: np.ndarray | None = None
         self._declared: np.ndarray | None = None  # union of the declared objects' masks
-        self._objects: list[np.ndarray] = []  # each declared object's mask, followed
+        self._objects: list[_Object] = []  # each declared object, followed
         self._full_size: tuple[int, int] | None = None
         self.timings: dict[str, float] = {"flow": 0.0, "background": 0.0, "evidence": 0.0}
         """Seconds spent so far in each step of :meth:`update`."""
@@ -220,19 +298,14 @@ class MinimumDelayDetector:
         start[restart] = self._frame
         self._evidence, self._start = evidence, start
         # follow each declared object by the median flow of its pixels; its evidence is not a
-        # new candidate (an object next to it still is)
-        followed = []
-        grow = np.ones((2 * FOLLOW_GROWTH_PX + 1, 2 * FOLLOW_GROWTH_PX + 1), np.uint8)
-        for mask in self._objects:
-            shift = np.median(flow[mask], axis=0) if mask.any() else np.zeros(2)
-            moved = cv2.warpAffine(mask.astype(np.uint8), np.array([[1, 0, shift[0]], [0, 1, shift[1]]], np.float32), (w, h), flags=cv2.INTER_NEAREST)
-            moved = cv2.dilate(moved, grow).astype(bool) & (normalised_t > config.drift)
-            if moved.sum() >= config.min_area:
-                followed.append(moved)
-        self._objects = followed
+        # new candidate (an object next to it still is). Objects live in their bounding boxes,
+        # so following costs their area, not the frame's.
+        strong = normalised_t > config.drift
+        followed = [o for o in (_follow(o, flow, strong, config.min_area) for o in self._objects) if o is not None]
+        self._objects = _merge_overlapping(followed)
         declared = np.zeros((h, w), bool)
-        for mask in followed:
-            declared |= mask
+        for o in self._objects:
+            o.paste(declared)
         self._declared = declared
         evidence[declared] = 0.0  # a declared object's pixels are explained: no new evidence
         self._previous = gray
@@ -241,32 +314,41 @@ class MinimumDelayDetector:
         best = 0.0
         candidates = 0
         d = config.downscale
+        g = FOLLOW_GROWTH_PX
         for label in range(1, count):
             if stats[label, cv2.CC_STAT_AREA] < config.min_area:
                 continue
-            region = labels == label
-            if (cv2.dilate(region.astype(np.uint8), grow).astype(bool) & declared).sum() > ADJACENT_FRACTION * region.sum():
+            x, y, bw, bh = (int(v) for v in stats[label, :4])
+            # the region and a ring of FOLLOW_GROWTH_PX around it, in its box
+            x0, y0, x1, y1 = max(x - g, 0), max(y - g, 0), min(x + bw + g, w), min(y + bh + g, h)
+            region = labels[y0:y1, x0:x1] == label
+            ring = cv2.dilate(region.astype(np.uint8), np.ones((2 * g + 1, 2 * g + 1), np.uint8)).astype(bool)
+            if (ring & declared[y0:y1, x0:x1]).sum() > ADJACENT_FRACTION * region.sum():
                 continue  # a fringe of a declared object's evidence
             candidates += 1
-            score = float(evidence[region].sum())
+            score = float(evidence[y0:y1, x0:x1][region].sum())
             best = max(best, score)
             if score >= config.threshold:
                 # the evidence region also holds the trail of scene points the object crossed;
                 # where it is now is where the residual of this frame is high
-                current = region & (normalised_t > config.drift)
+                current = region & strong[y0:y1, x0:x1]
                 if current.sum() < config.min_area:
                     current = region
+                obj = _Object.tight(current, x0, y0)
                 # the residual of flow t-1 -> t marks where the object was in t-1: its own
                 # median flow carries the mask into frame t
-                dx, dy = np.median(flow[current], axis=0) * d
-                full = cv2.resize(current.astype(np.uint8), self._full_size, interpolation=cv2.INTER_NEAREST)
+                obj.shift = np.median(flow[y0:y1, x0:x1][current], axis=0)
+                dx, dy = obj.shift * d
+                full = np.zeros((h, w), bool)
+                obj.paste(full)
+                full = cv2.resize(full.astype(np.uint8), self._full_size, interpolation=cv2.INTER_NEAREST)
                 full = cv2.warpAffine(full, np.array([[1, 0, dx], [0, 1, dy]], np.float32), self._full_size, flags=cv2.INTER_NEAREST).astype(bool)
-                change = int(np.median(start[region]))
-                declarations.append(Declaration(frame=self._frame, change_frame=change, box=_box(current, d) + np.array([dx, dy, 0.0, 0.0]), mask=full, log_likelihood_ratio=score))
-                self._objects.append(current)
-                self._declared |= current
-                evidence[region] = 0.0  # the evidence is spent on this declaration, trail included
-        objects = np.array([_box(mask, d) + np.r_[np.median(flow[mask], axis=0) * d, 0.0, 0.0] for mask in self._objects]).reshape(-1, 4)
+                change = int(np.median(start[y0:y1, x0:x1][region]))
+                declarations.append(Declaration(frame=self._frame, change_frame=change, box=obj.box(d), mask=full, log_likelihood_ratio=score))
+                self._objects.append(obj)
+                obj.paste(self._declared)
+                evidence[y0:y1, x0:x1][region] = 0.0  # the evidence is spent on this declaration, trail included
+        objects = np.array([o.box(d) for o in self._objects]).reshape(-1, 4)
         self.timings["evidence"] += time.perf_counter() - t2
         return DetectorState(frame=self._frame, background=background, candidates=candidates, max_log_likelihood_ratio=best, declarations=declarations, objects=objects)
 

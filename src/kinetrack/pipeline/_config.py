@@ -30,18 +30,24 @@ class TrackConfig:
     ----------
     min_iou : float
         Gate: a detector region updates a track only if its box overlaps the track's predicted
-        box by at least this IoU (global nearest neighbour on ``1 - IoU`` inside the gate).
+        box by at least this IoU (global nearest neighbour on ``1 - IoU`` inside the gate). Loose
+        by default: the residual region of a walking person covers a changing part of them
+        (on OpenCV's vtest.avi, 0.05 instead of 0.2 gave 83 instead of 237 tracks in 300 frames).
     min_similarity : float
         Bhattacharyya coefficient below which the mean-shift appearance match is rejected.
     max_age : int
         Frames a track may go without any measurement (region or appearance) before it ends.
+    max_appearance_frames : int
+        Consecutive frames that mean shift alone may measure a track (no residual region);
+        then only its Kalman prediction coasts, for ``max_age`` frames.
     bins : int
         Colour histogram bins per RGB channel of the mean-shift model.
     """
 
-    min_iou: float = 0.2
+    min_iou: float = 0.05
     min_similarity: float = 0.6
-    max_age: int = 10
+    max_age: int = 20
+    max_appearance_frames: int = 30
     bins: int = 16
 
     def __post_init__(self) -> None:
@@ -51,6 +57,8 @@ class TrackConfig:
             raise ValueError(f"tracking.min_similarity must be in [0, 1]; got {self.min_similarity!r}")
         if not (isinstance(self.max_age, int) and self.max_age >= 0):
             raise ValueError(f"tracking.max_age must be a non-negative int; got {self.max_age!r}")
+        if not (isinstance(self.max_appearance_frames, int) and self.max_appearance_frames >= 0):
+            raise ValueError(f"tracking.max_appearance_frames must be a non-negative int; got {self.max_appearance_frames!r}")
         if not (isinstance(self.bins, int) and 2 <= self.bins <= 64):
             raise ValueError(f"tracking.bins must be an int in [2, 64]; got {self.bins!r}")
 
@@ -127,7 +135,7 @@ class PipelineConfig:
     --------
     >>> config = resolve_config(overrides={"detector.threshold": 4000, "output.overlay": False})
     >>> config.detector.threshold, config.output.overlay, config.tracking.max_age
-    (4000.0, False, 10)
+    (4000.0, False, 20)
     >>> resolve_config(overrides={"detector.treshold": 1})
     Traceback (most recent call last):
     ...

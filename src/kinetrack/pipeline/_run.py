@@ -96,6 +96,9 @@ class RunResult:
     throughput : float
         Frames processed per second of wall time, outputs included.
     events : list of Event
+        Declarations of new objects; a declaration that a live track explains (the detector
+        lost the object's residual and found it again) re-acquires that track instead and is
+        only counted (``run.json``: ``reacquisitions``).
     tracks : MotRecords
         Every measured track box (0-based frames).
     homographies : ndarray, shape (T, 3, 3)
@@ -292,6 +295,7 @@ class Pipeline:
         thumbs: list[tuple[str, np.ndarray]] = []
         rows: list[tuple[int, int, float, float, float, float, float]] = []
         chain = np.eye(3)
+        reacquired = 0
         error: BaseException | None = None
         started = time.perf_counter()
         frames = iter(video)
@@ -313,7 +317,9 @@ class Pipeline:
                     indices.append(frame.index)
                     chains.append(chain.copy())
                     t1 = time.perf_counter()
-                    tracked = tracks.update(image, state.objects)
+                    new = np.zeros(len(state.objects), bool)
+                    new[len(state.objects) - len(state.declarations) :] = True  # declared now: listed last
+                    tracked = tracks.update(image, state.objects, new)
                     t2 = time.perf_counter()
                     boxes = np.array([t.box for t in tracked]).reshape(-1, 4)
                     ids = [t.id for t in tracked]
@@ -324,17 +330,23 @@ class Pipeline:
                     t3 = time.perf_counter()
                     statistic = max([state.max_log_likelihood_ratio] + [d.log_likelihood_ratio for d in state.declarations])
                     statistics.append(statistic)
+                    new_masks = []
                     for d in state.declarations:
+                        overlap = iou_matrix(d.box[None], boxes)[0] if len(boxes) else np.zeros(0)
+                        best = int(np.argmax(overlap)) if len(overlap) and overlap.max() > 0 else None
+                        if best is not None and not tracked[best].new:
+                            reacquired += 1  # a tracked object declared again: not a new object
+                            continue
+                        track_id = None if best is None else ids[best]
                         number = len(events) + 1
                         mask_path = write_image(out / "masks" / f"{number:04d}.png", d.mask.astype(np.uint8) * 255)
-                        overlap = iou_matrix(d.box[None], boxes)[0] if len(boxes) else np.zeros(0)
-                        track_id = ids[int(np.argmax(overlap))] if len(overlap) and overlap.max() > 0 else None
+                        new_masks.append(d.mask)
                         change = indices[min(d.change_frame, len(indices) - 1)]
                         events.append(Event(frame=frame.index, time=frame.index / fps, change_frame=change, box=d.box, log_likelihood_ratio=float(d.log_likelihood_ratio), area=int(d.mask.sum()), mask=str(mask_path.relative_to(out)), track=track_id))
                         if len(thumbs) < MAX_THUMBNAILS:
                             thumbs.append((f"#{number} frame {frame.index}, track {track_id}", thumbnail(image, d.box, d.mask)))
                     if overlay is not None:
-                        overlay.write(draw_overlay(image, boxes=boxes, ids=ids, masks=[d.mask for d in state.declarations], statistics=statistics, threshold=config.detector.threshold, label=f"frame {frame.index}"))
+                        overlay.write(draw_overlay(image, boxes=boxes, ids=ids, masks=new_masks, statistics=statistics, threshold=config.detector.threshold, label=f"frame {frame.index}"))
                     if stabilized is not None:
                         stabilized.write(cv2.warpPerspective(image, np.linalg.inv(chain), size, flags=cv2.INTER_LINEAR))
                     timings["tracking"] += t2 - t1
@@ -394,6 +406,7 @@ class Pipeline:
             "fps": fps,
             "frames": len(indices),
             "declarations": len(events),
+            "reacquisitions": reacquired,
             "tracks": int(len(np.unique(records.ids))),
             "throughput_fps": result.throughput,
             "timings_s": timings,

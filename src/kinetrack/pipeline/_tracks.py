@@ -31,12 +31,15 @@ class TrackedObject:
         What measured it in this frame: the detector's residual region, or mean shift.
     similarity : float
         Bhattacharyya coefficient of the appearance match (1 when measured by a region).
+    new : bool
+        Born in this frame.
     """
 
     id: int
     box: np.ndarray
     source: str
     similarity: float
+    new: bool = False
 
 
 def _clip(box: np.ndarray, width: int, height: int) -> np.ndarray | None:
@@ -55,8 +58,9 @@ class ObjectTracks:
     IoU gate, global nearest neighbour). A live track that no region measures is searched by
     its :class:`kinetrack.tracking.MeanShiftTracker` from the Kalman prediction; a match above
     ``min_similarity`` measures it instead. A track without any measurement for ``max_age``
-    frames ends. New tracks are born only from regions no track explains (the detector's
-    declarations), so every track starts with a declaration.
+    frames ends, and appearance alone keeps a track for at most ``max_appearance_frames``
+    (a colour model drifts onto the background in the end). New tracks are born only from
+    declarations that no track explains, so every track starts with a declaration.
 
     Parameters
     ----------
@@ -68,8 +72,9 @@ class ObjectTracks:
         self._tracker = MultiObjectTracker(TrackerConfig(min_iou=self.config.min_iou, min_hits=0, max_age=self.config.max_age))
         self._appearance: dict[int, MeanShiftTracker] = {}
         self._predicted: dict[int, np.ndarray] = {}
+        self._without_region: dict[int, int] = {}  # consecutive frames measured by appearance only
 
-    def update(self, image: np.ndarray, regions: np.ndarray) -> list[TrackedObject]:
+    def update(self, image: np.ndarray, regions: np.ndarray, new: np.ndarray | None = None) -> list[TrackedObject]:
         """Advance one frame.
 
         Parameters
@@ -78,6 +83,9 @@ class ObjectTracks:
             The frame (RGB), for the appearance models.
         regions : ndarray, shape (R, 4)
             Boxes of the detector's regions of declared objects in this frame.
+        new : ndarray, shape (R,), bool, optional
+            Which regions were declared in this frame: only they may start a track (default:
+            all). A region of an object declared earlier whose track has ended updates nothing.
 
         Returns
         -------
@@ -97,7 +105,7 @@ class ObjectTracks:
                     continue  # a region will measure it
                 box = _clip(predicted[row], width, height)
                 tracker = self._appearance.get(track_id)
-                if box is None or tracker is None:
+                if box is None or tracker is None or self._without_region.get(track_id, 0) >= self.config.max_appearance_frames:
                     continue
                 tracker.reposition(box)
                 state = tracker.update(image)
@@ -105,7 +113,9 @@ class ObjectTracks:
                     measurements.append(state.box[None])
                     similarity[len(np.concatenate(measurements)) - 1] = state.similarity
         boxes = np.concatenate(measurements)
-        tracks = self._tracker.update(boxes)
+        births = np.zeros(len(boxes), bool)
+        births[: len(regions)] = True if new is None else np.asarray(new, dtype=bool).reshape(len(regions))
+        tracks = self._tracker.update(boxes, births=births)
         out = []
         self._predicted = {}
         alive = set()
@@ -120,11 +130,13 @@ class ObjectTracks:
                 continue
             match = int(np.argmax(iou_matrix(track.box[None], boxes)[0])) if len(boxes) else -1
             from_appearance = match in similarity
+            self._without_region[track.id] = self._without_region.get(track.id, 0) + 1 if from_appearance else 0
             if track.id not in self._appearance:
                 self._appearance[track.id] = MeanShiftTracker(bins=(self.config.bins,) * 3)
                 self._appearance[track.id].start(image, tuple(box))
-            out.append(TrackedObject(id=track.id, box=track.box.copy(), source="appearance" if from_appearance else "region", similarity=similarity.get(match, 1.0)))
+            out.append(TrackedObject(id=track.id, box=track.box.copy(), source="appearance" if from_appearance else "region", similarity=similarity.get(match, 1.0), new=track.age == 0))
         for track_id in list(self._appearance):
             if track_id not in alive:
                 del self._appearance[track_id]
+                self._without_region.pop(track_id, None)
         return out

@@ -109,6 +109,16 @@ def write_report(
         parts.append(f"<p class='note'>{html.escape(caption)}</p>")
     if details:
         parts += ["<h2>Configuration</h2>", f"<pre>{html.escape(details)}</pre>"]
+    # after loading, the page records how many of its pictures decoded (for people: a line at
+    # the bottom; for tests: data attributes on <body>)
+    parts.append(
+        "<p class='note' id='loaded'></p><script>window.addEventListener('load', function () {"
+        "var images = Array.from(document.images);"
+        "var ok = images.filter(function (i) { return i.complete && i.naturalWidth > 0; }).length;"
+        "document.body.dataset.imagesLoaded = ok; document.body.dataset.imagesTotal = images.length;"
+        "document.getElementById('loaded').textContent = ok + ' of ' + images.length + ' pictures shown.';"
+        "});</script>"
+    )
     parts.append("</body></html>")
     path = Path(path)
     with atomic_path(path) as tmp:

@@ -180,7 +180,7 @@ class MultiObjectTracker:
     def __len__(self) -> int:
         return len(self._ids)
 
-    def _check(self, boxes: np.ndarray, scores: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    def _check(self, boxes: np.ndarray, scores: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         boxes = np.asarray(boxes, dtype=np.float64)
         if boxes.ndim != 2 or boxes.shape[1] != 4:
             raise ValueError(f"boxes must have shape (N, 4) as (x, y, w, h); got {boxes.shape}")
@@ -194,9 +194,9 @@ class MultiObjectTracker:
         if scores.shape != (len(boxes),):
             raise ValueError(f"scores must have shape ({len(boxes)},); got {scores.shape}")
         keep = scores >= self.config.min_score
-        return boxes[keep], scores[keep]
+        return boxes[keep], scores[keep], keep
 
-    def update(self, boxes: np.ndarray, scores: np.ndarray | None = None) -> list[Track]:
+    def update(self, boxes: np.ndarray, scores: np.ndarray | None = None, *, births: np.ndarray | None = None) -> list[Track]:
         """Advance one frame with its detections.
 
         Parameters
@@ -204,13 +204,21 @@ class MultiObjectTracker:
         boxes : ndarray, shape (N, 4)
             ``(x, y, w, h)`` detections (N may be 0).
         scores : ndarray, shape (N,), optional
+        births : ndarray, shape (N,), bool, optional
+            Which detections may start a track when no track takes them (default: all);
+            the others only update tracks.
 
         Returns
         -------
         list of Track
             Every live track, with its state; confirmed ones are what a tracker reports.
         """
-        boxes, _ = self._check(boxes, scores)
+        boxes, _, keep = self._check(boxes, scores)
+        if births is not None:
+            births = np.asarray(births, dtype=bool)
+            if births.shape != keep.shape:
+                raise ValueError(f"births must have shape {keep.shape} like boxes; got {births.shape}")
+            births = births[keep]
         self.frame_count += 1
         # predict (SORT: an area that would go negative stops shrinking)
         shrinking = self._x[:, 2] + self._x[:, 6] <= 0
@@ -222,7 +230,8 @@ class MultiObjectTracker:
         z = _to_measurement(boxes)
         unmatched = self._associate_and_update(boxes, z)
         for k in unmatched:  # births
-            self._birth(z[k])
+            if births is None or births[k]:
+                self._birth(z[k])
         return self._report()
 
     def _associate_and_update(self, boxes: np.ndarray, z: np.ndarray) -> np.ndarray:
