@@ -7,7 +7,7 @@ import sys
 
 from benchmarks._harness import record
 
-ALL = ("synth", "flow", "homography", "tracking", "meanshift", "detection", "mapping")
+ALL = ("synth", "flow", "homography", "tracking", "meanshift", "detection", "mapping", "pipeline")
 
 
 def main(argv: list[str]) -> int:

@@ -177,6 +177,16 @@ def test_tracker_keeps_identities_through_a_crossing_and_accepts_empty_frames():
     assert other.update(np.array([[0.0, 0, 10, 10]]))[0].id == 1  # identities are per tracker
 
 
+def test_only_allowed_detections_start_tracks():
+    tracker = MultiObjectTracker(TrackerConfig(min_hits=0))
+    boxes = np.array([[10.0, 10, 20, 20], [100, 100, 20, 20]])
+    assert [t.id for t in tracker.update(boxes, births=np.array([True, False]))] == [1]
+    tracks = tracker.update(boxes + [2, 0, 0, 0], births=np.array([False, False]))  # the first still updates its track
+    assert [(t.id, t.time_since_update) for t in tracks] == [(1, 0)]
+    with pytest.raises(ValueError, match="births must have shape"):
+        tracker.update(boxes, births=np.array([True]))
+
+
 def test_tracker_rejects_bad_boxes():
     tracker = MultiObjectTracker()
     with pytest.raises(ValueError, match="boxes row 1 must be finite with positive width"):

@@ -38,6 +38,25 @@ RUN_FILES = ("events.json", "tracks.txt", "statistics.png", "map.npz", "map.png"
 follow the output settings); ``run.json`` is written last and says whether the run completed."""
 
 Progress = Callable[[int, "int | None"], None]
+SCORE_NAMES = {
+    "detection_rate": "moving objects declared (fraction)",
+    "false_alarm_rate": "false-alarm rate (#false / #declared)",
+    "mean_delay": "mean delay (frames after the onset of motion)",
+    "false_alarms": "false alarms",
+    "mota": "MOTA (tracking accuracy)",
+    "idf1": "IDF1 (identity consistency)",
+    "map_auc": "map ROC AUC",
+}
+STAGE_NAMES = {
+    "read": "reading frames",
+    "flow": "optical flow",
+    "background": "camera motion (homography)",
+    "evidence": "residual evidence and regions",
+    "tracking": "tracking",
+    "mapping": "map samples",
+    "outputs": "drawing and writing videos",
+    "finish": "map fit, plots, files (at the end)",
+}
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -296,6 +315,7 @@ class Pipeline:
         rows: list[tuple[int, int, float, float, float, float, float]] = []
         chain = np.eye(3)
         reacquired = 0
+        seen_problems = 0
         error: BaseException | None = None
         started = time.perf_counter()
         frames = iter(video)
@@ -308,7 +328,9 @@ class Pipeline:
                     timings["read"] += time.perf_counter() - t0
                     if frame is None:
                         break
-                    _check_sizes(video)
+                    if len(video.problems) > seen_problems:
+                        _check_sizes(video.problems[seen_problems:], video.description)
+                        seen_problems = len(video.problems)
                     image = frame.image
                     state = detector.update(image)
                     if state.background is not None:
@@ -358,7 +380,7 @@ class Pipeline:
             error = caught
         if error is None:
             try:
-                _check_sizes(video)
+                _check_sizes(video.problems[seen_problems:], video.description)
             except ValueError as caught:
                 error = caught
         elapsed = time.perf_counter() - started
@@ -423,12 +445,12 @@ class Pipeline:
         return result
 
 
-def _check_sizes(video: Any) -> None:
+def _check_sizes(problems: list[FrameProblem], description: str) -> None:
     """A frame of another size means the source mixes sequences: stop (what was computed is
     written) rather than skip it as a damaged frame."""
-    for problem in video.problems:
+    for problem in problems:
         if problem.kind == "size":
-            raise ValueError(f"{video.description}: frame {problem.index}: {problem.reason.removesuffix('; skipped')}; every frame must have the size of the first")
+            raise ValueError(f"{description}: frame {problem.index}: {problem.reason.removesuffix('; skipped')}; every frame must have the size of the first")
 
 
 def _report(result: RunResult, thumbs: list[tuple[str, np.ndarray]], error: BaseException | None) -> Path:
@@ -449,11 +471,11 @@ def _report(result: RunResult, thumbs: list[tuple[str, np.ndarray]], error: Base
         summary["frames skipped"] = ", ".join(f"{p.index} ({p.reason})" for p in result.problems[:5])
     sections = []
     if result.scores:
-        sections.append(("Scores against ground truth", "Detection: a declaration is correct when its box overlaps a moving object by IoU >= 0.5; delay counts frames from the onset of motion. Tracking: CLEAR MOT and IDF1. Map: ROC AUC of the map's occupancy at sampled points.", [(k, v) for k, v in result.scores.items()], ("measure", "value")))
+        sections.append(("Scores against ground truth", "Detection: a declaration is correct when its box overlaps a moving object by IoU >= 0.5; delay counts frames from the onset of motion. Tracking: CLEAR MOT and IDF1. Map: ROC AUC of the map's occupancy at sampled points.", [(SCORE_NAMES.get(k, k), v) for k, v in result.scores.items()], ("measure", "value")))
     sections.append(("Declarations", "Each object declared: when (frame, and the estimated frame it started to move), where (box x, y, w, h), and its evidence log Λ at declaration.",
                      [(e.frame, e.change_frame, " ".join(f"{v:.0f}" for v in e.box), e.log_likelihood_ratio, e.track if e.track is not None else "-") for e in result.events],
                      ("frame", "moving since", "box", "log Λ", "track")))
-    sections.append(("Time per stage", "Milliseconds per frame spent in each stage of the pass.", [(k, 1000 * v / frames) for k, v in result.timings.items()], ("stage", "ms / frame")))
+    sections.append(("Time per stage", "Milliseconds per frame spent in each stage of the pass.", [(STAGE_NAMES.get(k, k), 1000 * v / frames) for k, v in result.timings.items()], ("stage", "ms / frame")))
     plots = [
         ("Detection statistic", out / "statistics.png", "The largest log-likelihood ratio among candidate regions at each frame (log scale), against the threshold b; green lines mark declarations."),
         ("Map", out / "map.png", "Dynamic occupancy on the plane of the first frame (camera motion removed): the probability that a tracked object is at each place at a random time (left), and how uncertain the map is (right)."),
