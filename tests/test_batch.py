@@ -86,3 +86,12 @@ def test_bad_batch_arguments_are_named(tmp_path):
         run_batch([str(tmp_path / "a.mp4")], tmp_path / "out", workers=1, scheduler="tcp://127.0.0.1:1")
     with pytest.raises(ValueError, match="workers must be a positive int"):
         run_batch([str(tmp_path / "a.mp4")], tmp_path / "out", workers=0)
+
+
+def test_an_existing_scheduler_runs_the_batch(tmp_path):
+    from dask.distributed import LocalCluster
+
+    _videos(tmp_path / "in", 2, frames=8)
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+        result = run_batch(str(tmp_path / "in" / "*.mp4"), tmp_path / "out", config=CONFIG, scheduler=cluster.scheduler_address)
+    assert [o.status for o in result.outcomes] == ["done", "done"]
