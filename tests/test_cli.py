@@ -267,6 +267,20 @@ def test_detect_writes_declarations_plot_and_overlay(tmp_path):
     assert (tmp_path / "det" / "overlay.mp4").stat().st_size > 1000
 
 
+def test_detect_takes_a_false_alarm_rate_instead_of_b(tmp_path):
+    import json
+
+    frames = _scene_folder(tmp_path, size=(160, 120), n_frames=8)
+    result = runner.invoke(app, ["-q", "detect", str(frames), "--out", str(tmp_path / "det"), "--far", "0.01"])
+    assert result.exit_code == 0, result.output
+    from kinetrack.pipeline import threshold_for_false_alarm_rate
+
+    b = json.loads((tmp_path / "det" / "declarations.json").read_text())["threshold"]
+    assert b == pytest.approx(threshold_for_false_alarm_rate(0.01, size=(160, 120))) and b != 2500.0
+    both = runner.invoke(app, ["-q", "detect", str(frames), "--out", str(tmp_path / "d2"), "--far", "0.01", "--threshold", "3"])
+    assert both.exit_code == 1 and "not both" in both.output
+
+
 @pytest.mark.real_data
 def test_map_writes_png_and_npz(tmp_path, data_root):
     from kinetrack.mapping import OccupancyMap

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from kinetrack.detection import DetectorConfig, MinimumDelayDetector, estimate_background
+from kinetrack.detection import BaselineConfig, DetectorConfig, FrameDifferenceDetector, MinimumDelayDetector, Mog2Detector, estimate_background
 from kinetrack.evaluation import iou_matrix
 from kinetrack.flow import dense
 from kinetrack.image import to_gray
@@ -58,6 +58,35 @@ def test_memory_does_not_grow_with_the_video():
         if t in (5, 29):
             sizes.append(sum(a.nbytes for a in (detector._previous, detector._evidence, detector._start, detector._declared)))
     assert sizes[0] == sizes[1]
+
+
+@pytest.mark.parametrize("make", [FrameDifferenceDetector, Mog2Detector])
+def test_baselines_declare_a_mover_after_k_frames_and_follow_it(make):
+    video = render(SceneConfig(size=(320, 240), camera="static", n_frames=30, n_objects=1, start_frames=(10,), object_speed=(3.0, 3.0), rng=5))
+    k = 4
+    detector = make(BaselineConfig(persistence=k))
+    declarations, followed = [], []
+    for frame in video.frames:
+        state = detector.update(frame)
+        declarations += state.declarations
+        followed.append(len(state.objects))
+    assert declarations, "the moving object was never declared"
+    first = declarations[0]
+    assert 10 + k - 1 <= first.frame <= 10 + k + 4 and first.change_frame == first.frame - k + 1
+    assert max(followed[first.frame :]) >= 1  # the declared object is followed afterwards
+
+
+def test_the_baselines_persistence_is_their_knob():
+    video = render(SceneConfig(size=(320, 240), camera="shake", n_frames=25, n_objects=1, start_frames=(8,), rng=6))
+    frames = [video.frames[t] for t in range(25)]
+    first = []
+    for k in (1, 5):
+        detector = FrameDifferenceDetector(BaselineConfig(persistence=k))
+        found = [d.frame for f in frames for d in detector.update(f).declarations]
+        first.append(found[0] if found else 99)
+    assert first[0] < first[1]  # longer persistence, later declaration
+    with pytest.raises(ValueError, match="persistence must be a positive int"):
+        BaselineConfig(persistence=0)
 
 
 def test_bad_input():

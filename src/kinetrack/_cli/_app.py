@@ -204,13 +204,22 @@ def flow_command(
 def detect_command(
     source: Annotated[str, typer.Argument(help="Video file, image folder, glob pattern or camera index.")],
     out: Annotated[Path, typer.Option("--out", "-o", help="Folder for declarations.json, statistics.png, overlay.mp4.")],
-    threshold: Annotated[float, typer.Option(help="b: the log-likelihood ratio that declares an object.")] = DetectorConfig.threshold,
+    threshold: Annotated[float | None, typer.Option(help=f"b: the log-likelihood ratio that declares an object (default {DetectorConfig.threshold:g}).")] = None,
+    far: Annotated[float | None, typer.Option(help="Instead of b: false declarations per frame allowed on a scene with nothing moving.")] = None,
     max_frames: Annotated[int | None, typer.Option(help="Stop after this many frames.")] = None,
 ) -> None:
-    """Declare moving objects with minimum delay (first version of the detector)."""
-    config = DetectorConfig(threshold=threshold)
+    """Declare moving objects with minimum delay (the detector alone; `run` does everything)."""
+    if threshold is not None and far is not None:
+        raise ValueError("give --threshold or --far, not both")
+    config = DetectorConfig() if threshold is None else DetectorConfig(threshold=threshold)
+    if far is not None:
+        with open_video(_source(source)) as video:
+            size = video.size
+        with _console(stderr=True).status(f"calibrating b for {far:g} false alarms per frame at {size[0]}x{size[1]}"):
+            config = DetectorConfig(threshold=threshold_for_false_alarm_rate(far, size=size, config=PipelineConfig(detector=config)))
+    threshold = config.threshold
     detector = MinimumDelayDetector(config)
-    with open_video(int(source) if source.isdigit() else source) as video:
+    with open_video(_source(source)) as video:
         total = min(filter(None, (video.frame_count, max_frames)), default=0)
         with _progress("detecting", total) as progress, DetectionRecorder(out, fps=video.fps, threshold=threshold) as recorder:
             for frame in itertools.islice(video, max_frames):

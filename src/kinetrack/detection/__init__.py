@@ -7,6 +7,7 @@ per scene point and declares regions whose log-likelihood ratio reaches the thre
 """
 
 from kinetrack.detection._background import BackgroundMotion, estimate_background
+from kinetrack.detection._baselines import BaselineConfig, FrameDifferenceDetector, Mog2Detector
 from kinetrack.detection._detector import Declaration, DetectorConfig, DetectorState, MinimumDelayDetector
 from kinetrack.detection._quickest import (
     Cusum,
@@ -20,13 +21,16 @@ from kinetrack.detection._quickest import (
 
 __all__ = [
     "BackgroundMotion",
+    "BaselineConfig",
     "Cusum",
     "Declaration",
     "DetectorConfig",
     "DetectorState",
+    "FrameDifferenceDetector",
     "MeanChange",
     "MeanShiftGLR",
     "MinimumDelayDetector",
+    "Mog2Detector",
     "ShiryaevRoberts",
     "calibrate_threshold",
     "cusum_threshold",
