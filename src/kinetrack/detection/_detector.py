@@ -276,8 +276,11 @@ class MinimumDelayDetector:
         points = np.stack([xs, ys], axis=-1).reshape(-1, 1, 2)
         predicted = cv2.perspectiveTransform(points, background.H).reshape(h, w, 2) - np.stack([xs, ys], axis=-1)
         residual = np.linalg.norm(flow - predicted, axis=2)
-        # robust noise scale of the background-only residual (median of a Rayleigh = 1.1774 sigma)
-        sigma = max(float(np.median(residual)) / 1.1774, config.min_sigma)
+        # noise scale of the background-only residual: a Rayleigh's median is 1.1774 sigma and
+        # its 90 % quantile 2.146 sigma; the larger of the two, so that a background whose
+        # residual has a heavy tail (parallax, flow errors at edges) is not scored as motion
+        q50, q90 = np.quantile(residual, (0.5, 0.9))
+        sigma = max(float(q50) / 1.1774, float(q90) / 2.146, config.min_sigma)
         normalised = np.minimum((residual / sigma) ** 2, config.saturation)
         # near the border, flow patches see past the image and points enter or leave the view
         m = BORDER_MARGIN_PX // config.downscale
