@@ -19,6 +19,7 @@ from kinetrack.detection._detector import (
     Declaration,
     DetectorState,
     _follow,
+    _inside_objects,
     _merge_overlapping,
     _Object,
 )
@@ -118,6 +119,7 @@ class _PersistenceDetector:
         for o in self._objects:
             o.paste(declared)
         count[declared] = 0
+        inside = _inside_objects(self._objects, (h, w))
         self._count = count
         n, labels, stats, _ = cv2.connectedComponentsWithStats(((count >= config.persistence) & ~declared).astype(np.uint8), connectivity=8)
         declarations, best, candidates = [], 0.0, 0
@@ -130,6 +132,9 @@ class _PersistenceDetector:
             region = labels[y0:y1, x0:x1] == label
             ring = cv2.dilate(region.astype(np.uint8), np.ones((2 * g + 1, 2 * g + 1), np.uint8)).astype(bool)
             if (ring & declared[y0:y1, x0:x1]).sum() > ADJACENT_FRACTION * region.sum():
+                continue
+            if inside[y0:y1, x0:x1][region].mean() > ADJACENT_FRACTION:
+                count[y0:y1, x0:x1][region] = 0  # a part of a declared object
                 continue
             candidates += 1
             persisted = float(count[y0:y1, x0:x1][region].mean())

@@ -165,6 +165,17 @@ class _Object:
         return np.array([x0 + self.shift[0], y0 + self.shift[1], x1 - x0, y1 - y0], np.float64) * scale
 
 
+def _inside_objects(objects: list[_Object], shape: tuple[int, int]) -> np.ndarray:
+    """Where the followed objects' boxes are (grown by FOLLOW_GROWTH_PX): evidence mostly in
+    there belongs to a declared object (a part its mask did not keep), not to a new one."""
+    inside = np.zeros(shape, bool)
+    g = FOLLOW_GROWTH_PX
+    for o in objects:
+        x0, y0, x1, y1 = o.bounds
+        inside[max(y0 - g, 0) : y1 + g, max(x0 - g, 0) : x1 + g] = True
+    return inside
+
+
 def _follow(obj: _Object, flow: np.ndarray, strong: np.ndarray, min_area: int) -> _Object | None:
     """Move an object by the median flow of its pixels, let it grow by FOLLOW_GROWTH_PX and keep
     the pixels whose residual is still strong; None when too little is left."""
@@ -311,6 +322,7 @@ class MinimumDelayDetector:
             o.paste(declared)
         self._declared = declared
         evidence[declared] = 0.0  # a declared object's pixels are explained: no new evidence
+        inside = _inside_objects(self._objects, (h, w))
         self._previous = gray
         count, labels, stats, _ = cv2.connectedComponentsWithStats(((evidence > 0) & ~declared).astype(np.uint8), connectivity=8)
         declarations = []
@@ -328,6 +340,9 @@ class MinimumDelayDetector:
             ring = cv2.dilate(region.astype(np.uint8), np.ones((2 * g + 1, 2 * g + 1), np.uint8)).astype(bool)
             if (ring & declared[y0:y1, x0:x1]).sum() > ADJACENT_FRACTION * region.sum():
                 continue  # a fringe of a declared object's evidence
+            if inside[y0:y1, x0:x1][region].mean() > ADJACENT_FRACTION:
+                evidence[y0:y1, x0:x1][region] = 0.0  # a part of a declared object
+                continue
             candidates += 1
             score = float(evidence[y0:y1, x0:x1][region].sum())
             best = max(best, score)
