@@ -18,6 +18,7 @@ from kinetrack.detection._detector import (
     FOLLOW_GROWTH_PX,
     Declaration,
     DetectorState,
+    _extend_to_border,
     _follow,
     _inside_objects,
     _merge_overlapping,
@@ -143,10 +144,10 @@ class _PersistenceDetector:
             obj.shift = np.zeros(2)  # the mask is already in frame t
             full = np.zeros((h, w), bool)
             obj.paste(full)
-            declarations.append(Declaration(frame=self._frame, change_frame=self._frame - config.persistence + 1, box=obj.box(1), mask=full, log_likelihood_ratio=persisted))
+            declarations.append(Declaration(frame=self._frame, change_frame=self._frame - config.persistence + 1, box=_extend_to_border(obj.box(1), (w, h)), mask=full, log_likelihood_ratio=persisted))
             self._objects.append(obj)
             count[y0:y1, x0:x1][region] = 0
-        objects = np.array([o.box(1) for o in self._objects]).reshape(-1, 4)
+        objects = np.array([_extend_to_border(o.box(1), (w, h)) for o in self._objects]).reshape(-1, 4)
         return DetectorState(frame=self._frame, background=background, candidates=candidates, max_log_likelihood_ratio=best, declarations=declarations, objects=objects)
 
     def _start(self, image: np.ndarray) -> None:

@@ -165,6 +165,21 @@ class _Object:
         return np.array([x0 + self.shift[0], y0 + self.shift[1], x1 - x0, y1 - y0], np.float64) * scale
 
 
+def _extend_to_border(box: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """A box that reaches the band along the border where residuals are not trusted goes on to
+    the image edge: the object continues into the band (an object entering the view), it is
+    not cut by it."""
+    x, y, w, h = box
+    width, height = size
+    reach = BORDER_MARGIN_PX + FOLLOW_GROWTH_PX
+    x0, y0, x1, y1 = x, y, x + w, y + h
+    x0 = 0.0 if x0 <= reach else x0
+    y0 = 0.0 if y0 <= reach else y0
+    x1 = float(width) if x1 >= width - reach else x1
+    y1 = float(height) if y1 >= height - reach else y1
+    return np.array([x0, y0, x1 - x0, y1 - y0])
+
+
 def _inside_objects(objects: list[_Object], shape: tuple[int, int]) -> np.ndarray:
     """Where the followed objects' boxes are (grown by FOLLOW_GROWTH_PX): evidence mostly in
     there belongs to a declared object (a part its mask did not keep), not to a new one."""
@@ -362,11 +377,11 @@ class MinimumDelayDetector:
                 full = cv2.resize(full.astype(np.uint8), self._full_size, interpolation=cv2.INTER_NEAREST)
                 full = cv2.warpAffine(full, np.array([[1, 0, dx], [0, 1, dy]], np.float32), self._full_size, flags=cv2.INTER_NEAREST).astype(bool)
                 change = int(np.median(start[y0:y1, x0:x1][region]))
-                declarations.append(Declaration(frame=self._frame, change_frame=change, box=obj.box(d), mask=full, log_likelihood_ratio=score))
+                declarations.append(Declaration(frame=self._frame, change_frame=change, box=_extend_to_border(obj.box(d), self._full_size), mask=full, log_likelihood_ratio=score))
                 self._objects.append(obj)
                 obj.paste(self._declared)
                 evidence[y0:y1, x0:x1][region] = 0.0  # the evidence is spent on this declaration, trail included
-        objects = np.array([o.box(d) for o in self._objects]).reshape(-1, 4)
+        objects = np.array([_extend_to_border(o.box(d), self._full_size) for o in self._objects]).reshape(-1, 4)
         self.timings["evidence"] += time.perf_counter() - t2
         return DetectorState(frame=self._frame, background=background, candidates=candidates, max_log_likelihood_ratio=best, declarations=declarations, objects=objects)
 
