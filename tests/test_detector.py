@@ -124,3 +124,15 @@ def test_change_datasets_are_read(data_root):
     cdnet = read_cdnet(data_root / "change" / "cdnet2014" / "highway")
     assert len(cdnet.frames) == 1700 and cdnet.evaluated == (469, 1699)
     assert cdnet.frames[0].shape == (240, 320, 3)
+
+
+def test_a_box_reaching_the_border_band_goes_on_to_the_edge():
+    from kinetrack.detection._detector import BORDER_MARGIN_PX, _extend_to_border
+
+    size = (640, 480)
+    inside = np.array([100.0, 100.0, 50.0, 40.0])
+    assert np.array_equal(_extend_to_border(inside, size), inside)
+    top = np.array([216.0, BORDER_MARGIN_PX + 1.0, 35.0, 13.0])  # an object entering from the top
+    assert np.allclose(_extend_to_border(top, size), [216.0, 0.0, 35.0, BORDER_MARGIN_PX + 14.0])
+    corner = np.array([600.0, 440.0, 25.0, 25.0])
+    assert np.allclose(_extend_to_border(corner, size), [600.0, 440.0, 40.0, 40.0])
