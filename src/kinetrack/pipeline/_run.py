@@ -393,14 +393,17 @@ class Pipeline:
         if rows:
             table = np.array(rows, dtype=np.float64)
             records = MotRecords.from_arrays(table[:, 0], table[:, 1], table[:, 2:6], table[:, 6])
-        files["tracks.txt"] = write_mot(out / "tracks.txt", records)
-        files["events.json"] = _write_json(out / "events.json", {"source": video.description, "threshold": config.detector.threshold, "fps": fps, "frames": len(indices), "events": [e.to_json() for e in events]})
-        if statistics:
-            files["statistics.png"] = plot_statistics(np.array(statistics), config.detector.threshold, out / "statistics.png", declarations=[e.frame for e in events], title=f"detection statistic: {video.description}")
-        if occupancy is not None and occupancy.n_cells:
-            occupancy.fit()
-            files["map.npz"] = occupancy.save(out / "map.npz")
-            files["map.png"] = plot_map(occupancy.render(resolution=config.mapping.resolution), out / "map.png", title="where tracked objects were", y_down=True, unit=f"{config.mapping.pixels_per_unit:g} px")
+        try:  # what was computed is written even if one of these fails; run.json says why
+            files["tracks.txt"] = write_mot(out / "tracks.txt", records)
+            files["events.json"] = _write_json(out / "events.json", {"source": video.description, "threshold": config.detector.threshold, "fps": fps, "frames": len(indices), "events": [e.to_json() for e in events]})
+            if statistics:
+                files["statistics.png"] = plot_statistics(np.array(statistics), config.detector.threshold, out / "statistics.png", declarations=[e.frame for e in events], title=f"detection statistic: {video.description}")
+            if occupancy is not None and occupancy.n_cells:
+                occupancy.fit()
+                files["map.npz"] = occupancy.save(out / "map.npz")
+                files["map.png"] = plot_map(occupancy.render(resolution=config.mapping.resolution), out / "map.png", title="where tracked objects were", y_down=True, unit=f"{config.mapping.pixels_per_unit:g} px")
+        except Exception as caught:  # noqa: BLE001 - recorded in run.json, raised below
+            error = error or caught
         timings["finish"] = time.perf_counter() - t4
         if overlay is not None:
             overlay.close()
