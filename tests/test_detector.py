@@ -136,3 +136,6 @@ def test_a_box_reaching_the_border_band_goes_on_to_the_edge():
     assert np.allclose(_extend_to_border(top, size), [216.0, 0.0, 35.0, BORDER_MARGIN_PX + 14.0])
     corner = np.array([600.0, 440.0, 25.0, 25.0])
     assert np.allclose(_extend_to_border(corner, size), [600.0, 440.0, 40.0, 40.0])
+    gone = np.array([-60.0, -80.0, 47.0, 33.0])  # carried out of the view by its flow
+    x, y, w, h = _extend_to_border(gone, size)
+    assert x >= 0 and y >= 0 and w >= 1 and h >= 1 and x + w <= 640 and y + h <= 480

@@ -173,10 +173,10 @@ def _extend_to_border(box: np.ndarray, size: tuple[int, int]) -> np.ndarray:
     width, height = size
     reach = BORDER_MARGIN_PX + FOLLOW_GROWTH_PX
     x0, y0, x1, y1 = x, y, x + w, y + h
-    x0 = 0.0 if x0 <= reach else x0
-    y0 = 0.0 if y0 <= reach else y0
-    x1 = float(width) if x1 >= width - reach else x1
-    y1 = float(height) if y1 >= height - reach else y1
+    x0 = 0.0 if x0 <= reach else min(x0, width - 1.0)
+    y0 = 0.0 if y0 <= reach else min(y0, height - 1.0)
+    x1 = float(width) if x1 >= width - reach else max(x1, x0 + 1.0)  # at least 1 px, in the frame
+    y1 = float(height) if y1 >= height - reach else max(y1, y0 + 1.0)
     return np.array([x0, y0, x1 - x0, y1 - y0])
 
 

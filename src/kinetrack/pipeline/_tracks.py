@@ -94,6 +94,9 @@ class ObjectTracks:
         """
         height, width = image.shape[:2]
         regions = np.asarray(regions, dtype=np.float64).reshape(-1, 4)
+        new = np.ones(len(regions), bool) if new is None else np.asarray(new, dtype=bool).reshape(len(regions))
+        usable = np.isfinite(regions).all(axis=1) & (regions[:, 2] > 0) & (regions[:, 3] > 0)
+        regions, new = regions[usable], new[usable]
         measurements = [regions]
         similarity: dict[int, float] = {}
         if self._predicted:
@@ -114,7 +117,7 @@ class ObjectTracks:
                     similarity[len(np.concatenate(measurements)) - 1] = state.similarity
         boxes = np.concatenate(measurements)
         births = np.zeros(len(boxes), bool)
-        births[: len(regions)] = True if new is None else np.asarray(new, dtype=bool).reshape(len(regions))
+        births[: len(regions)] = new
         tracks = self._tracker.update(boxes, births=births)
         out = []
         self._predicted = {}
