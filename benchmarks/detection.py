@@ -28,8 +28,15 @@ import numpy as np
 
 from benchmarks._harness import markdown_table, threads
 from kinetrack.datasets import data_root, read_cdnet, read_davis
-from kinetrack.detection import BaselineConfig, DetectorConfig, FrameDifferenceDetector, MinimumDelayDetector, Mog2Detector
-from kinetrack.detection import _baselines, _detector
+from kinetrack.detection import (
+    BaselineConfig,
+    DetectorConfig,
+    FrameDifferenceDetector,
+    MinimumDelayDetector,
+    Mog2Detector,
+    _baselines,
+    _detector,
+)
 from kinetrack.evaluation import detection_metrics
 from kinetrack.synth import SceneConfig, render
 

@@ -14,10 +14,10 @@ import pytest
 
 pytest.importorskip("distributed", reason="kinetrack batch needs the [distributed] extra (dask.distributed)")
 
-from kinetrack.batch import is_complete, run_batch  # noqa: E402
-from kinetrack.pipeline import resolve_config  # noqa: E402
-from kinetrack.synth import SceneConfig, render  # noqa: E402
-from kinetrack.video import VideoWriter  # noqa: E402
+from kinetrack.batch import is_complete, run_batch
+from kinetrack.pipeline import resolve_config
+from kinetrack.synth import SceneConfig, render
+from kinetrack.video import VideoWriter
 
 CONFIG = resolve_config(overrides={"output.report": False})
 

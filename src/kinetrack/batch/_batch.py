@@ -11,10 +11,9 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
 
 from kinetrack._files import atomic_path
-from kinetrack.pipeline import RUN_FILES, Pipeline, PipelineConfig, remove_stale_temporaries
+from kinetrack.pipeline import Pipeline, PipelineConfig, remove_stale_temporaries
 
 __all__ = ["BatchResult", "VideoOutcome", "is_complete", "run_batch"]
 
@@ -106,7 +105,7 @@ def _process(source: str, out_dir: str, config: PipelineConfig) -> VideoOutcome:
     started = time.perf_counter()
     try:
         result = Pipeline(config).run(source, out_dir, progress=False)
-    except Exception as error:  # noqa: BLE001 - a batch records every failure and goes on
+    except Exception as error:
         return VideoOutcome(source=source, out_dir=out_dir, status="failed", error=f"{type(error).__name__}: {error}", seconds=time.perf_counter() - started)
     return VideoOutcome(source=source, out_dir=out_dir, status="done", frames=result.frames, declarations=len(result.events), seconds=time.perf_counter() - started)
 
@@ -193,7 +192,7 @@ def run_batch(
                 i = futures[future]
                 try:
                     outcomes[i] = future.result()
-                except Exception as error:  # noqa: BLE001 - a worker died: record it, go on
+                except Exception as error:
                     outcomes[i] = VideoOutcome(source=paths[i], out_dir=folders[i], status="failed", error=f"{type(error).__name__}: {error}")
                 _write_summary(out, outcomes, len(paths))
                 if progress is not None:

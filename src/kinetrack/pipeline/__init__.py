@@ -6,20 +6,31 @@ read from TOML by :func:`resolve_config`; :func:`stabilize` writes a video warpe
 first frame.
 """
 
-from kinetrack.pipeline._config import MapConfig, OutputConfig, PipelineConfig, TrackConfig, config_to_toml, resolve_config
+from kinetrack.pipeline._config import (
+    MapConfig,
+    OutputConfig,
+    PipelineConfig,
+    TrackConfig,
+    config_to_toml,
+    resolve_config,
+)
 from kinetrack.pipeline._evaluate import score_run
-from kinetrack.pipeline._stabilize import StabilizationResult, stabilize, threshold_for_false_alarm_rate
 from kinetrack.pipeline._run import RUN_FILES, Event, Pipeline, RunResult, remove_stale_temporaries
+from kinetrack.pipeline._stabilize import (
+    StabilizationResult,
+    stabilize,
+    threshold_for_false_alarm_rate,
+)
 from kinetrack.pipeline._tracks import ObjectTracks, TrackedObject
 
 __all__ = [
+    "RUN_FILES",
     "Event",
     "MapConfig",
     "ObjectTracks",
     "OutputConfig",
     "Pipeline",
     "PipelineConfig",
-    "RUN_FILES",
     "RunResult",
     "StabilizationResult",
     "TrackConfig",

@@ -178,7 +178,8 @@ def _json_default(value: Any) -> Any:
 @contextlib.contextmanager
 def _rich_progress(description: str) -> Iterator[Progress]:
     from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress as Bar, TextColumn, TimeRemainingColumn
+    from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemainingColumn
+    from rich.progress import Progress as Bar
 
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[rate]}"), TimeRemainingColumn())
     with Bar(*columns, console=Console(stderr=True), transient=True) as bar:
@@ -402,7 +403,7 @@ class Pipeline:
                 occupancy.fit()
                 files["map.npz"] = occupancy.save(out / "map.npz")
                 files["map.png"] = plot_map(occupancy.render(resolution=config.mapping.resolution), out / "map.png", title="where tracked objects were", y_down=True, unit=f"{config.mapping.pixels_per_unit:g} px")
-        except Exception as caught:  # noqa: BLE001 - recorded in run.json, raised below
+        except Exception as caught:
             error = error or caught
         timings["finish"] = time.perf_counter() - t4
         if overlay is not None:
