@@ -9,7 +9,7 @@ from pathlib import Path
 import kinetrack
 
 LAYERS = [
-    {"image", "video", "synth", "datasets", "evaluation", "_files"},
+    {"image", "video", "synth", "datasets", "evaluation", "_files", "_progress"},
     {"flow", "geometry", "density"},
     {"detection", "tracking", "mapping"},
     {"report"},

@@ -15,15 +15,23 @@ from typing import Annotated, Any, TypeVar
 import numpy as np
 import typer
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 from rich.table import Table
 
 import kinetrack
 from kinetrack import flow, synth
-from kinetrack.detection import DetectorConfig, MinimumDelayDetector
+from kinetrack._progress import Progress, progress_bar
 from kinetrack.datasets import read_laser_scans, read_mot, write_flo, write_mot
+from kinetrack.detection import DetectorConfig, MinimumDelayDetector
 from kinetrack.evaluation import mot_metrics
-from kinetrack.pipeline import Pipeline, PipelineConfig, RunResult, config_to_toml, resolve_config, stabilize, threshold_for_false_alarm_rate
+from kinetrack.pipeline import (
+    Pipeline,
+    PipelineConfig,
+    RunResult,
+    config_to_toml,
+    resolve_config,
+    stabilize,
+    threshold_for_false_alarm_rate,
+)
 from kinetrack.report import DetectionRecorder, contact_sheet, plot_map
 from kinetrack.tracking import TrackerConfig, track_records
 from kinetrack.video import open_video, read_image, write_image
@@ -70,25 +78,12 @@ def _friendly_errors(command: _F) -> _F:
 
 
 @contextmanager
-def _progress(description: str, total: int | None) -> Iterator[Callable[[int, int | None], None]]:
+def _progress(description: str, total: int | None) -> Iterator[Progress]:
     """A rich progress bar with frames/s and ETA, silent with --quiet."""
     if _state.quiet:
         yield lambda done, total: None
         return
-    columns = (
-        TextColumn("{task.description}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TextColumn("{task.fields[rate]}"),
-        TimeRemainingColumn(),
-    )
-    with Progress(*columns, console=_console(stderr=True), transient=True) as bar:
-        task = bar.add_task(description, total=total or None, rate="")
-
-        def update(done: int, total: int | None) -> None:
-            speed = bar.tasks[0].speed
-            bar.update(task, completed=done, total=total or None, rate=f"{speed:6.1f} frames/s" if speed else "")
-
+    with progress_bar(description, total) as update:
         yield update
 
 
@@ -213,10 +208,7 @@ def detect_command(
         raise ValueError("give --threshold or --far, not both")
     config = DetectorConfig() if threshold is None else DetectorConfig(threshold=threshold)
     if far is not None:
-        with open_video(_source(source)) as video:
-            size = video.size
-        with _console(stderr=True).status(f"calibrating b for {far:g} false alarms per frame at {size[0]}x{size[1]}"):
-            config = DetectorConfig(threshold=threshold_for_false_alarm_rate(far, size=size, config=PipelineConfig(detector=config)))
+        config = _calibrated(PipelineConfig(detector=config), source, far).detector
     threshold = config.threshold
     detector = MinimumDelayDetector(config)
     with open_video(_source(source)) as video:
@@ -305,6 +297,17 @@ def eval_mot_command(
     _console().print(table)
 
 
+def _calibrated(settings: PipelineConfig, source: str, far: float) -> PipelineConfig:
+    """``settings`` with the threshold b that gives ``far`` false alarms per frame at the
+    source's frame size."""
+    with open_video(_source(source)) as video:
+        size = video.size
+    with _console(stderr=True).status(f"calibrating b for {far:g} false alarms per frame at {size[0]}x{size[1]}"):
+        b = threshold_for_false_alarm_rate(far, size=size, config=settings)
+    _console(stderr=True).print(f"threshold b = {b:.0f} for {far:g} false alarms per frame")
+    return dataclasses.replace(settings, detector=dataclasses.replace(settings.detector, threshold=b))
+
+
 def _source(text: str) -> str | int:
     return int(text) if text.isdigit() else text
 
@@ -346,12 +349,7 @@ def run_command(
         raise ValueError("give --threshold or --far, not both")
     settings = _resolve(config, threshold=threshold, max_frames=max_frames, stabilized=stabilized)
     if far is not None:
-        with open_video(_source(source)) as video:
-            size = video.size
-        with _console(stderr=True).status(f"calibrating b for {far:g} false alarms per frame at {size[0]}x{size[1]}"):
-            b = threshold_for_false_alarm_rate(far, size=size, config=settings)
-        settings = dataclasses.replace(settings, detector=dataclasses.replace(settings.detector, threshold=b))
-        _console(stderr=True).print(f"threshold b = {b:.0f} for {far:g} false alarms per frame")
+        settings = _calibrated(settings, source, far)
     with _progress("kinetrack run", 0) as progress:
         result = Pipeline(settings).run(_source(source), out, progress=progress)
     _print_run(result, _console())

@@ -8,7 +8,12 @@ per scene point and declares regions whose log-likelihood ratio reaches the thre
 
 from kinetrack.detection._background import BackgroundMotion, estimate_background
 from kinetrack.detection._baselines import BaselineConfig, FrameDifferenceDetector, Mog2Detector
-from kinetrack.detection._detector import Declaration, DetectorConfig, DetectorState, MinimumDelayDetector
+from kinetrack.detection._detector import (
+    Declaration,
+    DetectorConfig,
+    DetectorState,
+    MinimumDelayDetector,
+)
 from kinetrack.detection._quickest import (
     Cusum,
     MeanChange,

@@ -13,15 +13,12 @@ import numpy as np
 
 from kinetrack.detection._background import estimate_background
 from kinetrack.detection._detector import (
-    ADJACENT_FRACTION,
     BORDER_MARGIN_PX,
-    FOLLOW_GROWTH_PX,
     Declaration,
     DetectorState,
+    _candidate_regions,
     _extend_to_border,
-    _follow,
-    _inside_objects,
-    _merge_overlapping,
+    _follow_objects,
     _Object,
 )
 from kinetrack.flow import dense
@@ -114,29 +111,11 @@ class _PersistenceDetector:
         self._previous = gray
         carried = cv2.warpPerspective(self._count, background.H, (w, h), flags=cv2.INTER_NEAREST)
         count = np.where(foreground, carried + 1, 0).astype(np.float32)
-        followed = [o for o in (_follow(o, flow, foreground, config.min_area) for o in self._objects) if o is not None]
-        self._objects = _merge_overlapping(followed)
-        declared = np.zeros((h, w), bool)
-        for o in self._objects:
-            o.paste(declared)
+        self._objects, declared, inside = _follow_objects(self._objects, flow, foreground, config.min_area)
         count[declared] = 0
-        inside = _inside_objects(self._objects, (h, w))
         self._count = count
-        n, labels, stats, _ = cv2.connectedComponentsWithStats(((count >= config.persistence) & ~declared).astype(np.uint8), connectivity=8)
         declarations, best, candidates = [], 0.0, 0
-        g = FOLLOW_GROWTH_PX
-        for label in range(1, n):
-            if stats[label, cv2.CC_STAT_AREA] < config.min_area:
-                continue
-            x, y, bw, bh = (int(v) for v in stats[label, :4])
-            x0, y0, x1, y1 = max(x - g, 0), max(y - g, 0), min(x + bw + g, w), min(y + bh + g, h)
-            region = labels[y0:y1, x0:x1] == label
-            ring = cv2.dilate(region.astype(np.uint8), np.ones((2 * g + 1, 2 * g + 1), np.uint8)).astype(bool)
-            if (ring & declared[y0:y1, x0:x1]).sum() > ADJACENT_FRACTION * region.sum():
-                continue
-            if inside[y0:y1, x0:x1][region].mean() > ADJACENT_FRACTION:
-                count[y0:y1, x0:x1][region] = 0  # a part of a declared object
-                continue
+        for x0, y0, x1, y1, region in _candidate_regions(count >= config.persistence, declared, inside, config.min_area, count):
             candidates += 1
             persisted = float(count[y0:y1, x0:x1][region].mean())
             best = max(best, persisted)

@@ -13,6 +13,7 @@ objects are followed (their masks carried by the warps) so they are declared onc
 from __future__ import annotations
 
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 import cv2
@@ -180,6 +181,39 @@ def _extend_to_border(box: np.ndarray, size: tuple[int, int]) -> np.ndarray:
     return np.array([x0, y0, x1 - x0, y1 - y0])
 
 
+def _follow_objects(objects: list[_Object], flow: np.ndarray, strong: np.ndarray, min_area: int) -> tuple[list[_Object], np.ndarray, np.ndarray]:
+    """Follow every declared object into this frame and merge those that became one; returns
+    the objects, the union of their masks, and where their boxes are (:func:`_inside_objects`)."""
+    followed = _merge_overlapping([o for o in (_follow(o, flow, strong, min_area) for o in objects) if o is not None])
+    declared = np.zeros(strong.shape, bool)
+    for o in followed:
+        o.paste(declared)
+    return followed, declared, _inside_objects(followed, strong.shape)
+
+
+def _candidate_regions(mask: np.ndarray, declared: np.ndarray, inside: np.ndarray, min_area: int, evidence: np.ndarray) -> Iterator[tuple[int, int, int, int, np.ndarray]]:
+    """The connected components of ``mask`` that may be new objects, each as its box (grown by
+    FOLLOW_GROWTH_PX) ``x0, y0, x1, y1`` and its pixels in that box. Skipped: regions smaller
+    than ``min_area``, fringes of declared objects (mostly touching their masks), and parts of
+    declared objects (mostly inside their boxes), whose ``evidence`` is spent (set to 0)."""
+    h, w = mask.shape
+    count, labels, stats, _ = cv2.connectedComponentsWithStats((mask & ~declared).astype(np.uint8), connectivity=8)
+    g = FOLLOW_GROWTH_PX
+    for label in range(1, count):
+        if stats[label, cv2.CC_STAT_AREA] < min_area:
+            continue
+        x, y, bw, bh = (int(v) for v in stats[label, :4])
+        x0, y0, x1, y1 = max(x - g, 0), max(y - g, 0), min(x + bw + g, w), min(y + bh + g, h)
+        region = labels[y0:y1, x0:x1] == label
+        ring = cv2.dilate(region.astype(np.uint8), np.ones((2 * g + 1, 2 * g + 1), np.uint8)).astype(bool)
+        if (ring & declared[y0:y1, x0:x1]).sum() > ADJACENT_FRACTION * region.sum():
+            continue  # a fringe of a declared object's evidence
+        if inside[y0:y1, x0:x1][region].mean() > ADJACENT_FRACTION:
+            evidence[y0:y1, x0:x1][region] = 0  # a part of a declared object
+            continue
+        yield x0, y0, x1, y1, region
+
+
 def _inside_objects(objects: list[_Object], shape: tuple[int, int]) -> np.ndarray:
     """Where the followed objects' boxes are (grown by FOLLOW_GROWTH_PX): evidence mostly in
     there belongs to a declared object (a part its mask did not keep), not to a new one."""
@@ -330,34 +364,15 @@ class MinimumDelayDetector:
         # new candidate (an object next to it still is). Objects live in their bounding boxes,
         # so following costs their area, not the frame's.
         strong = normalised_t > config.drift
-        followed = [o for o in (_follow(o, flow, strong, config.min_area) for o in self._objects) if o is not None]
-        self._objects = _merge_overlapping(followed)
-        declared = np.zeros((h, w), bool)
-        for o in self._objects:
-            o.paste(declared)
+        self._objects, declared, inside = _follow_objects(self._objects, flow, strong, config.min_area)
         self._declared = declared
         evidence[declared] = 0.0  # a declared object's pixels are explained: no new evidence
-        inside = _inside_objects(self._objects, (h, w))
         self._previous = gray
-        count, labels, stats, _ = cv2.connectedComponentsWithStats(((evidence > 0) & ~declared).astype(np.uint8), connectivity=8)
         declarations = []
         best = 0.0
         candidates = 0
         d = config.downscale
-        g = FOLLOW_GROWTH_PX
-        for label in range(1, count):
-            if stats[label, cv2.CC_STAT_AREA] < config.min_area:
-                continue
-            x, y, bw, bh = (int(v) for v in stats[label, :4])
-            # the region and a ring of FOLLOW_GROWTH_PX around it, in its box
-            x0, y0, x1, y1 = max(x - g, 0), max(y - g, 0), min(x + bw + g, w), min(y + bh + g, h)
-            region = labels[y0:y1, x0:x1] == label
-            ring = cv2.dilate(region.astype(np.uint8), np.ones((2 * g + 1, 2 * g + 1), np.uint8)).astype(bool)
-            if (ring & declared[y0:y1, x0:x1]).sum() > ADJACENT_FRACTION * region.sum():
-                continue  # a fringe of a declared object's evidence
-            if inside[y0:y1, x0:x1][region].mean() > ADJACENT_FRACTION:
-                evidence[y0:y1, x0:x1][region] = 0.0  # a part of a declared object
-                continue
+        for x0, y0, x1, y1, region in _candidate_regions(evidence > 0, declared, inside, config.min_area, evidence):
             candidates += 1
             score = float(evidence[y0:y1, x0:x1][region].sum())
             best = max(best, score)

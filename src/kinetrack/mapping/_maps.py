@@ -121,6 +121,10 @@ class _TiledGPMap:
         self._cell_key = np.zeros(0, np.int64)
         self._cell_sum = np.zeros((0, 2))
         self._cell_counts = np.zeros((0, self._n_labels))
+        self._reset_fit()
+
+    def _reset_fit(self) -> None:
+        """Forget what was fitted (tiles, squashing, prior), keeping the pooled cells."""
         self._tiles: dict[int, FitcFactor] = {}
         self.squash_ = np.tile([1.0, 0.0], (self._n_outputs, 1))
         self.prior_mean_ = np.zeros(self._n_outputs)
@@ -283,9 +287,7 @@ class _TiledGPMap:
             self._reset()
             self._merge(points, labels)
         else:
-            cells = (self._cell_key, self._cell_sum, self._cell_counts)
-            self._reset()
-            self._cell_key, self._cell_sum, self._cell_counts = cells
+            self._reset_fit()
         if len(self._cell_key) == 0:
             raise ValueError("points must hold at least one sample")
         # constant prior mean: the sample-weighted mean label, so that unexplored space reverts

@@ -15,7 +15,7 @@ from kinetrack.pipeline._config import (
     resolve_config,
 )
 from kinetrack.pipeline._evaluate import score_run
-from kinetrack.pipeline._run import RUN_FILES, Event, Pipeline, RunResult, remove_stale_temporaries
+from kinetrack.pipeline._run import Event, Pipeline, RunResult, remove_stale_temporaries
 from kinetrack.pipeline._stabilize import (
     StabilizationResult,
     stabilize,
@@ -24,7 +24,6 @@ from kinetrack.pipeline._stabilize import (
 from kinetrack.pipeline._tracks import ObjectTracks, TrackedObject
 
 __all__ = [
-    "RUN_FILES",
     "Event",
     "MapConfig",
     "ObjectTracks",

@@ -11,7 +11,6 @@ import platform
 import sys
 import time
 import warnings
-from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -21,6 +20,7 @@ import numpy as np
 
 import kinetrack
 from kinetrack._files import atomic_path
+from kinetrack._progress import Progress, progress_bar
 from kinetrack.datasets import GroundTruth, MotRecords, write_mot
 from kinetrack.detection import MinimumDelayDetector
 from kinetrack.evaluation import iou_matrix
@@ -30,14 +30,10 @@ from kinetrack.pipeline._tracks import ObjectTracks
 from kinetrack.report import draw_overlay, plot_map, plot_statistics, thumbnail, write_report
 from kinetrack.video import CorruptFrameWarning, FrameProblem, VideoWriter, open_video, write_image
 
-__all__ = ["RUN_FILES", "Event", "Pipeline", "RunResult", "remove_stale_temporaries"]
+__all__ = ["Event", "Pipeline", "RunResult", "remove_stale_temporaries"]
 
 MAX_THUMBNAILS = 48  # declarations shown in the report (all of them are in events.json)
-RUN_FILES = ("events.json", "tracks.txt", "statistics.png", "map.npz", "map.png", "run.json")
-"""Files every complete run writes (``overlay.mp4``, ``report.html`` and ``stabilized.mp4``
-follow the output settings); ``run.json`` is written last and says whether the run completed."""
 
-Progress = Callable[[int, "int | None"], None]
 SCORE_NAMES = {
     "detection_rate": "moving objects declared (fraction)",
     "false_alarm_rate": "false-alarm rate (#false / #declared)",
@@ -175,23 +171,6 @@ def _json_default(value: Any) -> Any:
     raise TypeError(f"{type(value).__name__} is not JSON serialisable")
 
 
-@contextlib.contextmanager
-def _rich_progress(description: str) -> Iterator[Progress]:
-    from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemainingColumn
-    from rich.progress import Progress as Bar
-
-    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[rate]}"), TimeRemainingColumn())
-    with Bar(*columns, console=Console(stderr=True), transient=True) as bar:
-        task = bar.add_task(description, total=None, rate="")
-
-        def update(done: int, total: int | None) -> None:
-            speed = bar.tasks[0].speed
-            bar.update(task, completed=done, total=total, rate=f"{speed:6.1f} frames/s" if speed else "")
-
-        yield update
-
-
 def remove_stale_temporaries(folder: Path) -> int:
     """Delete the hidden temporary files that a killed run left in ``folder`` (written by
     :func:`kinetrack._files.atomic_path`, never renamed); returns how many."""
@@ -290,7 +269,7 @@ class Pipeline:
         remove_stale_temporaries(out)
         with contextlib.ExitStack() as stack:
             if progress is True:
-                progress = stack.enter_context(_rich_progress("kinetrack run"))
+                progress = stack.enter_context(progress_bar("kinetrack run"))
             elif progress is False:
                 progress = None
             video = stack.enter_context(open_video(source))
