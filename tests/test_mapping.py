@@ -219,10 +219,33 @@ def test_occupancy_map_finds_the_walls_and_knows_what_it_has_not_seen():
     outside = np.array([[12.0, 12.0]])
     p, v = m.predict(np.vstack([walls, inside, outside]))
     assert np.all(p[:4] > 0.7) and np.all(p[4:7] < 0.1)
-    assert v[7] > 10 * v[4:7].max()  # unexplored: large variance
+    # unexplored: the prior's variance; explored free space: far less, though the logistic
+    # likelihood flattens where p is near 0, so a Laplace posterior keeps some latent variance
+    assert v[7] == pytest.approx(m.kernel.variance)
+    assert v[4:7].max() < 0.5 * v[7]
     raster = m.render(resolution=0.1)
     assert raster.probability.shape == raster.variance.shape
     assert 0.0 <= raster.probability.min() and raster.probability.max() <= 1.0
+
+
+def test_occupancy_map_tile_is_the_exact_laplace_classifier():
+    """One tile, one sample per cell, balanced labels (prior mean 0): the IRLS mode, its latent
+    predictive mean and variance and its approximate evidence are GPML Alg. 3.1/3.2's."""
+    rng = np.random.default_rng(3)
+    X = rng.uniform(0, 6, (50, 2))
+    y = np.sin(X[:, 0]) + np.cos(X[:, 1]) > np.median(np.sin(X[:, 0]) + np.cos(X[:, 1]))
+    kernel = Matern52(1.2, 3.0)
+    m = OccupancyMap(kernel=kernel, tile_size=10.0, margin=0.0, cell_size=1e-4).fit(X, y)
+    assert m.n_tiles == 1 and m.n_cells == 50 and m.prior_mean_[0] == 0.0
+    exact = GPClassifier(kernel, optimize=False).fit(X, y)
+    Xs = rng.uniform(0, 6, (40, 2))
+    mean, var = m._latent(Xs)
+    ref_mean, ref_var = exact.latent(Xs)
+    np.testing.assert_allclose(mean[:, 0], ref_mean, atol=1e-4)
+    np.testing.assert_allclose(var, ref_var, atol=1e-4)
+    xy, _, [(key, idx)] = m._tile_groups()
+    lml = m._tile_factor(m.kernel, None, key, xy[idx], m._cell_counts[idx])[1]
+    assert lml == pytest.approx(exact.log_marginal_likelihood_, abs=1e-4)
 
 
 def test_occupancy_map_update_refits_only_the_touched_tiles(tmp_path):

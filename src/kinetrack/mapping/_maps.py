@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy import optimize
+from scipy import optimize, special
 from scipy.spatial import cKDTree
 
 from kinetrack._files import atomic_path
@@ -30,6 +30,7 @@ from kinetrack.mapping._sparse import (
     fit_probit_squash,
     fitc_factor,
     fitc_predict,
+    fitc_prior,
     grid_inducing,
     grid_points,
     probit_squash,
@@ -76,9 +77,10 @@ class _TiledGPMap:
     """Shared engine: samples are pooled into cells (position mean, label counts), space is cut
     into square tiles, each tile is a FITC sparse GP (inducing points on a grid) over its cells
     plus a margin, and predictions of overlapping tiles are fused by the Bayesian committee
-    machine. The regression targets are ±1 one-vs-rest labels (a cell's mean label, with noise
-    variance ``noise / count``), squashed to probabilities by the probabilistic least-squares
-    link fitted on the FITC leave-one-out predictions.
+    machine. Here the regression targets are ±1 one-vs-rest labels (a cell's mean label, with
+    noise variance ``noise / count``), squashed to probabilities by the probabilistic
+    least-squares link fitted on the FITC leave-one-out predictions; :class:`OccupancyMap`
+    replaces the regression by a Laplace approximation (:meth:`_tile_factor`).
     """
 
     def __init__(
@@ -95,18 +97,19 @@ class _TiledGPMap:
         optimize_tiles: int = 8,
         jitter: float = 1e-6,
     ) -> None:
-        kernel = kernel if kernel is not None else SquaredExponential(length_scale=0.2, variance=1.0)
         if type(kernel).__name__ not in {c.__name__ for c in _KERNELS.values()}:
             raise TypeError(f"kernel must be one of {sorted(_KERNELS)} (a base covariance), got {kernel!r}")
         if inducing_spacing is not None and not (np.isfinite(inducing_spacing) and inducing_spacing > 0):
             raise ValueError(f"inducing_spacing must be a positive number or None, got {inducing_spacing!r}")
-        for name, value in (("noise", noise), ("tile_size", tile_size), ("cell_size", cell_size)):
+        if noise is not None and not (np.isfinite(noise) and noise > 0):
+            raise ValueError(f"noise must be a positive number, got {noise!r}")
+        for name, value in (("tile_size", tile_size), ("cell_size", cell_size)):
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a positive number, got {value!r}")
         if not 0 <= margin < tile_size:
             raise ValueError(f"margin must be in [0, tile_size), got {margin!r}")
         self.kernel = kernel
-        self.noise = float(noise)
+        self.noise = None if noise is None else float(noise)
         self.tile_size = float(tile_size)
         self.margin = float(margin)
         self.inducing_spacing = None if inducing_spacing is None else float(inducing_spacing)
@@ -140,6 +143,10 @@ class _TiledGPMap:
         if self._n_labels == 2:
             return 2.0 * frac[:, 1:2] - 1.0
         return 2.0 * frac - 1.0
+
+    def _prior_mean(self, total: np.ndarray) -> np.ndarray:
+        """Constant prior mean (n_outputs,) from the label counts of all samples (n_labels,)."""
+        return self._targets(total[None, :])[0]
 
     def _label_counts(self, labels: np.ndarray) -> np.ndarray:  # pragma: no cover - interface
         raise NotImplementedError
@@ -193,13 +200,16 @@ class _TiledGPMap:
         groups = [(int(k), cell_idx[a:b]) for k, a, b in zip(ukeys, starts, np.r_[starts[1:], len(tile_key)])]
         return xy, n, groups
 
-    def _fit_tiles(self, which: np.ndarray | None) -> None:
-        xy, n, groups = self._tile_groups()
-        y = self._targets(self._cell_counts) - self.prior_mean_
+    def _fit_tiles(self, which: np.ndarray | None, *, warm: bool = False) -> None:
+        """(Re)fit the tiles with keys in ``which`` (all when None); ``warm`` starts an iterative
+        fit from the tile's previous solution."""
+        xy, _, groups = self._tile_groups()
         wanted = None if which is None else set(np.asarray(which).tolist())
         for key, idx in groups:
             if wanted is None or key in wanted:
-                self._tiles[key] = self._fit_tile(key, xy[idx], y[idx], n[idx])
+                old = self._tiles.get(key) if warm else None
+                start = None if old is None else self.kernel(xy[idx], old.Z) @ old.beta + self.prior_mean_  # its mean
+                self._tiles[key] = self._tile_factor(self.kernel, self.noise, key, xy[idx], self._cell_counts[idx], start)[0]
 
     def _inducing(self, key: int, xy: np.ndarray) -> np.ndarray:
         """Inducing inputs of tile ``key`` with cells at xy: the cells themselves (FITC is then
@@ -213,36 +223,44 @@ class _TiledGPMap:
         near = cKDTree(xy).query(Z, distance_upper_bound=1.5 * s)[0] < np.inf
         return Z[near] if near.any() else Z[:1]
 
-    def _fit_tile(self, key: int, xy, y, n) -> FitcFactor:
-        return fitc_factor(self.kernel, xy, y, self._inducing(key, xy), self.noise / n, jitter=self.jitter)
+    def _tile_factor(self, kernel, noise, key: int, xy, counts, start=None) -> tuple[FitcFactor, float]:
+        """The local GP of tile ``key`` over its cells (centroids xy, label counts) and its log
+        marginal likelihood. Here: regression on the ±1 targets with noise ``noise / count``;
+        ``start`` (a previous solution: the latent mean at xy, prior mean included) is for
+        iterative fits and unused.""" 
+        y = self._targets(counts) - self.prior_mean_
+        factor = fitc_factor(kernel, xy, y, self._inducing(key, xy), noise / counts.sum(1), jitter=self.jitter)
+        return factor, factor.log_marginal_likelihood
 
     def _optimize_hyperparameters(self) -> None:
         """Maximise the summed log marginal likelihood of the tiles holding the most cells over
-        the log length scale, log variance and log noise (L-BFGS-B, finite differences)."""
-        xy, n, groups = self._tile_groups()
-        y = self._targets(self._cell_counts) - self.prior_mean_
+        the log length scale, log variance (and log noise where the map has one): L-BFGS-B,
+        finite differences."""
+        xy, _, groups = self._tile_groups()
         groups = sorted(groups, key=lambda g: len(g[1]), reverse=True)[: self.optimize_tiles]
-        inducing = [self._inducing(key, xy[idx]) for key, idx in groups]
         total_cells = max(1, sum(len(idx) for _, idx in groups))
-        kernel0 = self.kernel
+        kernel0, has_noise = self.kernel, self.noise is not None
+        nk = len(kernel0.theta)
 
         def objective(theta):
-            kernel = kernel0.with_theta(theta[:-1])
-            noise = math.exp(theta[-1])
+            kernel = kernel0.with_theta(theta[:nk])
+            noise = math.exp(theta[nk]) if has_noise else None
             total = 0.0
-            for (_, idx), Z in zip(groups, inducing):
+            for key, idx in groups:
                 try:
-                    total += fitc_factor(kernel, xy[idx], y[idx], Z, noise / n[idx], jitter=self.jitter).log_marginal_likelihood
+                    total += self._tile_factor(kernel, noise, key, xy[idx], self._cell_counts[idx])[1]
                 except ValueError:
                     return 1e25
             return -total / total_cells
 
-        bounds = np.vstack([kernel0.bounds, [math.log(1e-3), math.log(1e2)]])
-        bounds[:-2] = np.clip(bounds[:-2], math.log(0.2 * self.cell_size), math.log(self.tile_size))
-        x0 = np.clip(np.r_[kernel0.theta, math.log(self.noise)], bounds[:, 0], bounds[:, 1])
+        bounds = np.vstack([kernel0.bounds, [math.log(1e-3), math.log(1e2)]])[: nk + has_noise]
+        bounds[: nk - 1] = np.clip(bounds[: nk - 1], math.log(0.2 * self.cell_size), math.log(self.tile_size))
+        x0 = np.r_[kernel0.theta, math.log(self.noise)] if has_noise else np.asarray(kernel0.theta, float)
+        x0 = np.clip(x0, bounds[:, 0], bounds[:, 1])
         res = optimize.minimize(objective, x0, method="L-BFGS-B", bounds=bounds, options={"maxiter": 50})
-        self.kernel = kernel0.with_theta(res.x[:-1])
-        self.noise = float(math.exp(res.x[-1]))
+        self.kernel = kernel0.with_theta(res.x[:nk])
+        if has_noise:
+            self.noise = float(math.exp(res.x[nk]))
 
     def _calibrate(self, max_cells: int = 200_000, rng=0) -> None:
         """Fit the squashing (a, b) per output on leave-one-out predictions of each tile's core
@@ -255,7 +273,7 @@ class _TiledGPMap:
             core = cell_tile[idx] == key
             f = self._tiles[key]
             means.append(f.loo_mean[core] + self.prior_mean_)
-            vars_.append(f.loo_var[core])
+            vars_.append(f.loo_var[core] - f.noise[core])  # LOO variance of the latent
             counts.append(self._cell_counts[idx[core]])
         mean, var, cnt = np.concatenate(means), np.concatenate(vars_), np.concatenate(counts)
         if len(mean) > max_cells:
@@ -266,8 +284,7 @@ class _TiledGPMap:
             pos = cnt[:, 1] if self._n_labels == 2 else cnt[:, k]
             neg = cnt.sum(1) - pos
             mk = np.r_[mean[:, k], mean[:, k]]
-            latent = var - self.noise / cnt.sum(1)  # LOO variance of y minus the cell's noise
-            vk = np.r_[latent, latent]
+            vk = np.r_[var, var]
             squash.append(
                 fit_probit_squash(mk, np.maximum(vk, 0.0), np.r_[np.ones(len(pos)), -np.ones(len(neg))], np.r_[pos, neg])
             )
@@ -292,7 +309,7 @@ class _TiledGPMap:
             raise ValueError("points must hold at least one sample")
         # constant prior mean: the sample-weighted mean label, so that unexplored space reverts
         # to the base rate (mostly free) rather than to "unknown" at p = 1/2
-        self.prior_mean_ = self._targets(self._cell_counts.sum(0, keepdims=True))[0]
+        self.prior_mean_ = self._prior_mean(self._cell_counts.sum(0))
         t1 = time.perf_counter()
         if self.optimize:
             self._optimize_hyperparameters()
@@ -317,7 +334,7 @@ class _TiledGPMap:
         c = self.cell_size
         centres = np.column_stack([(cx + 0.5) * c, (cy + 0.5) * c])
         _, tiles = self._tiles_of_cells(centres)
-        self._fit_tiles(np.unique(tiles))
+        self._fit_tiles(np.unique(tiles), warm=True)
         return self
 
     @property
@@ -408,6 +425,7 @@ class _TiledGPMap:
         local GPs are refitted from the cells by :meth:`load`."""
         path = Path(path)
         meta = {
+            **{k: getattr(self, k) for k in ("tol", "max_newton") if hasattr(self, k)},
             "format": _FORMAT,
             "kind": type(self).__name__,
             "kernel": self.kernel.name,
@@ -460,12 +478,23 @@ class _TiledGPMap:
 class OccupancyMap(_TiledGPMap):
     """A continuous occupancy map: ``p(occupied | x)`` anywhere, with its uncertainty.
 
+    A GP classifier by the Laplace approximation (GPML sec. 3.4), made local and sparse: each
+    tile's latent log-odds ``f`` has a GP prior (constant mean: the log-odds of all samples) and
+    each pooled cell a binomial likelihood ``σ(f)^occupied σ(-f)^free`` with its sample counts.
+    The mode is found by Newton steps (IRLS), each a FITC regression on the pseudo-targets
+    ``z = f + W⁻¹ ∇log p`` with noise ``W⁻¹``, ``W = n σ(f) σ(-f)``, started from each cell's
+    empirical log-odds and stopped when ``f`` moves by less than ``tol``; at the mode that
+    regression's posterior *is* the Laplace posterior, so tiles fuse by the committee machine
+    as any GP regression does. ``p = Φ((a μ + b) / √(1 + a² σ²))`` with (a, b) fitted on the
+    leave-one-out predictions of the cells (``a = √(π/8), b = 0`` is the usual probit
+    approximation of the averaged logistic).
+
     Parameters
     ----------
     kernel : Covariance, optional
-        One of the base covariances; ``Matern32(length_scale=0.2)`` by default (metres).
-    noise : float
-        Noise variance of one ±1 sample; a cell pooling c samples gets ``noise / c``.
+        One of the base covariances of the latent log-odds;
+        ``Matern52(length_scale=0.2, variance=6.0)`` by default (metres; chosen on the Intel
+        benchmark's dense and sparse splits, see benchmarks/RESULTS.md).
     tile_size : float
         Side of the square tiles, each a local sparse GP (metres).
     margin : float
@@ -476,12 +505,19 @@ class OccupancyMap(_TiledGPMap):
     cell_size : float
         Samples within one cell of this size are pooled (mean position, label counts), which is
         what makes the cost grow with the mapped area rather than the number of samples.
+    optimize : bool
+        Choose the kernel's hyperparameters by the Laplace approximate marginal likelihood of
+        the most populated tiles (L-BFGS-B) before fitting.
+    tol, max_newton : float, int
+        The Newton iteration of each tile stops when no latent value moves by more than
+        ``tol``, or after ``max_newton`` steps.
 
     Notes
     -----
     ``fit`` costs O(A) in the mapped area A: at most ``((tile + 2 margin) / cell)²`` cells and
-    ``((tile + 2 margin) / spacing)²`` inducing points per tile, and one tile per ``tile²`` of
-    mapped area. ``update`` pools the new samples and refits only the tiles they touch. The
+    ``((tile + 2 margin) / spacing)²`` inducing points per tile, a few Newton steps each, and
+    one tile per ``tile²`` of mapped area. ``update`` pools the new samples and refits only the
+    tiles they touch, each Newton iteration started from the tile's previous mode. The
     squashing (a, b) is fitted at ``fit`` and kept by ``update``.
 
     Examples
@@ -500,17 +536,24 @@ class OccupancyMap(_TiledGPMap):
         self,
         *,
         kernel: Covariance | None = None,
-        noise: float = 1.0,
         tile_size: float = 1.0,
         margin: float = 0.3,
         inducing_spacing: float | None = None,
         cell_size: float = 0.1,
         optimize: bool = False,
+        tol: float = 1e-3,
+        max_newton: int = 30,
     ) -> None:
+        if not (np.isfinite(tol) and tol > 0):
+            raise ValueError(f"tol must be a positive number, got {tol!r}")
+        if not (isinstance(max_newton, (int, np.integer)) and max_newton >= 1):
+            raise ValueError(f"max_newton must be an integer >= 1, got {max_newton!r}")
+        self.tol = float(tol)
+        self.max_newton = int(max_newton)
         super().__init__(
             n_labels=2,
-            kernel=kernel,
-            noise=noise,
+            kernel=kernel if kernel is not None else Matern52(length_scale=0.2, variance=6.0),
+            noise=None,
             tile_size=tile_size,
             margin=margin,
             inducing_spacing=inducing_spacing,
@@ -518,16 +561,56 @@ class OccupancyMap(_TiledGPMap):
             optimize=optimize,
         )
 
+    def _reset_fit(self) -> None:
+        super()._reset_fit()
+        self.squash_ = np.array([[math.sqrt(math.pi / 8.0), 0.0]])
+
     @classmethod
     def _from_meta(cls, meta, kernel):
         return cls(
             kernel=kernel,
-            noise=meta["noise"],
             tile_size=meta["tile_size"],
             margin=meta["margin"],
             inducing_spacing=meta["inducing_spacing"],
             cell_size=meta["cell_size"],
+            tol=meta.get("tol", 1e-3),
+            max_newton=meta.get("max_newton", 30),
         )
+
+    def _prior_mean(self, total):
+        # the log-odds of all samples (half a pseudo-count each way: defined with one label only)
+        return np.array([math.log((total[1] + 0.5) / (total[0] + 0.5))])
+
+    def _tile_factor(self, kernel, noise, key, xy, counts, start=None):
+        """Laplace approximation of the tile's binomial GP classifier by IRLS; returns the FITC
+        factor of the final pseudo-regression and the approximate log marginal likelihood
+        (GPML eq. 3.32, written through that regression's Gaussian evidence)."""
+        occ, n = counts[:, 1], counts.sum(1)
+        Z = self._inducing(key, xy)
+        prior = fitc_prior(kernel, xy, Z, jitter=self.jitter)  # the same at every Newton step
+        m0 = float(self.prior_mean_[0])
+
+        def regression(z, noise):
+            factor = fitc_factor(kernel, xy, z, Z, noise, jitter=self.jitter, prior=prior)
+            return factor, (prior.Kmn.T @ factor.beta)[:, 0]
+
+        if start is None:
+            # first step: each cell's empirical log-odds with its delta-method variance
+            _, f = regression(np.log((occ + 0.5) / (n - occ + 0.5)) - m0, 1.0 / (occ + 0.5) + 1.0 / (n - occ + 0.5))
+        else:
+            f = np.asarray(start, np.float64).reshape(len(xy)) - m0
+        for _ in range(self.max_newton):
+            p = special.expit(f + m0)
+            W = np.maximum(n * p * (1.0 - p), 1e-6)
+            z = f + (occ - n * p) / W
+            factor, f_new = regression(z, 1.0 / W)
+            step = float(np.max(np.abs(f_new - f), initial=0.0))
+            f = f_new
+            if step < self.tol:
+                break
+        log_lik = float(np.sum(occ * special.log_expit(f + m0) + (n - occ) * special.log_expit(-(f + m0))))
+        lml = factor.log_marginal_likelihood + log_lik + 0.5 * float(np.sum(W * (z - f) ** 2 + np.log(2.0 * math.pi / W)))
+        return factor, lml
 
     def _label_counts(self, labels, n):
         if labels.shape != (n,):
@@ -549,7 +632,21 @@ class SemanticMap(_TiledGPMap):
     """A continuous semantic map over ``n_classes`` classes: one-vs-rest GP regressions on ±1
     labels sharing one factorisation per tile, squashed and normalised to class probabilities.
 
-    Parameters are those of :class:`OccupancyMap`; labels are integers in ``[0, n_classes)``.
+    The regression (not a Laplace approximation as in :class:`OccupancyMap`) lets one
+    factorisation per tile serve every class: the noise of a cell is ``noise / count`` whatever
+    the class.
+
+    Parameters
+    ----------
+    n_classes : int
+    kernel : Covariance, optional
+        ``SquaredExponential(length_scale=0.2, variance=1.0)`` by default (metres).
+    noise : float
+        Noise variance of one ±1 sample; a cell pooling c samples gets ``noise / c``.
+    tile_size, margin, inducing_spacing, cell_size, optimize
+        As for :class:`OccupancyMap` (``optimize`` also chooses the noise).
+
+    Labels are integers in ``[0, n_classes)``.
 
     Examples
     --------
@@ -579,7 +676,7 @@ class SemanticMap(_TiledGPMap):
         self.n_classes = int(n_classes)
         super().__init__(
             n_labels=self.n_classes,
-            kernel=kernel,
+            kernel=kernel if kernel is not None else SquaredExponential(length_scale=0.2, variance=1.0),
             noise=noise,
             tile_size=tile_size,
             margin=margin,
