@@ -188,9 +188,10 @@ class SparseGP:
     - :class:`OccupancyMap` uses a sparse Laplace approximation: a binomial likelihood with a
       logistic link on the pooled cells, its mode found by Newton steps (IRLS), each one a FITC
       regression on pseudo-targets ``z = f + W⁻¹ ∇log p`` with noise ``W⁻¹`` (GPML sec. 3.4).
-      On the Intel dense split it raised the AUC from 0.9752 to 0.9796 and cut the NLL from
-      0.119 to 0.108: ±1 targets cap the confidence of a cell seen free a hundred times at
-      that of a cell seen free once.
+      On the Intel dense split (benchmarks/mapping.py) the regression on ±1 targets gave AUC
+      0.9752 and NLL 0.1186, below the k-NN's 0.9762 and 0.1085; the Laplace map gives
+      0.9800 and 0.1067: ±1 targets cap the confidence of a cell seen free a hundred times
+      at that of a cell seen free once.
 
     Examples
     --------
