@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import pytest
 
@@ -139,3 +140,51 @@ def test_a_box_reaching_the_border_band_goes_on_to_the_edge():
     gone = np.array([-60.0, -80.0, 47.0, 33.0])  # carried out of the view by its flow
     x, y, w, h = _extend_to_border(gone, size)
     assert x >= 0 and y >= 0 and w >= 1 and h >= 1 and x + w <= 640 and y + h <= 480
+
+
+def test_the_brightness_residual_propagates_the_warps_uncertainty():
+    """A static textured scene that the warp misplaces by sigma_w scores about 1 per pixel
+    (chi-square, 1 degree of freedom); an object displaced by 1 px scores far above the drift."""
+    from kinetrack.detection._detector import _photometric_residual
+
+    rng = np.random.default_rng(0)
+    texture = cv2.GaussianBlur(rng.uniform(0, 1, (240, 320)).astype(np.float32), (0, 0), 1.0)
+    shifted = cv2.warpAffine(texture, np.float32([[1, 0, 0.3], [0, 1, 0]]), (320, 240), borderMode=cv2.BORDER_REFLECT)
+    config = DetectorConfig()
+    noise = lambda: rng.normal(0, 2 / 255, texture.shape).astype(np.float32)  # noqa: E731
+    still = _photometric_residual(texture + noise(), shifted + noise(), np.eye(3), 0.3, config)
+    inner = (slice(20, -20), slice(20, -20))
+    assert 0.3 < np.median(still[inner]) < 1.5
+    assert np.mean(still[inner] - config.photometric_drift) < 0  # the evidence drains
+    moved = texture.copy()
+    moved[100:140, 150:190] = texture[100:140, 149:189]  # a 40 px patch moved right by 1 px
+    scored = _photometric_residual(moved + noise(), texture + noise(), np.eye(3), 0.3, config)
+    # about (d / sigma_w)^2 cos^2 = 11 cos^2 where the texture is strong
+    assert np.mean(scored[102:138, 152:188]) > 2 * config.photometric_drift
+    assert np.median(scored[102:138, 152:188]) > config.photometric_drift
+    assert (scored[:16] == 0).all() and (scored[:, -16:] == 0).all()  # the border band
+
+
+@pytest.mark.parametrize("camera", ["static", "pan"])
+def test_a_slow_small_object_is_declared(camera):
+    """1 px/frame, 30 px across: dense flow smooths it to a third of its motion; the brightness
+    residual sees it (at 0.66 px/frame the same object's evidence levels off near 2400 < b)."""
+    video = render(SceneConfig(camera=camera, n_frames=40, n_objects=1, start_frames=(10,), object_speed=(0.9, 1.1), object_size=(28.0, 32.0), rng=5))
+    detector = MinimumDelayDetector()
+    declarations = [d for frame in video.frames for d in detector.update(frame).declarations]
+    assert len(declarations) == 1
+    (declared,) = declarations
+    assert declared.frame <= 10 + 8
+    assert iou_matrix(declared.box[None], video.truth.boxes[declared.frame, :1])[0, 0] >= 0.5
+
+
+def test_fast_large_objects_are_declared_once_each():
+    """The followed mask of a fast object lags behind it, so evidence at its leading edge lies
+    just outside it: a part of the followed object, not a new one (without that rule this
+    scene of the benchmark's suite gave two fragment declarations)."""
+    video = render(SceneConfig(camera="pan", n_frames=90, n_objects=3, start_frames=(32, 18, 89), object_speed=(3.0, 6.0), object_size=(80.0, 120.0), rng=582040510))
+    detector = MinimumDelayDetector()
+    declarations = [d for frame in video.frames for d in detector.update(frame).declarations]
+    assert len(declarations) == 2
+    for d, k in zip(declarations, (1, 0)):  # object 1 starts first
+        assert iou_matrix(d.box[None], video.truth.boxes[d.frame, k : k + 1])[0, 0] >= 0.5

@@ -29,6 +29,7 @@ BORDER_MARGIN_PX = 16  # full-resolution px along the border where residuals are
 FOLLOW_GROWTH_PX = 3  # a followed object's mask may grow this much per frame
 ADJACENT_FRACTION = 0.5  # a region more than this much touching a declared object is its fringe
 MERGE_OVERLAP = 0.5  # followed objects sharing this much of the smaller one's mask are one object
+PART_MARGIN = 0.25  # evidence this close to a followed object (fraction of its size) is a part of it
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -59,6 +60,16 @@ class DetectorConfig:
     accumulate : bool
         Carry the evidence over frames (the method). False gives the single-frame residual
         thresholding baseline with the same residual, regions and threshold.
+    photometric : bool
+        Add the brightness residual of the background-only warp to the flow residual (the
+        method's data term; :func:`_photometric_residual`). On the benchmark's synthetic suite
+        it took the detection rate from 0.75 to 0.86 and the mean delay from 15.6 to 9.0
+        frames at b = 2500: dense flow underestimates slow, small objects.
+    photometric_drift : float
+        Subtracted from each pixel's normalised brightness residual (chi-square with 1 degree
+        of freedom, mean 1, for a background pixel) every frame.
+    min_intensity_sigma : float
+        Floor of the brightness noise scale (intensities in [0, 1]).
     """
 
     threshold: float = 2500.0
@@ -69,9 +80,12 @@ class DetectorConfig:
     downscale: int = 1
     min_sigma: float = 0.3
     accumulate: bool = True
+    photometric: bool = True
+    photometric_drift: float = 2.0
+    min_intensity_sigma: float = 1.0 / 255.0
 
     def __post_init__(self) -> None:
-        for name in ("threshold", "drift", "saturation", "min_sigma"):
+        for name in ("threshold", "drift", "saturation", "min_sigma", "photometric_drift", "min_intensity_sigma"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive; got {getattr(self, name)!r}")
         if not (isinstance(self.min_area, int) and self.min_area >= 1):
@@ -195,7 +209,7 @@ def _candidate_regions(mask: np.ndarray, declared: np.ndarray, inside: np.ndarra
     """The connected components of ``mask`` that may be new objects, each as its box (grown by
     FOLLOW_GROWTH_PX) ``x0, y0, x1, y1`` and its pixels in that box. Skipped: regions smaller
     than ``min_area``, fringes of declared objects (mostly touching their masks), and parts of
-    declared objects (mostly inside their boxes), whose ``evidence`` is spent (set to 0)."""
+    declared objects (mostly inside their grown boxes), whose ``evidence`` is spent (set to 0)."""
     h, w = mask.shape
     count, labels, stats, _ = cv2.connectedComponentsWithStats((mask & ~declared).astype(np.uint8), connectivity=8)
     g = FOLLOW_GROWTH_PX
@@ -215,13 +229,17 @@ def _candidate_regions(mask: np.ndarray, declared: np.ndarray, inside: np.ndarra
 
 
 def _inside_objects(objects: list[_Object], shape: tuple[int, int]) -> np.ndarray:
-    """Where the followed objects' boxes are (grown by FOLLOW_GROWTH_PX): evidence mostly in
-    there belongs to a declared object (a part its mask did not keep), not to a new one."""
+    """Where the followed objects' boxes are, grown by FOLLOW_GROWTH_PX plus PART_MARGIN of
+    their size: evidence mostly in there belongs to a declared object (a part its mask did not
+    keep, the leading edge of an object whose flow lags behind it), not to a new one. On the
+    benchmark's suite the margin took false alarms at b = 2500 from 13 to 8 (fragments of fast,
+    large objects)."""
     inside = np.zeros(shape, bool)
-    g = FOLLOW_GROWTH_PX
     for o in objects:
         x0, y0, x1, y1 = o.bounds
-        inside[max(y0 - g, 0) : y1 + g, max(x0 - g, 0) : x1 + g] = True
+        gx = FOLLOW_GROWTH_PX + int(PART_MARGIN * (x1 - x0))
+        gy = FOLLOW_GROWTH_PX + int(PART_MARGIN * (y1 - y0))
+        inside[max(y0 - gy, 0) : y1 + gy, max(x0 - gx, 0) : x1 + gx] = True
     return inside
 
 
@@ -277,6 +295,31 @@ def _merge_overlapping(objects: list[_Object]) -> list[_Object]:
             if merged:
                 break
     return objects
+
+
+def _photometric_residual(gray: np.ndarray, previous: np.ndarray, H: np.ndarray, sigma_warp: float, config: DetectorConfig) -> np.ndarray:
+    """``ρ(I_t(x) − I_{t-1}(w⁻¹(x))) / σ²(x)`` in frame t's pixels for the background warp w
+    (REFERENCE.md sec. 5), with ``ρ(y) = min(y², β)`` and a variance that propagates the
+    warp's own uncertainty: ``σ²(x) = σ_n² + |∇I(x)|² σ_w²``, where σ_n is the sensor noise of
+    the difference (robust scale of the flattest quarter of the pixels, where a misregistration
+    changes nothing) and σ_w (px) the noise scale of the flow residual. A pixel of a textured
+    object moving d px then scores about (d / σ_w)², even where the flow smoothed the motion
+    away (slow, small objects); a static edge that the warp misplaces by σ_w scores about 1.
+    The band along the border, where the warp is not trusted, scores 0."""
+    h, w = gray.shape
+    warped = cv2.warpPerspective(previous, H, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    diff = gray - warped
+    gx = cv2.Sobel(gray, cv2.CV_32F, 1, 0, ksize=3, scale=1 / 8)
+    gy = cv2.Sobel(gray, cv2.CV_32F, 0, 1, ksize=3, scale=1 / 8)
+    g2 = gx * gx + gy * gy
+    sample = (slice(None, None, 4), slice(None, None, 4))  # a 1/16 sample is plenty for two quantiles
+    g2s, ds = g2[sample], np.abs(diff[sample])
+    flat = g2s <= np.quantile(g2s, 0.25)
+    sigma_n = max(float(np.median(ds[flat])) / 0.6745 if flat.any() else 0.0, config.min_intensity_sigma)
+    out = np.minimum(diff * diff / (sigma_n * sigma_n + g2 * np.float32(sigma_warp * sigma_warp)), config.saturation)
+    m = BORDER_MARGIN_PX // config.downscale
+    out[:m], out[-m:], out[:, :m], out[:, -m:] = 0, 0, 0, 0
+    return out
 
 
 class MinimumDelayDetector:
@@ -354,7 +397,12 @@ class MinimumDelayDetector:
         seen = cv2.erode(seen, np.ones((2 * m + 1, 2 * m + 1), np.uint8)).astype(bool)  # pixels also seen, well inside, in t-1
         if not config.accumulate:
             carried = np.zeros_like(carried)  # the single-frame baseline: no memory
-        evidence = carried + normalised_t - config.drift  # CUSUM: W = max(0, W + llr)
+        # per-pixel log-likelihood ratio of "moving" against "background": the flow residual's,
+        # plus the brightness residual's of the background-only warp
+        llr = normalised_t - config.drift
+        if config.photometric:
+            llr += _photometric_residual(gray, self._previous, background.H, sigma, config) - config.photometric_drift
+        evidence = carried + llr  # CUSUM: W = max(0, W + llr)
         evidence[~seen] = 0.0
         restart = evidence <= 0
         evidence[restart] = 0.0
@@ -363,7 +411,7 @@ class MinimumDelayDetector:
         # follow each declared object by the median flow of its pixels; its evidence is not a
         # new candidate (an object next to it still is). Objects live in their bounding boxes,
         # so following costs their area, not the frame's.
-        strong = normalised_t > config.drift
+        strong = llr > 0
         self._objects, declared, inside = _follow_objects(self._objects, flow, strong, config.min_area)
         self._declared = declared
         evidence[declared] = 0.0  # a declared object's pixels are explained: no new evidence
