@@ -188,3 +188,16 @@ def test_fast_large_objects_are_declared_once_each():
     assert len(declarations) == 2
     for d, k in zip(declarations, (1, 0)):  # object 1 starts first
         assert iou_matrix(d.box[None], video.truth.boxes[d.frame, k : k + 1])[0, 0] >= 0.5
+
+
+def test_pieces_of_one_object_declared_in_the_same_frame_are_one_declaration():
+    from kinetrack.detection._detector import _group_parts
+
+    def region(x0, y0, w, h):
+        return (float(w * h), x0, y0, x0 + w, y0 + h, np.ones((h, w), bool))
+
+    big, piece, far = region(100, 100, 100, 80), region(205, 120, 15, 30), region(400, 300, 30, 30)
+    groups = _group_parts([big, piece, far], (480, 640))
+    assert [[r[1] for r in g] for g in groups] == [[100, 205], [400]]
+    # the piece is a part only of an object it lies next to
+    assert len(_group_parts([big, region(240, 120, 15, 30)], (480, 640))) == 2

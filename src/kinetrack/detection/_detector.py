@@ -297,6 +297,35 @@ def _merge_overlapping(objects: list[_Object]) -> list[_Object]:
     return objects
 
 
+def _group_parts(regions: list, shape: tuple[int, int]) -> list[list]:
+    """Regions that reach the threshold in the same frame, strongest first, grouped into
+    objects: a region mostly within PART_MARGIN of a stronger one's group (its box) is a part of
+    that object (a large object whose residual broke into pieces), as it would be one frame
+    later (:func:`_inside_objects`)."""
+    groups: list[list] = []
+    boxes: list[list[int]] = []
+    for item in regions:
+        _, x0, y0, x1, y1, region = item
+        ys, xs = np.nonzero(region)
+        owner = None
+        for k, (bx0, by0, bx1, by1) in enumerate(boxes):
+            gx = FOLLOW_GROWTH_PX + int(PART_MARGIN * (bx1 - bx0))
+            gy = FOLLOW_GROWTH_PX + int(PART_MARGIN * (by1 - by0))
+            px, py = xs + x0, ys + y0
+            within = (px >= bx0 - gx) & (px < bx1 + gx) & (py >= by0 - gy) & (py < by1 + gy)
+            if within.mean() > ADJACENT_FRACTION:
+                owner = k
+                break
+        if owner is None:
+            groups.append([item])
+            boxes.append([x0, y0, x1, y1])
+        else:
+            groups[owner].append(item)
+            b = boxes[owner]
+            boxes[owner] = [min(b[0], x0), min(b[1], y0), max(b[2], x1), max(b[3], y1)]
+    return groups
+
+
 def _photometric_residual(gray: np.ndarray, previous: np.ndarray, H: np.ndarray, sigma_warp: float, config: DetectorConfig) -> np.ndarray:
     """``ρ(I_t(x) − I_{t-1}(w⁻¹(x))) / σ²(x)`` in frame t's pixels for the background warp w
     (REFERENCE.md sec. 5), with ``ρ(y) = min(y², β)`` and a variance that propagates the
@@ -416,34 +445,32 @@ class MinimumDelayDetector:
         self._declared = declared
         evidence[declared] = 0.0  # a declared object's pixels are explained: no new evidence
         self._previous = gray
-        declarations = []
-        best = 0.0
-        candidates = 0
         d = config.downscale
-        for x0, y0, x1, y1, region in _candidate_regions(evidence > 0, declared, inside, config.min_area, evidence):
-            candidates += 1
-            score = float(evidence[y0:y1, x0:x1][region].sum())
-            best = max(best, score)
-            if score >= config.threshold:
-                # the evidence region also holds the trail of scene points the object crossed;
-                # where it is now is where the residual of this frame is high
+        found = [(float(evidence[y0:y1, x0:x1][region].sum()), x0, y0, x1, y1, region) for x0, y0, x1, y1, region in _candidate_regions(evidence > 0, declared, inside, config.min_area, evidence)]
+        candidates, best = len(found), max((f[0] for f in found), default=0.0)
+        declarations = []
+        for group in _group_parts(sorted((f for f in found if f[0] >= config.threshold), key=lambda f: -f[0]), (h, w)):
+            # the evidence regions also hold the trail of scene points the object crossed;
+            # where it is now is where the residual of this frame is high
+            now = np.zeros((h, w), bool)
+            trail = np.zeros((h, w), bool)
+            for _, x0, y0, x1, y1, region in group:
                 current = region & strong[y0:y1, x0:x1]
-                if current.sum() < config.min_area:
-                    current = region
-                obj = _Object.tight(current, x0, y0)
-                # the residual of flow t-1 -> t marks where the object was in t-1: its own
-                # median flow carries the mask into frame t
-                obj.shift = np.median(flow[y0:y1, x0:x1][current], axis=0)
-                dx, dy = obj.shift * d
-                full = np.zeros((h, w), bool)
-                obj.paste(full)
-                full = cv2.resize(full.astype(np.uint8), self._full_size, interpolation=cv2.INTER_NEAREST)
-                full = cv2.warpAffine(full, np.array([[1, 0, dx], [0, 1, dy]], np.float32), self._full_size, flags=cv2.INTER_NEAREST).astype(bool)
-                change = int(np.median(start[y0:y1, x0:x1][region]))
-                declarations.append(Declaration(frame=self._frame, change_frame=change, box=_extend_to_border(obj.box(d), self._full_size), mask=full, log_likelihood_ratio=score))
-                self._objects.append(obj)
-                obj.paste(self._declared)
+                now[y0:y1, x0:x1] |= current if current.sum() >= config.min_area else region
+                trail[y0:y1, x0:x1] |= region
                 evidence[y0:y1, x0:x1][region] = 0.0  # the evidence is spent on this declaration, trail included
+            obj = _Object.tight(now, 0, 0)
+            # the residual of flow t-1 -> t marks where the object was in t-1: its own median
+            # flow carries the mask into frame t
+            obj.shift = np.median(flow[now], axis=0)
+            dx, dy = obj.shift * d
+            full = cv2.resize(now.astype(np.uint8), self._full_size, interpolation=cv2.INTER_NEAREST)
+            full = cv2.warpAffine(full, np.array([[1, 0, dx], [0, 1, dy]], np.float32), self._full_size, flags=cv2.INTER_NEAREST).astype(bool)
+            change = int(np.median(start[trail]))
+            score = float(sum(f[0] for f in group))
+            declarations.append(Declaration(frame=self._frame, change_frame=change, box=_extend_to_border(obj.box(d), self._full_size), mask=full, log_likelihood_ratio=score))
+            self._objects.append(obj)
+            obj.paste(self._declared)
         objects = np.array([_extend_to_border(o.box(d), self._full_size) for o in self._objects]).reshape(-1, 4)
         self.timings["evidence"] += time.perf_counter() - t2
         return DetectorState(frame=self._frame, background=background, candidates=candidates, max_log_likelihood_ratio=best, declarations=declarations, objects=objects)
