@@ -6,7 +6,14 @@ import cv2
 import numpy as np
 import pytest
 
-from kinetrack.detection import BaselineConfig, DetectorConfig, FrameDifferenceDetector, MinimumDelayDetector, Mog2Detector, estimate_background
+from kinetrack.detection import (
+    BaselineConfig,
+    DetectorConfig,
+    FrameDifferenceDetector,
+    MinimumDelayDetector,
+    Mog2Detector,
+    estimate_background,
+)
 from kinetrack.evaluation import iou_matrix
 from kinetrack.flow import dense
 from kinetrack.image import to_gray
@@ -151,7 +158,7 @@ def test_the_brightness_residual_propagates_the_warps_uncertainty():
     texture = cv2.GaussianBlur(rng.uniform(0, 1, (240, 320)).astype(np.float32), (0, 0), 1.0)
     shifted = cv2.warpAffine(texture, np.float32([[1, 0, 0.3], [0, 1, 0]]), (320, 240), borderMode=cv2.BORDER_REFLECT)
     config = DetectorConfig()
-    noise = lambda: rng.normal(0, 2 / 255, texture.shape).astype(np.float32)  # noqa: E731
+    noise = lambda: rng.normal(0, 2 / 255, texture.shape).astype(np.float32)
     still = _photometric_residual(texture + noise(), shifted + noise(), np.eye(3), 0.3, config)
     inner = (slice(20, -20), slice(20, -20))
     assert 0.3 < np.median(still[inner]) < 1.5
