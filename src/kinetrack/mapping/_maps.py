@@ -39,7 +39,7 @@ from kinetrack.mapping._sparse import (
 __all__ = ["MapRaster", "OccupancyMap", "SemanticMap"]
 
 _KERNELS = {k.name: k for k in (SquaredExponential, Matern32, Matern52, SparseCovariance)}
-_FORMAT = "kinetrack-gp-map/1"
+_FORMAT = "kinetrack-gp-map/2"  # 2: the occupancy map became a Laplace classifier
 _OFFSET = 1 << 30  # cell/tile indices in (-2^30, 2^30): keys fit in int64
 
 
@@ -227,7 +227,7 @@ class _TiledGPMap:
         """The local GP of tile ``key`` over its cells (centroids xy, label counts) and its log
         marginal likelihood. Here: regression on the ±1 targets with noise ``noise / count``;
         ``start`` (a previous solution: the latent mean at xy, prior mean included) is for
-        iterative fits and unused.""" 
+        iterative fits and unused."""
         y = self._targets(counts) - self.prior_mean_
         factor = fitc_factor(kernel, xy, y, self._inducing(key, xy), noise / counts.sum(1), jitter=self.jitter)
         return factor, factor.log_marginal_likelihood
@@ -462,7 +462,7 @@ class _TiledGPMap:
             except KeyError:
                 raise ValueError(f"{path} is not a Kinetrack map (no 'meta' entry)") from None
             if meta.get("format") != _FORMAT or meta.get("kind") != cls.__name__:
-                raise ValueError(f"{path} holds a {meta.get('kind')!r} ({meta.get('format')}), not a {cls.__name__}")
+                raise ValueError(f"{path} holds a {meta.get('kind')!r} ({meta.get('format')}), not a {cls.__name__} ({_FORMAT})")
             theta = np.asarray(data["kernel_theta"], dtype=np.float64)
             ls = np.exp(theta[:-1])
             kernel = _KERNELS[meta["kernel"]](ls if ls.size > 1 else float(ls[0]), float(np.exp(theta[-1])))
