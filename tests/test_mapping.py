@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -267,6 +269,13 @@ def test_occupancy_map_update_refits_only_the_touched_tiles(tmp_path):
     np.testing.assert_allclose(loaded.predict(q)[0], m.predict(q)[0], atol=1e-10)
     with pytest.raises(ValueError, match="not a SemanticMap"):
         SemanticMap.load(path)
+    with np.load(path) as data:  # a map of the first format (the ±1 regression) is refused
+        arrays = {k: data[k] for k in data.files}
+    meta = json.loads(str(arrays["meta"]))
+    arrays["meta"] = np.array(json.dumps({**meta, "format": "kinetrack-gp-map/1"}))
+    np.savez(tmp_path / "old.npz", **arrays)
+    with pytest.raises(ValueError, match=r"kinetrack-gp-map/1\), not a OccupancyMap \(kinetrack-gp-map/2"):
+        OccupancyMap.load(tmp_path / "old.npz")
     ard = OccupancyMap(kernel=SquaredExponential([0.2, 0.3])).fit(s.points, s.occupied)
     again = OccupancyMap.load(ard.save(tmp_path / "ard.npz"))
     np.testing.assert_allclose(again.kernel.length_scale, [0.2, 0.3])
