@@ -236,11 +236,18 @@ def _inside_objects(objects: list[_Object], shape: tuple[int, int]) -> np.ndarra
     large objects)."""
     inside = np.zeros(shape, bool)
     for o in objects:
-        x0, y0, x1, y1 = o.bounds
-        gx = FOLLOW_GROWTH_PX + int(PART_MARGIN * (x1 - x0))
-        gy = FOLLOW_GROWTH_PX + int(PART_MARGIN * (y1 - y0))
-        inside[max(y0 - gy, 0) : y1 + gy, max(x0 - gx, 0) : x1 + gx] = True
+        x0, y0, x1, y1 = _part_zone(o.bounds)
+        inside[max(y0, 0) : y1, max(x0, 0) : x1] = True
     return inside
+
+
+def _part_zone(bounds) -> tuple[int, int, int, int]:
+    """A box ``x0, y0, x1, y1`` grown by FOLLOW_GROWTH_PX plus PART_MARGIN of its size: where
+    evidence is a part of the object in it."""
+    x0, y0, x1, y1 = bounds
+    gx = FOLLOW_GROWTH_PX + int(PART_MARGIN * (x1 - x0))
+    gy = FOLLOW_GROWTH_PX + int(PART_MARGIN * (y1 - y0))
+    return x0 - gx, y0 - gy, x1 + gx, y1 + gy
 
 
 def _follow(obj: _Object, flow: np.ndarray, strong: np.ndarray, min_area: int) -> _Object | None:
@@ -308,11 +315,10 @@ def _group_parts(regions: list, shape: tuple[int, int]) -> list[list]:
         _, x0, y0, x1, y1, region = item
         ys, xs = np.nonzero(region)
         owner = None
-        for k, (bx0, by0, bx1, by1) in enumerate(boxes):
-            gx = FOLLOW_GROWTH_PX + int(PART_MARGIN * (bx1 - bx0))
-            gy = FOLLOW_GROWTH_PX + int(PART_MARGIN * (by1 - by0))
-            px, py = xs + x0, ys + y0
-            within = (px >= bx0 - gx) & (px < bx1 + gx) & (py >= by0 - gy) & (py < by1 + gy)
+        px, py = xs + x0, ys + y0
+        for k, box in enumerate(boxes):
+            zx0, zy0, zx1, zy1 = _part_zone(box)
+            within = (px >= zx0) & (px < zx1) & (py >= zy0) & (py < zy1)
             if within.mean() > ADJACENT_FRACTION:
                 owner = k
                 break
