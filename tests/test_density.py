@@ -118,6 +118,54 @@ def test_a_translated_target_is_found_again(tracker):
     assert state.iterations <= 30 and not state.lost
 
 
+def _two_tone(top, bottom):
+    patch = np.zeros((30, 40, 3), np.uint8)
+    patch[:15], patch[15:] = top, bottom
+    return patch
+
+
+def test_parts_tell_apart_targets_with_one_histogram():
+    # the target (red over blue) moves 12 px right, over a decoy (blue over red) left where
+    # it was: both have the same colour histogram, so one kernel sees nothing to climb, while
+    # a 2 x 2 grid of kernels follows the layout (Hager et al. 2004)
+    red, blue = (220, 30, 30), (30, 30, 220)
+    first = np.full((160, 200, 3), 100, np.uint8)
+    first[60:90, 70:110] = _two_tone(red, blue)
+    second = np.full((160, 200, 3), 100, np.uint8)
+    second[60:90, 70:110] = _two_tone(blue, red)
+    second[60:90, 82:122] = _two_tone(red, blue)
+    single, grid = MeanShiftTracker(parts=(1, 1), adapt_scale=False), MeanShiftTracker(parts=(2, 2), adapt_scale=False)
+    for tracker in (single, grid):
+        tracker.start(first, (70, 60, 40, 30))
+    assert abs(grid.update(second).box[0] - 82) < 3.0  # mean shift stops on steps < 0.5 px
+    assert single.update(second).box[0] == pytest.approx(70.0, abs=0.5)
+
+
+def test_parts_model_matches_itself_and_validates():
+    frame = _scene()
+    tracker = MeanShiftTracker(background_weighting=False, adapt_scale=False)
+    tracker.start(frame, (70, 60, 40, 30))
+    state = tracker.update(frame)
+    assert state.similarity == pytest.approx(1.0) and np.allclose(state.box, (70, 60, 40, 30))
+    with pytest.raises(ValueError, match=r"parts must be \(rows, cols\)"):
+        MeanShiftTracker(parts=(0, 2))
+
+
+def test_gain_compensation_undoes_a_darker_frame():
+    # the whole second frame at half brightness: every colour lands in another bin, unless
+    # the frame's brightness is first brought back to the model frame's
+    darker = (_scene((7, -5)) * 0.5).astype(np.uint8)
+    for compensate in (True, False):
+        tracker = MeanShiftTracker(gain_compensation=compensate)
+        tracker.start(_scene(), (70, 60, 40, 30))
+        state = tracker.update(darker)
+        centre = state.box[:2] + state.box[2:] / 2
+        if compensate:
+            assert np.abs(centre - (97, 70)).max() < 3.0 and state.similarity > 0.9
+        else:
+            assert state.lost
+
+
 def test_loss_of_track_is_reported():
     tracker = MeanShiftTracker()
     tracker.start(_scene(), (70, 60, 40, 30))

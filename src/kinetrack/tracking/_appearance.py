@@ -24,7 +24,9 @@ SCALE_SMOOTHING = 0.1  # gamma of h <- gamma h_opt + (1 - gamma) h (Comaniciu 20
 BACKGROUND_AREA = 3.0  # the background ring has this many times the target's area
 LOST_SIMILARITY = 0.5  # Bhattacharyya coefficient below which the track is reported lost
 MIN_SIDE_PX = 4.0
-SEARCH_REACH = 3.0  # half-sizes around the last centre that a frame's search may visit
+MAX_GAIN = 4.0  # gain compensation scales brightness by at most this factor, or 1 / it
+MIN_PART_SIDE_PX = 12  # the kernel grid is coarsened until each part is at least this big
+SEARCH_REACH = 2.0  # half-sizes around the last centre that a frame's search may visit
 VELOCITY_SMOOTHING = 0.5  # weight of the newest displacement in the velocity estimate
 
 
@@ -92,26 +94,102 @@ class _ColorBins:
             raise ValueError(f"bins must be {expected} ints in [1, 256] for color_space {color_space!r}; got {bins!r}")
         self.bins, self.color_space = tuple(bins), color_space
         self.size = int(np.prod(bins))
-        # per-channel lookup tables: value -> bin * stride
-        strides = np.cumprod((1,) + tuple(bins[:0:-1]))[::-1]
         ranges = (180, 256, 256) if color_space == "hsv" else (256, 256, 256)
-        self._tables = [((np.arange(256) * b // ranges[c]).clip(0, b - 1) * s).astype(np.int32) for c, (b, s) in enumerate(zip(bins, strides))]
+        # per-channel lookup table: value -> the channel's bin (all bins fit a byte)
+        self._lut = np.stack([(np.arange(256) * b // ranges[c]).clip(0, b - 1) for c, b in enumerate(bins)], axis=-1).astype(np.uint8)[None]
 
-    def __call__(self, image: np.ndarray) -> np.ndarray:
-        """Bin index of every pixel, int32 array of the image's (H, W)."""
+    def __call__(self, image: np.ndarray, gain: float = 1.0) -> np.ndarray:
+        """Bin index of every pixel, int32 array of the image's (H, W), after scaling its
+        brightness by ``gain`` (RGB and gray values; HSV's value channel)."""
         image = as_uint8(check_image(image, "frame"))
+        lut = self._lut
+        if gain != 1.0:
+            scaled = np.clip(np.rint(np.arange(256) * gain), 0, 255).astype(np.intp)
+            lut = lut.copy()
+            brightness = [2] if self.color_space == "hsv" else list(range(lut.shape[-1]))
+            lut[0, :, brightness] = self._lut[0, scaled][:, brightness].T
         if self.color_space == "gray":
             gray = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)
-            return self._tables[0][gray]
+            return cv2.LUT(gray, lut[..., 0]).astype(np.int32)
         if image.ndim == 2:
             image = np.repeat(image[..., None], 3, axis=2)
         if self.color_space == "hsv":
             image = cv2.cvtColor(image, cv2.COLOR_RGB2HSV)
-        return self._tables[0][image[..., 0]] + self._tables[1][image[..., 1]] + self._tables[2][image[..., 2]]
+        channel = cv2.LUT(image, lut)
+        index = channel[..., 0].astype(np.int32)
+        for c in (1, 2):  # row-major over the channels' bins
+            index *= self.bins[c]
+            index += channel[..., c]
+        return index
+
+
+@dataclass(frozen=True)
+class _Template:
+    """The pixels that a target's kernels may cover around its centre pixel, as flat offsets
+    into a padded bin image. Every part has the same ellipse, centred on a whole-pixel offset
+    from the target's centre, so one pattern of pixels serves all parts; which of them a
+    kernel covers, and with what weight, depends on the centre's sub-pixel fraction
+    (:meth:`weights`)."""
+
+    offset: np.ndarray  # (parts * m,) int: flat offset from the centre pixel, part after part
+    slot: np.ndarray  # (parts * m,) int: the start of the pixel's part histogram
+    u: np.ndarray  # (2, m) the pattern's pixels from their part's centre pixel, in half-axes
+    vote: np.ndarray  # (m, 2) the same in pixels: where a pixel puts the target's centre
+    part_half: np.ndarray  # (2,) half-axes of every part's ellipse
+    parts: int
+    kernel: Kernel
+
+    def weights(self, fraction: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``k(r)`` and ``g(r)`` of the pattern's pixels, shape (m,), for the centre
+        ``pixel + fraction``; 0 outside the ellipse."""
+        a = fraction / self.part_half
+        r = (self.u[0] - a[0]) ** 2 + (self.u[1] - a[1]) ** 2
+        inside = r <= 1.0
+        return self.kernel.profile(r) * inside, self.kernel.shadow(r) * inside
+
+
+def _template(half: np.ndarray, parts: tuple[int, int], kernel: Kernel, width: int, columns: int) -> _Template:
+    """Kernels of a ``parts = (rows, cols)`` grid of ellipses inscribed in the target's box of
+    half-sides ``half``, for a bin image ``width`` pixels wide and histograms of ``columns``
+    bins."""
+    rows, cols = parts
+    part_half = np.maximum(np.asarray(half, dtype=np.float64) / (cols, rows), 0.5)
+    # part centres, to the nearest pixel from the target's centre
+    cx = np.round((2 * np.arange(cols) - (cols - 1)) * part_half[0]).astype(np.int64)
+    cy = np.round((2 * np.arange(rows) - (rows - 1)) * part_half[1]).astype(np.int64)
+    reach = np.ceil(part_half).astype(int) + 1
+    dx, dy = np.arange(-reach[0], reach[0] + 1), np.arange(-reach[1], reach[1] + 1)
+    ux, uy = dx[None, :] / part_half[0], dy[:, None] / part_half[1]
+    # the pixels some sub-pixel shift of the centre (at most 0.5 px per axis) can bring inside
+    yy, xx = np.nonzero(ux**2 + uy**2 <= (1.0 + 0.75 / part_half.min()) ** 2)
+    pattern = dy[yy] * width + dx[xx]
+    shift = (cy[:, None] * width + cx[None, :]).ravel()
+    return _Template(
+        offset=(shift[:, None] + pattern[None, :]).ravel(),
+        slot=np.repeat(np.arange(rows * cols) * columns, len(pattern)),
+        u=np.stack([dx[xx] / part_half[0], dy[yy] / part_half[1]]),
+        vote=np.stack([dx[xx], dy[yy]], axis=1).astype(np.float64),
+        part_half=part_half,
+        parts=rows * cols,
+        kernel=kernel,
+    )
 
 
 class MeanShiftTracker:
-    """Follow one target by the kernel-weighted colour histogram of an ellipse around it.
+    """Follow one target by the kernel-weighted colour histograms of ellipses over it.
+
+    The target is a ``parts = (rows, cols)`` grid of kernels, each with its own colour
+    histogram; the similarity is the mean of the parts' Bhattacharyya coefficients, and one
+    mean-shift step moves all kernels together (multiple-kernel tracking: Hager, Dewan &
+    Stewart, "Multiple kernel tracking with SSD", CVPR 2004; Fan, Yang & Wu, "Multiple
+    collaborative kernel tracking", PAMI 2007). ``parts=(1, 1)`` is Comaniciu, Ramesh & Meer's
+    single kernel (PAMI 2003). Parts give the model a layout that one histogram lacks: on OTB
+    Car4, a dark car on a gray road, one kernel drifts onto the car's shadow.
+
+    Each frame's brightness is first scaled to that of the frame the model was built from
+    (``gain_compensation``): one gain for the whole frame, the ratio of the two frames' mean
+    brightness, so that an exposure change or a shadow over the scene (Car4's bridge) does not
+    move every colour to another bin.
 
     Parameters
     ----------
@@ -128,8 +206,15 @@ class MeanShiftTracker:
         2012): colours frequent around the target are down-weighted in the target model.
     predict_motion : bool
         Start each frame's search where a smoothed constant-velocity model puts the target
-        (Comaniciu 2003, sec. 6), not where it was. Off by default: on OTB Car4 it lowered
-        the success rate from 0.20 to 0.16.
+        (Comaniciu 2003, sec. 6), not where it was. Off by default: on OTB Car4 with one
+        kernel and no gain compensation it lowered the success rate from 0.20 to 0.16.
+    parts : tuple of int
+        ``(rows, cols)`` of the kernel grid. A part needs enough pixels for its histogram: a
+        target is cut into at most one row (column) per 12 px of its height (width) at
+        :meth:`start`, so a target under 24 px is followed with one kernel along that side.
+    gain_compensation : bool
+        Scale each frame's brightness (RGB and gray values, HSV's value) by the ratio of the
+        model frame's mean brightness to this frame's, within [1/4, 4].
 
     Examples
     --------
@@ -153,68 +238,125 @@ class MeanShiftTracker:
         adapt_scale: bool = True,
         background_weighting: bool = True,
         predict_motion: bool = False,
+        parts: tuple[int, int] = (3, 3),
+        gain_compensation: bool = True,
     ) -> None:
         self._bins = _ColorBins(tuple(bins), color_space)
+        parts = tuple(parts)
+        if len(parts) != 2 or not all(isinstance(n, int) and 1 <= n <= 8 for n in parts):
+            raise ValueError(f"parts must be (rows, cols), two ints in [1, 8]; got {parts!r}")
+        self.parts = parts
+        self._grid = parts  # the grid used for the current target (coarser for small ones)
         self.predict_motion = predict_motion
         self._velocity = np.zeros(2)
-        self._start_of_frame = np.zeros(2)
         self.kernel = get_kernel(kernel)
         self.kernel.shadow(np.zeros(1))  # the kernel must have a shadow
         self.adapt_scale = adapt_scale
         self.background_weighting = background_weighting
         self._centre: np.ndarray | None = None
         self._half: np.ndarray | None = None
-        self._q: np.ndarray | None = None
+        self._q: np.ndarray | None = None  # (parts, columns), see _bin_image
+        self._columns: np.ndarray | None = None
+        self.gain_compensation = gain_compensation
+        self._reference = 1.0  # mean brightness of the frame the model was built from
 
     # -- histograms ---------------------------------------------------------------------
-    def _window(self, bins: np.ndarray, centre: np.ndarray, half: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Pixels of the ellipse (centre, half-axes): their coordinates, bins and r."""
-        h, w = bins.shape
-        x0, x1 = max(int(math.floor(centre[0] - half[0])), 0), min(int(math.ceil(centre[0] + half[0])), w - 1)
-        y0, y1 = max(int(math.floor(centre[1] - half[1])), 0), min(int(math.ceil(centre[1] + half[1])), h - 1)
-        if x1 < x0 or y1 < y0:
-            return np.zeros(0), np.zeros(0), np.zeros(0, np.int32), np.zeros(0)
-        xs = np.arange(x0, x1 + 1, dtype=np.float64)
-        ys = np.arange(y0, y1 + 1, dtype=np.float64)
-        r = (((xs - centre[0]) / half[0]) ** 2)[None, :] + (((ys - centre[1]) / half[1]) ** 2)[:, None]
-        inside = r <= 1.0
-        yy, xx = np.nonzero(inside)
-        return xs[xx], ys[yy], bins[y0 : y1 + 1, x0 : x1 + 1][inside], r[inside]
+    # A bin image holds, per pixel, a column of the histograms. After start() the columns are
+    # compact: one per colour of the target model, then one for every other colour (q_u = 0:
+    # such pixels count in p's normalisation, never in a similarity or a weight), then one for
+    # "outside the frame", which counts nowhere. Sums over them equal those over all colours.
+    @staticmethod
+    def _search_region(centre: np.ndarray, half: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+        """``(lo, hi, margin)`` of a search from ``centre``: the centre may go SEARCH_REACH
+        half-sizes, and the largest window (1 + SCALE_STEP) half-sizes beyond."""
+        lo = np.floor(centre - SEARCH_REACH * half)
+        hi = np.ceil(centre + SEARCH_REACH * half) + 1
+        return lo, hi, math.ceil((1 + SCALE_STEP) * half.max()) + 3
 
-    def _histogram(self, pixel_bins: np.ndarray, r: np.ndarray) -> np.ndarray:
-        hist = np.bincount(pixel_bins, weights=self.kernel.profile(r), minlength=self._bins.size)
-        total = hist.sum()
-        return hist / total if total > 0 else hist
+    @staticmethod
+    def _crop(frame: np.ndarray, lo: np.ndarray, hi: np.ndarray, margin: int) -> tuple[np.ndarray, tuple[int, int, int, int], tuple[int, int, int, int]]:
+        """The frame's pixels in ``[lo - margin, hi + margin)``, that rectangle and the part
+        of it inside the frame, both as (x0, y0, x1, y1)."""
+        height, width = frame.shape[:2]
+        ox, oy = int(lo[0]) - margin, int(lo[1]) - margin
+        ex, ey = int(hi[0]) + margin, int(hi[1]) + margin
+        x0, y0, x1, y1 = max(ox, 0), max(oy, 0), min(ex, width), min(ey, height)
+        return as_uint8(frame[y0:y1, x0:x1], "frame"), (ox, oy, ex, ey), (x0, y0, x1, y1)
 
-    def _similarity(self, bins: np.ndarray, centre: np.ndarray, half: np.ndarray) -> tuple[float, np.ndarray]:
-        _, _, b, r = self._window(bins, centre, half)
-        p = self._histogram(b, r)
-        return float(np.sqrt(p * self._q).sum()), p
+    @staticmethod
+    def _brightness(frame: np.ndarray) -> float:
+        """Mean brightness of a frame, in uint8 units, from about 65 000 of its pixels."""
+        step = max(1, round(math.sqrt(frame.shape[0] * frame.shape[1] / 65536)))
+        sample = as_uint8(frame[::step, ::step], "frame")
+        return max(float(sample.mean()), 1.0)
+
+    def _bin_image(self, frame: np.ndarray, lo: np.ndarray, hi: np.ndarray, margin: int, columns: np.ndarray, gain: float = 1.0) -> tuple[np.ndarray, np.ndarray, int]:
+        """Columns of the pixels in ``[lo - margin, hi + margin)`` (x, y), the outside
+        column where that leaves the frame, after scaling their brightness by ``gain``: the
+        flat image, the (x, y) of its first pixel, its width. ``columns`` maps a colour bin
+        (and ``bins.size``, outside) to a column."""
+        crop, (ox, oy, ex, ey), (x0, y0, x1, y1) = self._crop(frame, lo, hi, margin)
+        padded = np.full((ey - oy, ex - ox), columns[-1], np.int32)
+        if crop.size:
+            padded[y0 - oy : y1 - oy, x0 - ox : x1 - ox] = columns[self._bins(crop, gain)]
+        return padded.ravel(), np.array([ox, oy], dtype=np.float64), padded.shape[1]
+
+    @staticmethod
+    def _histograms(image: np.ndarray, width: int, centre: np.ndarray, template: _Template, columns: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Normalised part histograms ``(parts, columns)`` at ``centre`` (bin-image pixels),
+        the flat index of each template pixel into them, and the pattern's shadow weights."""
+        pixel = np.round(centre)
+        profile, shadow = template.weights(centre - pixel)
+        index = template.slot + image[int(pixel[1]) * width + int(pixel[0]) + template.offset]
+        hist = np.bincount(index, weights=np.tile(profile, template.parts), minlength=template.parts * columns).reshape(template.parts, columns)
+        hist[:, -1] = 0.0  # pixels outside the frame carry no colour
+        total = hist.sum(axis=1, keepdims=True)
+        return np.divide(hist, total, out=np.zeros_like(hist), where=total > 0), index, shadow
+
+    def _similarity(self, p: np.ndarray) -> float:
+        """Mean of the parts' Bhattacharyya coefficients with the target model."""
+        return float(np.sqrt(p * self._q).sum() / len(p))
 
     # -- public -------------------------------------------------------------------------
     def start(self, frame: np.ndarray, box: tuple[float, float, float, float]) -> None:
         """Build the target model from ``box`` ``(x, y, w, h)`` in ``frame``."""
         frame = check_image(frame, "frame")
         box = _check_box(box, frame.shape)
-        bins = self._bins(frame)
-        self._centre = np.array([box[0] + (box[2] - 1) / 2, box[1] + (box[3] - 1) / 2])
-        self._half = np.array([box[2] / 2, box[3] / 2])
-        self._velocity = np.zeros(2)
-        _, _, b, r = self._window(bins, self._centre, self._half)
-        if len(b) == 0:
+        centre = np.array([box[0] + (box[2] - 1) / 2, box[1] + (box[3] - 1) / 2])
+        half = np.array([box[2] / 2, box[3] / 2])
+        ring_half = half * math.sqrt(1 + BACKGROUND_AREA)  # ring area = 3 x target area
+        n = self._bins.size + 1  # every colour, then outside
+        identity = np.arange(n, dtype=np.int32)
+        image, origin, width = self._bin_image(frame, np.floor(centre), np.floor(centre) + 1, math.ceil(ring_half.max()) + 3, identity)
+        local = centre - origin
+        # a part needs MIN_PART_SIDE_PX of the target per side for a histogram worth comparing
+        self._grid = tuple(int(min(n_parts, max(side // MIN_PART_SIDE_PX, 1))) for n_parts, side in zip(self.parts, (box[3], box[2])))
+        q, _, _ = self._histograms(image, width, local, _template(half, self._grid, self.kernel, width, n), n)
+        if not q[:, :-1].sum() > 0:
             raise ValueError(f"box {box.tolist()} holds no pixel of the frame")
-        q = self._histogram(b, r)
         if self.background_weighting:
-            ring_half = self._half * math.sqrt(1 + BACKGROUND_AREA)  # ring area = 3 x target area
-            _, _, ring, _ = self._window(bins, self._centre, ring_half)
-            o = np.bincount(ring, minlength=self._bins.size) - np.bincount(b, minlength=self._bins.size)  # ring minus target
+            # the background: the ring's pixels outside the target's box (its corners, outside
+            # the kernels, are the target's too)
+            ring = _template(ring_half, (1, 1), self.kernel, width, n)
+            _, around, in_ring = self._histograms(image, width, local, ring, n)
+            offset = ring.vote - (local - np.round(local))
+            background = (in_ring > 0) & ((np.abs(offset) >= half).any(axis=1))
+            o = np.bincount(around[background], minlength=n)[:-1]
             positive = o[o > 0]
             if positive.size:
-                v = np.minimum(positive.min() / np.where(o > 0, o, np.inf), 1.0)
-                v[o <= 0] = 1.0
+                v = np.ones(n)
+                v[:-1] = np.where(o > 0, positive.min() / np.where(o > 0, o, 1), 1.0)
                 q = q * v
-                q /= q.sum()
-        self._q = q
+                total = q.sum(axis=1, keepdims=True)
+                q = np.divide(q, total, out=np.zeros_like(q), where=total > 0)
+        used = np.flatnonzero(q[:, :-1].sum(axis=0) > 0)
+        self._columns = np.full(n, len(used), np.int32)  # the model's colours, then the others
+        self._columns[used] = np.arange(len(used))
+        self._columns[-1] = len(used) + 1  # outside
+        self._q = np.concatenate([q[:, used], np.zeros((len(q), 2))], axis=1)
+        self._centre, self._half = centre, half
+        self._velocity = np.zeros(2)
+        self._reference = self._brightness(frame)
 
     def reposition(self, box: tuple[float, float, float, float]) -> None:
         """Move the target to ``box`` ``(x, y, w, h)``, keeping its colour model: the next
@@ -239,55 +381,59 @@ class MeanShiftTracker:
         if self._q is None:
             raise RuntimeError("call start(frame, box) before update(frame)")
         frame = check_image(frame, "frame")
-        # only the pixels the search can reach are binned: SEARCH_REACH half-sizes around
-        x0 = int(max(math.floor(self._centre[0] - SEARCH_REACH * self._half[0]), 0))
-        y0 = int(max(math.floor(self._centre[1] - SEARCH_REACH * self._half[1]), 0))
-        x1 = int(min(math.ceil(self._centre[0] + SEARCH_REACH * self._half[0]) + 1, frame.shape[1]))
-        y1 = int(min(math.ceil(self._centre[1] + SEARCH_REACH * self._half[1]) + 1, frame.shape[0]))
-        offset = np.array([x0, y0], dtype=np.float64)
-        bins = self._bins(frame[y0:y1, x0:x1])
         scales = (1.0, 1.0 - SCALE_STEP, 1.0 + SCALE_STEP) if self.adapt_scale else (1.0,)  # ties keep h
+        halves = [np.maximum(self._half * factor, MIN_SIDE_PX / 2) for factor in scales]
+        start = self._centre + (self._velocity if self.predict_motion else 0.0)
+        # only the pixels the search can reach are binned: SEARCH_REACH half-sizes around the
+        # start, and a margin for the largest window around the farthest centre
+        lo, hi, margin = self._search_region(start, self._half)
+        gain = 1.0
+        if self.gain_compensation:  # the frame's brightness brought back to the model's frame's
+            gain = float(np.clip(self._reference / self._brightness(frame), 1 / MAX_GAIN, MAX_GAIN))
+        image, origin, width = self._bin_image(frame, lo, hi, margin, self._columns, gain)
+        bounds = (lo - origin, hi - 1 - origin)
+        columns = self._q.shape[1]
         best = None
         iterations = 0
-        self._start_of_frame = self._centre.copy()
-        start = self._centre + (self._velocity if self.predict_motion else 0.0) - offset
-        for factor in scales:
-            half = np.maximum(self._half * factor, MIN_SIDE_PX / 2)
-            centre, rho, used = self._localise(bins, start.copy(), half)
+        for half in halves:
+            template = _template(half, self._grid, self.kernel, width, columns)
+            centre, rho, used = self._localise(image, width, start - origin, template, bounds)
             iterations += used
             if best is None or rho > best[1]:
                 best = (centre, rho, half)
         centre, rho, half = best
-        centre = centre + offset
+        centre = centre + origin
         if self.predict_motion:
-            self._velocity = VELOCITY_SMOOTHING * (centre - self._start_of_frame) + (1 - VELOCITY_SMOOTHING) * self._velocity
+            self._velocity = VELOCITY_SMOOTHING * (centre - self._centre) + (1 - VELOCITY_SMOOTHING) * self._velocity
         self._centre = centre
         self._half = SCALE_SMOOTHING * half + (1 - SCALE_SMOOTHING) * self._half
         box = np.array([centre[0] - (2 * self._half[0] - 1) / 2, centre[1] - (2 * self._half[1] - 1) / 2, 2 * self._half[0], 2 * self._half[1]])
         return TrackState(box=box, similarity=rho, iterations=iterations, lost=rho < LOST_SIMILARITY)
 
-    def _localise(self, bins: np.ndarray, y0: np.ndarray, half: np.ndarray) -> tuple[np.ndarray, float, int]:
-        """Comaniciu 2003, Alg. sec. 4.2: mean-shift steps with step halving."""
-        rho0, p0 = self._similarity(bins, y0, half)
+    def _localise(self, image: np.ndarray, width: int, y0: np.ndarray, template: _Template, bounds: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, float, int]:
+        """Comaniciu 2003, Alg. sec. 4.2, on the sum of the parts' similarities: mean-shift
+        steps with step halving, the centre kept within ``bounds``."""
+        y0 = np.clip(y0, *bounds)
+        p0, index, shadow = self._histograms(image, width, y0, template, len(self._q[0]))
+        rho0 = self._similarity(p0)
         for iteration in range(1, MAX_ITERATIONS + 1):
-            xs, ys, b, r = self._window(bins, y0, half)
-            if len(b) == 0:
-                return y0, rho0, iteration
             with np.errstate(divide="ignore", invalid="ignore"):
                 ratio = np.where(p0 > 0, np.sqrt(self._q / p0), 0.0)  # w_i = sqrt(q_u / p_u(y0))
-            weights = ratio[b] * self.kernel.shadow(r)
+            weights = ratio.ravel()[index].reshape(template.parts, -1).sum(axis=0) * shadow  # per pattern pixel, over parts
             total = weights.sum()
             if total <= 0:
                 return y0, rho0, iteration
-            y1 = np.array([weights @ xs, weights @ ys]) / total
-            rho1, p1 = self._similarity(bins, y1, half)
+            y1 = np.clip(np.round(y0) + weights @ template.vote / total, *bounds)
+            p1, index1, shadow1 = self._histograms(image, width, y1, template, len(self._q[0]))
+            rho1 = self._similarity(p1)
             for _ in range(MAX_HALVINGS):
                 if rho1 >= rho0:
                     break
                 y1 = 0.5 * (y0 + y1)
-                rho1, p1 = self._similarity(bins, y1, half)
+                p1, index1, shadow1 = self._histograms(image, width, y1, template, len(self._q[0]))
+                rho1 = self._similarity(p1)
             converged = np.linalg.norm(y1 - y0) < EPSILON_PX
-            y0, rho0, p0 = y1, rho1, p1
+            y0, rho0, p0, index, shadow = y1, rho1, p1, index1, shadow1
             if converged:
                 return y0, rho0, iteration
         return y0, rho0, MAX_ITERATIONS
