@@ -204,5 +204,7 @@ def test_otb_car4_is_read_and_tracked(data_root):
     assert sequence.boxes[0].tolist() == [69.0, 50.0, 107.0, 87.0]  # 1-based 70, 51 in the file
     tracker = MeanShiftTracker()
     tracker.start(sequence.frames[0], sequence.boxes[0])
-    boxes = [sequence.boxes[0]] + [tracker.update(sequence.frames[t]).box for t in range(1, 100)]
-    assert sot_metrics(np.array(boxes), sequence.boxes[:100]).mean_iou > 0.5  # recorded 2026-12: 0.6 over the first 100 frames
+    boxes = [sequence.boxes[0]] + [tracker.update(sequence.frames[t]).box for t in range(1, len(sequence.frames))]
+    metrics = sot_metrics(np.array(boxes), sequence.boxes)
+    # 1.5 x OpenCV's meanShift (success 0.24, mean IoU 0.21); recorded 2026-12: 0.91 and 0.70
+    assert metrics.success_rate >= 0.36 and metrics.mean_iou >= 0.31
