@@ -152,24 +152,57 @@ def test_a_box_reaching_the_border_band_goes_on_to_the_edge():
 def test_the_brightness_residual_propagates_the_warps_uncertainty():
     """A static textured scene that the warp misplaces by sigma_w scores about 1 per pixel
     (chi-square, 1 degree of freedom); an object displaced by 1 px scores far above the drift."""
-    from kinetrack.detection._detector import _photometric_residual
+    from kinetrack.detection._detector import _brightness_difference, _photometric_residual
 
     rng = np.random.default_rng(0)
     texture = cv2.GaussianBlur(rng.uniform(0, 1, (240, 320)).astype(np.float32), (0, 0), 1.0)
     shifted = cv2.warpAffine(texture, np.float32([[1, 0, 0.3], [0, 1, 0]]), (320, 240), borderMode=cv2.BORDER_REFLECT)
     config = DetectorConfig()
     noise = lambda: rng.normal(0, 2 / 255, texture.shape).astype(np.float32)
-    still = _photometric_residual(texture + noise(), shifted + noise(), np.eye(3), 0.3, config)
+    score = lambda now, before: _photometric_residual(*_brightness_difference(now, before, np.eye(3), config), 0.3, config)
+    still = score(texture + noise(), shifted + noise())
     inner = (slice(20, -20), slice(20, -20))
     assert 0.3 < np.median(still[inner]) < 1.5
     assert np.mean(still[inner] - config.photometric_drift) < 0  # the evidence drains
     moved = texture.copy()
     moved[100:140, 150:190] = texture[100:140, 149:189]  # a 40 px patch moved right by 1 px
-    scored = _photometric_residual(moved + noise(), texture + noise(), np.eye(3), 0.3, config)
+    scored = score(moved + noise(), texture + noise())
     # about (d / sigma_w)^2 cos^2 = 11 cos^2 where the texture is strong
     assert np.mean(scored[102:138, 152:188]) > 2 * config.photometric_drift
     assert np.median(scored[102:138, 152:188]) > config.photometric_drift
     assert (scored[:16] == 0).all() and (scored[:, -16:] == 0).all()  # the border band
+
+
+def test_a_region_is_declared_only_if_its_own_motion_explains_the_image():
+    """The motion support of a patch that moved by 3 px is large; that of a static patch with
+    a flow error claiming 3 px (what DIS does on fine texture at large displacements) is
+    negative: the background explains its brightness better."""
+    from kinetrack.detection._detector import _brightness_difference, _motion_support
+
+    rng = np.random.default_rng(1)
+    texture = cv2.GaussianBlur(rng.uniform(0, 1, (240, 320)).astype(np.float32), (0, 0), 1.5)
+    moved = texture.copy()
+    moved[100:140, 153:193] = texture[100:140, 150:190]  # a 40 px patch moved right by 3 px
+    config = DetectorConfig()
+    region = np.zeros(texture.shape, bool)
+    region[100:140, 153:193] = True
+    diff, _, sigma_n = _brightness_difference(moved, texture, np.eye(3), config)
+    assert _motion_support(region, np.array([3.0, 0.0]), moved, texture, diff, max(sigma_n, 2 / 255)) > 10
+    diff, _, sigma_n = _brightness_difference(texture, texture, np.eye(3), config)
+    assert _motion_support(region, np.array([3.0, 0.0]), texture, texture, diff, 2 / 255) < -10
+
+
+def test_same_frame_parts_are_grouped_whatever_their_order():
+    """A weak piece next to the object's far end joins the object once the pieces between
+    them have (the first version grouped in one pass, strongest first, and declared it apart)."""
+    from kinetrack.detection._detector import _group_parts
+
+    def piece(score, x0, x1):
+        return (score, x0, 0, x1, 10, np.ones((10, x1 - x0), bool))
+
+    groups = _group_parts([piece(100, 200, 300), piece(50, 110, 150), piece(10, 160, 200)], (10, 400))
+    assert len(groups) == 1 and len(groups[0]) == 3
+    assert len(_group_parts([piece(100, 200, 300), piece(50, 0, 40)], (10, 400))) == 2  # far apart: two
 
 
 @pytest.mark.parametrize("camera", ["static", "pan"])
