@@ -192,6 +192,19 @@ def test_a_region_is_declared_only_if_its_own_motion_explains_the_image():
     assert _motion_support(region, np.array([3.0, 0.0]), texture, texture, diff, 2 / 255) < -10
 
 
+def test_a_region_sliding_out_of_the_view_is_leaving():
+    from kinetrack.detection._detector import _leaving_view
+
+    region = np.zeros((100, 200), bool)
+    region[40:60, 30:50] = True  # 30 px from the left edge, the band is 16 (+3) px
+    assert _leaving_view(region, np.array([-12.0, 0.0]), 16)  # in the band next frame
+    assert not _leaving_view(region, np.array([-5.0, 0.0]), 16)  # not yet
+    assert not _leaving_view(region, np.array([12.0, 0.0]), 16)  # moving in
+    region[:] = False
+    region[40:60, 5:25] = True  # entering from the left
+    assert not _leaving_view(region, np.array([3.0, 0.0]), 16)
+
+
 def test_same_frame_parts_are_grouped_whatever_their_order():
     """A weak piece next to the object's far end joins the object once the pieces between
     them have (the first version grouped in one pass, strongest first, and declared it apart)."""

@@ -30,6 +30,7 @@ BORDER_MARGIN_PX = 16  # full-resolution px along the border where residuals are
 FOLLOW_GROWTH_PX = 3  # a followed object's mask may grow this much per frame
 ADJACENT_FRACTION = 0.5  # a region more than this much touching a declared object is its fringe
 MERGE_OVERLAP = 0.5  # followed objects sharing this much of the smaller one's mask are one object
+LEAVING_PX = 1.0  # a new region at the border moving out faster than this (px/frame) is leaving the view
 PART_MARGIN = 0.25  # evidence this close to a followed object (fraction of its size) is a part of it
 
 
@@ -342,6 +343,24 @@ def _group_parts(regions: list, shape: tuple[int, int]) -> list[list]:
     return groups
 
 
+def _leaving_view(now: np.ndarray, shift: np.ndarray, band: int) -> bool:
+    """Whether a region moving by ``shift`` (px per frame, faster than LEAVING_PX) out of the
+    view on some side will be in the border band next frame: it is leaving, and would be gone
+    before it could be followed. On DAVIS car-roundabout such regions were parked cars, whose
+    parallax (they are nearer than the buildings the homography follows) made them stand out
+    as they slid out at the left edge."""
+    ys, xs = np.nonzero(now)
+    h, w = now.shape
+    reach = band + FOLLOW_GROWTH_PX
+    vx, vy = shift
+    return bool(
+        (vx < -LEAVING_PX and xs.min() + vx <= reach)
+        or (vx > LEAVING_PX and xs.max() + vx >= w - 1 - reach)
+        or (vy < -LEAVING_PX and ys.min() + vy <= reach)
+        or (vy > LEAVING_PX and ys.max() + vy >= h - 1 - reach)
+    )
+
+
 def _brightness_difference(gray: np.ndarray, previous: np.ndarray, H: np.ndarray, config: DetectorConfig) -> tuple[np.ndarray, np.ndarray, float]:
     """``I_t(x) − I_{t-1}(w⁻¹(x))`` in frame t's pixels for the background warp w, the squared
     gradient ``|∇I_t|²`` (per px), and the sensor noise scale σ_n of the difference: the robust
@@ -510,6 +529,8 @@ class MinimumDelayDetector:
             support = _motion_support(now, shift, gray, previous, difference, sigma_n)
             if support < config.min_motion_support:
                 continue  # a flow error, not a moving object: its evidence is spent all the same
+            if _leaving_view(now, shift, BORDER_MARGIN_PX // d):
+                continue  # on its way out of the view at the band: there is nothing left to follow
             obj = _Object.tight(now, 0, 0)
             # the residual of flow t-1 -> t marks where the object was in t-1: its own median
             # flow carries the mask into frame t
