@@ -274,16 +274,6 @@ class MeanShiftTracker:
         return lo, hi, math.ceil((1 + SCALE_STEP) * half.max()) + 3
 
     @staticmethod
-    def _crop(frame: np.ndarray, lo: np.ndarray, hi: np.ndarray, margin: int) -> tuple[np.ndarray, tuple[int, int, int, int], tuple[int, int, int, int]]:
-        """The frame's pixels in ``[lo - margin, hi + margin)``, that rectangle and the part
-        of it inside the frame, both as (x0, y0, x1, y1)."""
-        height, width = frame.shape[:2]
-        ox, oy = int(lo[0]) - margin, int(lo[1]) - margin
-        ex, ey = int(hi[0]) + margin, int(hi[1]) + margin
-        x0, y0, x1, y1 = max(ox, 0), max(oy, 0), min(ex, width), min(ey, height)
-        return as_uint8(frame[y0:y1, x0:x1], "frame"), (ox, oy, ex, ey), (x0, y0, x1, y1)
-
-    @staticmethod
     def _brightness(frame: np.ndarray) -> float:
         """Mean brightness of a frame, in uint8 units, from about 65 000 of its pixels."""
         step = max(1, round(math.sqrt(frame.shape[0] * frame.shape[1] / 65536)))
@@ -295,10 +285,13 @@ class MeanShiftTracker:
         column where that leaves the frame, after scaling their brightness by ``gain``: the
         flat image, the (x, y) of its first pixel, its width. ``columns`` maps a colour bin
         (and ``bins.size``, outside) to a column."""
-        crop, (ox, oy, ex, ey), (x0, y0, x1, y1) = self._crop(frame, lo, hi, margin)
+        height, width = frame.shape[:2]
+        ox, oy = int(lo[0]) - margin, int(lo[1]) - margin
+        ex, ey = int(hi[0]) + margin, int(hi[1]) + margin
+        x0, y0, x1, y1 = max(ox, 0), max(oy, 0), min(ex, width), min(ey, height)
         padded = np.full((ey - oy, ex - ox), columns[-1], np.int32)
-        if crop.size:
-            padded[y0 - oy : y1 - oy, x0 - ox : x1 - ox] = columns[self._bins(crop, gain)]
+        if x1 > x0 and y1 > y0:
+            padded[y0 - oy : y1 - oy, x0 - ox : x1 - ox] = columns[self._bins(frame[y0:y1, x0:x1], gain)]
         return padded.ravel(), np.array([ox, oy], dtype=np.float64), padded.shape[1]
 
     @staticmethod
