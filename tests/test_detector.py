@@ -192,6 +192,27 @@ def test_a_region_is_declared_only_if_its_own_motion_explains_the_image():
     assert _motion_support(region, np.array([3.0, 0.0]), texture, texture, diff, 2 / 255) < -10
 
 
+def test_a_followed_object_does_not_spread_through_noise():
+    """Strong residual at 12 % of the background's pixels (noise) must not let a followed
+    object's mask grow frame after frame (on CDnet highway one took the whole road); a dense
+    strong region next to it (the rest of an entering object) is still taken in."""
+    from kinetrack.detection._detector import _follow_objects, _Object
+
+    rng = np.random.default_rng(0)
+    flow = np.zeros((200, 200, 2), np.float32)
+    objects = [_Object(np.ones((20, 20), bool), 90, 90)]
+    for _ in range(30):
+        strong = rng.random((200, 200)) < 0.12
+        strong[90:110, 90:110] = True
+        objects, _, _ = _follow_objects(objects, flow, strong, 30)
+    assert len(objects) == 1 and objects[0].mask.sum() < 2 * 400
+    strong = np.zeros((200, 200), bool)
+    strong[90:110, 90:130] = True  # 20 px more of it, dense
+    for _ in range(10):
+        objects, _, _ = _follow_objects(objects, flow, strong, 30)
+    assert objects[0].mask.sum() >= 0.9 * 800
+
+
 def test_a_region_sliding_out_of_the_view_is_leaving():
     from kinetrack.detection._detector import _leaving_view
 

@@ -31,6 +31,7 @@ FOLLOW_GROWTH_PX = 3  # a followed object's mask may grow this much per frame
 ADJACENT_FRACTION = 0.5  # a region more than this much touching a declared object is its fringe
 MERGE_OVERLAP = 0.5  # followed objects sharing this much of the smaller one's mask are one object
 LEAVING_PX = 1.0  # a new region at the border moving out faster than this (px/frame) is leaving the view
+DENSITY_WINDOW = 5  # px: a followed object grows only where most of this window has strong residual
 PART_MARGIN = 0.25  # evidence this close to a followed object (fraction of its size) is a part of it
 
 
@@ -75,9 +76,12 @@ class DetectorConfig:
     min_motion_support : float
         A region that reaches the threshold is declared only if its own motion (the median flow
         of its pixels) explains the brightness better than the background warp does, by this
-        much per pixel (normalised squared residuals, :func:`_motion_support`). On the two DAVIS
-        sequences it removed 8 of 13 false alarms (flow errors on the asphalt) and changed
-        nothing on the synthetic suite. ``-inf``: no check.
+        much per pixel (normalised squared residuals, :func:`_motion_support`). What it
+        rejects: flow errors (DIS on the bare asphalt of DAVIS car-shadow at 15 px/frame: 8 of
+        the 13 false alarms of the two DAVIS sequences, support below 0) and regions that move
+        like the background (CDnet highway's leaves in the wind: false alarms 69 -> 7 from
+        0.5 to 5, their support 0 to 2). The objects of the synthetic suite score 8.8 or
+        more. ``-inf``: no check.
     """
 
     threshold: float = 2500.0
@@ -91,7 +95,7 @@ class DetectorConfig:
     photometric: bool = True
     photometric_drift: float = 2.0
     min_intensity_sigma: float = 1.0 / 255.0
-    min_motion_support: float = 0.5
+    min_motion_support: float = 5.0
 
     def __post_init__(self) -> None:
         for name in ("threshold", "drift", "saturation", "min_sigma", "photometric_drift", "min_intensity_sigma"):
@@ -209,7 +213,8 @@ def _extend_to_border(box: np.ndarray, size: tuple[int, int]) -> np.ndarray:
 def _follow_objects(objects: list[_Object], flow: np.ndarray, strong: np.ndarray, min_area: int) -> tuple[list[_Object], np.ndarray, np.ndarray]:
     """Follow every declared object into this frame and merge those that became one; returns
     the objects, the union of their masks, and where their boxes are (:func:`_inside_objects`)."""
-    followed = _merge_overlapping([o for o in (_follow(o, flow, strong, min_area) for o in objects) if o is not None])
+    dense = cv2.boxFilter(strong.astype(np.float32), -1, (DENSITY_WINDOW, DENSITY_WINDOW)) > 0.5
+    followed = _merge_overlapping([o for o in (_follow(o, flow, strong, dense, min_area) for o in objects) if o is not None])
     declared = np.zeros(strong.shape, bool)
     for o in followed:
         o.paste(declared)
@@ -261,9 +266,13 @@ def _part_zone(bounds) -> tuple[int, int, int, int]:
     return x0 - gx, y0 - gy, x1 + gx, y1 + gy
 
 
-def _follow(obj: _Object, flow: np.ndarray, strong: np.ndarray, min_area: int) -> _Object | None:
-    """Move an object by the median flow of its pixels, let it grow by FOLLOW_GROWTH_PX and keep
-    the pixels whose residual is still strong; None when too little is left."""
+def _follow(obj: _Object, flow: np.ndarray, strong: np.ndarray, dense: np.ndarray, min_area: int) -> _Object | None:
+    """Move an object by the median flow of its pixels and keep the pixels whose residual is
+    still ``strong``; it may grow by FOLLOW_GROWTH_PX, over pixels where the strong residual is
+    also ``dense`` (most of a DENSITY_WINDOW around). Strong residual alone holds at some 10 %
+    of the background's pixels (noise), through which a mask grown unchecked spreads without
+    bound: on CDnet highway one took the whole road within 100 frames, and every car after it
+    counted as its part. None when too little is left."""
     h, w = strong.shape
     ys, xs = np.nonzero(obj.mask)
     ys, xs = ys + obj.y0, xs + obj.x0
@@ -275,7 +284,9 @@ def _follow(obj: _Object, flow: np.ndarray, strong: np.ndarray, min_area: int) -
     x1, y1 = min(int(nx.max()) + g + 1, w), min(int(ny.max()) + g + 1, h)
     moved = np.zeros((y1 - y0, x1 - x0), np.uint8)
     moved[ny - y0, nx - x0] = 1
-    moved = cv2.dilate(moved, np.ones((2 * g + 1, 2 * g + 1), np.uint8)).astype(bool) & strong[y0:y1, x0:x1]
+    near = cv2.dilate(moved, np.ones((3, 3), np.uint8)).astype(bool)  # where it was, give or take a pixel
+    reach = cv2.dilate(moved, np.ones((2 * g + 1, 2 * g + 1), np.uint8)).astype(bool)
+    moved = reach & strong[y0:y1, x0:x1] & (near | dense[y0:y1, x0:x1])
     if moved.sum() < min_area:
         return None
     followed = _Object.tight(moved, x0, y0)
