@@ -10,7 +10,7 @@ import numpy as np
 
 from kinetrack.geometry import find_homography
 
-__all__ = ["BackgroundMotion", "estimate_background", "structure_tensor"]
+__all__ = ["BackgroundMotion", "estimate_background"]
 
 GRID_STEP = 8  # px between flow samples
 STRUCTURE_WINDOW = 7  # px, window of the structure tensor that rates a sample
@@ -36,25 +36,7 @@ class BackgroundMotion:
     ok: bool
 
 
-def structure_tensor(gray: np.ndarray, window: int = STRUCTURE_WINDOW) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Window means ``(a, b, c)`` of ``Ix², Ix Iy, Iy²``, the image derivatives per pixel
-    (Sobel / 8), each of the image's shape, float32: the Lucas-Kanade normal matrix of a
-    ``window`` x ``window`` patch, divided by its pixel count.
-
-    Examples
-    --------
-    >>> ramp = np.tile(np.arange(32, dtype=np.float32), (32, 1))  # I = x
-    >>> a, b, c = structure_tensor(ramp)
-    >>> float(a[16, 16]), float(b[16, 16]), float(c[16, 16])
-    (1.0, 0.0, 0.0)
-    """
-    gx = cv2.Sobel(gray, cv2.CV_32F, 1, 0, ksize=3, scale=1 / 8)
-    gy = cv2.Sobel(gray, cv2.CV_32F, 0, 1, ksize=3, scale=1 / 8)
-    size = (window, window)
-    return cv2.boxFilter(gx * gx, -1, size), cv2.boxFilter(gx * gy, -1, size), cv2.boxFilter(gy * gy, -1, size)
-
-
-def estimate_background(gray: np.ndarray, flow: np.ndarray, *, rng: np.random.Generator | int | None = 0, structure: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> BackgroundMotion:
+def estimate_background(gray: np.ndarray, flow: np.ndarray, *, rng: np.random.Generator | int | None = 0) -> BackgroundMotion:
     """Fit the background homography to flow sampled on a grid where the image has texture.
 
     Parameters
@@ -65,11 +47,12 @@ def estimate_background(gray: np.ndarray, flow: np.ndarray, *, rng: np.random.Ge
         Flow from t to t + 1.
     rng : Generator, int or None
         For the robust fit.
-    structure : tuple of ndarray, optional
-        :func:`structure_tensor` of ``gray``, when already computed.
     """
     h, w = gray.shape
-    a, b, c = structure_tensor(gray) if structure is None else structure
+    gx = cv2.Sobel(gray, cv2.CV_32F, 1, 0, ksize=3)
+    gy = cv2.Sobel(gray, cv2.CV_32F, 0, 1, ksize=3)
+    size = (STRUCTURE_WINDOW, STRUCTURE_WINDOW)
+    a, b, c = (cv2.boxFilter(v, -1, size) for v in (gx * gx, gx * gy, gy * gy))
     eigen = 0.5 * (a + c - np.sqrt((a - c) ** 2 + 4 * b * b))
     ys, xs = np.mgrid[GRID_STEP // 2 : h : GRID_STEP, GRID_STEP // 2 : w : GRID_STEP]
     ys, xs = ys.ravel(), xs.ravel()

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from kinetrack.detection._background import BackgroundMotion, estimate_background, structure_tensor
+from kinetrack.detection._background import BackgroundMotion, estimate_background
 from kinetrack.flow import dense
 from kinetrack.image import check_image, to_gray
 
@@ -469,10 +469,9 @@ class MinimumDelayDetector:
         config = self.config
         previous = self._previous
         t0 = time.perf_counter()
-        flow = dense(self._previous, gray, method=config.flow_method)
+        flow = dense(previous, gray, method=config.flow_method)
         t1 = time.perf_counter()
-        structure = structure_tensor(self._previous)
-        background = estimate_background(self._previous, flow, structure=structure)
+        background = estimate_background(previous, flow)
         t2 = time.perf_counter()
         self.timings["flow"] += t1 - t0
         self.timings["background"] += t2 - t1
@@ -486,7 +485,7 @@ class MinimumDelayDetector:
         # residual has a heavy tail (parallax, flow errors at edges) is not scored as motion
         q50, q90 = np.quantile(residual, (0.5, 0.9))
         sigma = max(float(q50) / 1.1774, float(q90) / 2.146, config.min_sigma)
-        difference, gradient2, sigma_n = _brightness_difference(gray, self._previous, background.H, config)
+        difference, gradient2, sigma_n = _brightness_difference(gray, previous, background.H, config)
         normalised = np.minimum((residual / sigma) ** 2, config.saturation)
         # near the border, flow patches see past the image and points enter or leave the view
         m = BORDER_MARGIN_PX // config.downscale

@@ -137,6 +137,7 @@ class _Template:
     vote: np.ndarray  # (m, 2) the same in pixels: where a pixel puts the target's centre
     part_half: np.ndarray  # (2,) half-axes of every part's ellipse
     parts: int
+    columns: int  # bins of each part's histogram
     kernel: Kernel
 
     def weights(self, fraction: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -171,6 +172,7 @@ def _template(half: np.ndarray, parts: tuple[int, int], kernel: Kernel, width: i
         vote=np.stack([dx[xx], dy[yy]], axis=1).astype(np.float64),
         part_half=part_half,
         parts=rows * cols,
+        columns=columns,
         kernel=kernel,
     )
 
@@ -295,13 +297,13 @@ class MeanShiftTracker:
         return padded.ravel(), np.array([ox, oy], dtype=np.float64), padded.shape[1]
 
     @staticmethod
-    def _histograms(image: np.ndarray, width: int, centre: np.ndarray, template: _Template, columns: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _histograms(image: np.ndarray, width: int, centre: np.ndarray, template: _Template) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Normalised part histograms ``(parts, columns)`` at ``centre`` (bin-image pixels),
         the flat index of each template pixel into them, and the pattern's shadow weights."""
         pixel = np.round(centre)
         profile, shadow = template.weights(centre - pixel)
         index = template.slot + image[int(pixel[1]) * width + int(pixel[0]) + template.offset]
-        hist = np.bincount(index, weights=np.tile(profile, template.parts), minlength=template.parts * columns).reshape(template.parts, columns)
+        hist = np.bincount(index, weights=np.tile(profile, template.parts), minlength=template.parts * template.columns).reshape(template.parts, template.columns)
         hist[:, -1] = 0.0  # pixels outside the frame carry no colour
         total = hist.sum(axis=1, keepdims=True)
         return np.divide(hist, total, out=np.zeros_like(hist), where=total > 0), index, shadow
@@ -324,14 +326,14 @@ class MeanShiftTracker:
         local = centre - origin
         # a part needs MIN_PART_SIDE_PX of the target per side for a histogram worth comparing
         self._grid = tuple(int(min(n_parts, max(side // MIN_PART_SIDE_PX, 1))) for n_parts, side in zip(self.parts, (box[3], box[2])))
-        q, _, _ = self._histograms(image, width, local, _template(half, self._grid, self.kernel, width, n), n)
+        q, _, _ = self._histograms(image, width, local, _template(half, self._grid, self.kernel, width, n))
         if not q[:, :-1].sum() > 0:
             raise ValueError(f"box {box.tolist()} holds no pixel of the frame")
         if self.background_weighting:
             # the background: the ring's pixels outside the target's box (its corners, outside
             # the kernels, are the target's too)
             ring = _template(ring_half, (1, 1), self.kernel, width, n)
-            _, around, in_ring = self._histograms(image, width, local, ring, n)
+            _, around, in_ring = self._histograms(image, width, local, ring)
             offset = ring.vote - (local - np.round(local))
             background = (in_ring > 0) & ((np.abs(offset) >= half).any(axis=1))
             o = np.bincount(around[background], minlength=n)[:-1]
@@ -407,7 +409,7 @@ class MeanShiftTracker:
         """Comaniciu 2003, Alg. sec. 4.2, on the sum of the parts' similarities: mean-shift
         steps with step halving, the centre kept within ``bounds``."""
         y0 = np.clip(y0, *bounds)
-        p0, index, shadow = self._histograms(image, width, y0, template, len(self._q[0]))
+        p0, index, shadow = self._histograms(image, width, y0, template)
         rho0 = self._similarity(p0)
         for iteration in range(1, MAX_ITERATIONS + 1):
             with np.errstate(divide="ignore", invalid="ignore"):
@@ -417,13 +419,13 @@ class MeanShiftTracker:
             if total <= 0:
                 return y0, rho0, iteration
             y1 = np.clip(np.round(y0) + weights @ template.vote / total, *bounds)
-            p1, index1, shadow1 = self._histograms(image, width, y1, template, len(self._q[0]))
+            p1, index1, shadow1 = self._histograms(image, width, y1, template)
             rho1 = self._similarity(p1)
             for _ in range(MAX_HALVINGS):
                 if rho1 >= rho0:
                     break
                 y1 = 0.5 * (y0 + y1)
-                p1, index1, shadow1 = self._histograms(image, width, y1, template, len(self._q[0]))
+                p1, index1, shadow1 = self._histograms(image, width, y1, template)
                 rho1 = self._similarity(p1)
             converged = np.linalg.norm(y1 - y0) < EPSILON_PX
             y0, rho0, p0, index, shadow = y1, rho1, p1, index1, shadow1
