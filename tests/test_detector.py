@@ -275,3 +275,55 @@ def test_pieces_of_one_object_declared_in_the_same_frame_are_one_declaration():
     assert [[r[1] for r in g] for g in groups] == [[100, 205], [400]]
     # the piece is a part only of an object it lies next to
     assert len(_group_parts([big, region(240, 120, 15, 30)], (480, 640))) == 2
+
+
+def _flat_square_scene(object_rgb, background_rgb, *, seed_rows=slice(55, 80)):
+    """A 40 x 40 flat square on a textured ground, and a seed marking only part of its edge
+    (what the residual of a flat-coloured object leaves)."""
+    rng = np.random.default_rng(3)
+    image = np.clip(np.array(background_rgb, np.float32) + rng.normal(0, 6, (160, 200, 3)), 0, 255).astype(np.uint8)
+    image[50:90, 70:110] = object_rgb
+    seed = np.zeros((160, 200), bool)
+    seed[seed_rows, 68:73] = True  # a strip across the left edge
+    seed[seed_rows, 107:112] = True  # and the right edge
+    truth = np.zeros_like(seed)
+    truth[50:90, 70:110] = True
+    return image, seed, truth
+
+
+def test_colour_refines_a_flat_object_from_its_edges():
+    """The residual marks a flat square's edges only; GrabCut from that seed recovers the
+    square, and does so whatever state OpenCV's global random generator is in."""
+    from kinetrack.detection._detector import _refine_with_colour
+
+    image, seed, truth = _flat_square_scene((200, 40, 40), (120, 125, 118))
+    refined = _refine_with_colour(image, seed)
+    assert refined is not None
+    seed_iou = (seed & truth).sum() / (seed | truth).sum()
+    refined_iou = (refined & truth).sum() / (refined | truth).sum()
+    assert seed_iou < 0.3 and refined_iou > 0.9
+    cv2.setRNGSeed(12345)
+    again = _refine_with_colour(image, seed)
+    assert np.array_equal(again, refined)
+
+
+def test_colour_is_not_believed_where_it_does_not_separate_the_object():
+    """An object of the ground's own colour (DAVIS's grey cars on a grey road): the seed stands."""
+    from kinetrack.detection._detector import _refine_with_colour
+
+    image, seed, _ = _flat_square_scene((120, 125, 118), (120, 125, 118))
+    assert _refine_with_colour(image, seed) is None
+
+
+def test_a_flat_coloured_object_is_declared_with_its_whole_box():
+    """This scene of the benchmark's suite (shake, flat colours): without colour refinement the
+    second mover's first box covered its upper half (IoU 0.42) and its lower half was declared
+    apart three frames later."""
+    video = render(SceneConfig(camera="shake", n_frames=90, n_objects=3, start_frames=(37, 56, 89), appearance="flat", rng=569496245))
+    frames = [video.frames[t] for t in range(62)]
+    for refine, expected in ((True, 2), (False, 3)):
+        detector = MinimumDelayDetector(DetectorConfig(colour_refinement=refine))
+        declarations = [d for frame in frames for d in detector.update(frame).declarations]
+        assert len(declarations) == expected
+        ious = [iou_matrix(d.box[None], np.nan_to_num(video.truth.boxes[d.frame]))[0].max() for d in declarations]
+        assert (min(ious) >= 0.5) == refine

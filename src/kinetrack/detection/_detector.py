@@ -22,7 +22,7 @@ import numpy as np
 
 from kinetrack.detection._background import BackgroundMotion, estimate_background
 from kinetrack.flow import dense
-from kinetrack.image import check_image, to_gray
+from kinetrack.image import as_uint8, check_image, to_gray
 
 __all__ = ["Declaration", "DetectorConfig", "DetectorState", "MinimumDelayDetector"]
 
@@ -33,6 +33,14 @@ MERGE_OVERLAP = 0.5  # followed objects sharing this much of the smaller one's m
 LEAVING_PX = 1.0  # a new region at the border moving out faster than this (px/frame) is leaving the view
 DENSITY_WINDOW = 5  # px: a followed object grows only where most of this window has strong residual
 PART_MARGIN = 0.25  # evidence this close to a followed object (fraction of its size) is a part of it
+REFINE_MARGIN = 0.5  # colour refinement looks this far around a declared region (fraction of its size)
+REFINE_MIN_PX = 8  # and at least this far (working px)
+REFINE_ITERATIONS = 3  # GrabCut iterations
+GMM_COMPONENTS = 5  # the colour mixtures of GrabCut (fixed by OpenCV)
+COLOUR_VARIANCE_FLOOR = 1.0  # added to a mixture component's covariance (uint8 levels squared)
+REFINE_AREA = (0.5, 2.0)  # a refined mask is kept if its area is within these factors of the seed's hull
+REFINE_MAX_OVERLAP = 0.3  # colour is believed only where object and surroundings overlap less (Bhattacharyya)
+COLOUR_BINS = 8  # per channel, for the overlap
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -82,6 +90,13 @@ class DetectorConfig:
         like the background (CDnet highway's leaves in the wind: false alarms 69 -> 7 from
         0.5 to 5, their support 0 to 2). The objects of the synthetic suite score 8.8 or
         more. ``-inf``: no check.
+    colour_refinement : bool
+        Refine a declared object's mask with colour (:func:`_refine_with_colour`, GrabCut),
+        where the object's colours tell it from its surroundings. The residual of a
+        flat-coloured object marks little more than its edges: on the synthetic suite at
+        b = 2500 the first boxes of such objects went from IoU 0.42-0.72 to 0.80-0.98, the
+        detection rate from 0.88 to 0.90 and the false-alarm rate from 0.08 to 0.04. The
+        cars of DAVIS are grey on a grey road: they are left as their residual marks them.
     """
 
     threshold: float = 2500.0
@@ -96,6 +111,7 @@ class DetectorConfig:
     photometric_drift: float = 2.0
     min_intensity_sigma: float = 1.0 / 255.0
     min_motion_support: float = 5.0
+    colour_refinement: bool = True
 
     def __post_init__(self) -> None:
         for name in ("threshold", "drift", "saturation", "min_sigma", "photometric_drift", "min_intensity_sigma"):
@@ -422,6 +438,104 @@ def _motion_support(now: np.ndarray, shift: np.ndarray, gray: np.ndarray, previo
     return float(np.mean(e_w * e_w - e_v * e_v)) / (sigma_n * sigma_n)
 
 
+def _shifted(mask: np.ndarray, shift: np.ndarray) -> np.ndarray:
+    """``mask`` moved by ``shift`` (px, rounded to the nearest pixel)."""
+    dx, dy = (int(v) for v in np.rint(shift))
+    out = np.zeros_like(mask)
+    h, w = mask.shape
+    out[max(dy, 0) : h + min(dy, 0), max(dx, 0) : w + min(dx, 0)] = mask[max(-dy, 0) : h + min(-dy, 0), max(-dx, 0) : w + min(-dx, 0)]
+    return out
+
+
+def _colour_mixture(pixels: np.ndarray) -> np.ndarray:
+    """A GMM_COMPONENTS-component colour mixture of ``pixels`` (N, 3) in the layout of
+    ``cv2.grabCut``'s models (weights, means, covariances; shape (1, 65)): the pixels sorted by
+    brightness and cut into equal parts. Deterministic, where GrabCut's own start (k-means
+    from OpenCV's global random state) would make a declaration depend on what ran before."""
+    k = GMM_COMPONENTS
+    parts = np.array_split(pixels[np.argsort(pixels.sum(axis=1), kind="stable")], k)
+    weights = np.array([len(part) / len(pixels) for part in parts])
+    means = np.array([part.mean(axis=0) if len(part) else np.zeros(3) for part in parts])
+    covariances = np.array([(np.cov(part, rowvar=False) if len(part) > 1 else np.zeros((3, 3))) + COLOUR_VARIANCE_FLOOR * np.eye(3) for part in parts])
+    return np.concatenate([weights, means.ravel(), covariances.ravel()])[None]
+
+
+def _colour_overlap(window: np.ndarray, inside: np.ndarray) -> float:
+    """Bhattacharyya coefficient between the colour histograms (COLOUR_BINS per channel) of
+    the ``window``'s pixels ``inside`` the mask and outside it: 1 when the colours are the same."""
+    codes = (window.reshape(-1, 3).astype(np.int64) * COLOUR_BINS // 256) @ np.array([COLOUR_BINS * COLOUR_BINS, COLOUR_BINS, 1])
+    n = COLOUR_BINS**3
+    p = np.bincount(codes[inside.ravel()], minlength=n).astype(np.float64)
+    q = np.bincount(codes[~inside.ravel()], minlength=n).astype(np.float64)
+    return float(np.sqrt(p / p.sum() * q / q.sum()).sum())
+
+
+def _refine_with_colour(colour: np.ndarray, seed: np.ndarray) -> np.ndarray | None:
+    """The object's mask from the ``seed`` (the pixels its residual marks) and the colour
+    image: GrabCut (Rother, Kolmogorov & Blake 2004), colour mixtures of object and
+    surroundings with a contrast-sensitive boundary-length prior, started from the seed's
+    convex hull as probable object and the rest of a window REFINE_MARGIN of its size around
+    as probable background (REFERENCE.md sec. 5: where the motion is ambiguous, in textureless
+    parts, colour and a boundary prior decide). The residual of a flat-coloured object marks
+    little more than its edges. GrabCut's mixtures are started deterministically
+    (:func:`_colour_mixture`). None when the result is not believable: its area not within
+    REFINE_AREA of the hull's, or its colours overlapping those around it by more than
+    REFINE_MAX_OVERLAP (:func:`_colour_overlap`; the synthetic suite's objects 0.01-0.12,
+    DAVIS's grey cars 0.55-0.61). Then the seed stands.
+
+    Parameters
+    ----------
+    colour : ndarray, shape (H, W, 3), uint8
+    seed : ndarray, shape (H, W), bool
+        Not empty.
+
+    Returns
+    -------
+    ndarray, shape (H, W), bool, or None
+    """
+    h, w = seed.shape
+    ys, xs = np.nonzero(seed)
+    x0, x1, y0, y1 = int(xs.min()), int(xs.max()) + 1, int(ys.min()), int(ys.max()) + 1
+    px = max(int(REFINE_MARGIN * (x1 - x0)), REFINE_MIN_PX)
+    py = max(int(REFINE_MARGIN * (y1 - y0)), REFINE_MIN_PX)
+    rx0, ry0, rx1, ry1 = max(x0 - px, 0), max(y0 - py, 0), min(x1 + px, w), min(y1 + py, h)
+    points = np.stack([xs - rx0, ys - ry0], axis=1).astype(np.int32)
+    labels = np.full((ry1 - ry0, rx1 - rx0), cv2.GC_PR_BGD, np.uint8)
+    cv2.fillConvexPoly(labels, cv2.convexHull(points), cv2.GC_PR_FGD)
+    hull = labels == cv2.GC_PR_FGD
+    if hull.all():
+        return None
+    # the window's edges inside the image are background; at the image's edge the object may go on
+    if ry0 > 0:
+        labels[0] = cv2.GC_BGD
+    if ry1 < h:
+        labels[-1] = cv2.GC_BGD
+    if rx0 > 0:
+        labels[:, 0] = cv2.GC_BGD
+    if rx1 < w:
+        labels[:, -1] = cv2.GC_BGD
+    window = np.ascontiguousarray(colour[ry0:ry1, rx0:rx1])
+    pixels = window.reshape(-1, 3).astype(np.float64)
+    background = _colour_mixture(pixels[labels.ravel() != cv2.GC_PR_FGD])
+    foreground = _colour_mixture(pixels[hull.ravel()])
+    cv2.grabCut(window, labels, None, background, foreground, REFINE_ITERATIONS, cv2.GC_EVAL)
+    inside = (labels == cv2.GC_FGD) | (labels == cv2.GC_PR_FGD)
+    count, components = cv2.connectedComponents(inside.astype(np.uint8), connectivity=8)
+    if count < 2:
+        return None
+    overlap = np.bincount(components[hull], minlength=count)
+    overlap[0] = 0
+    inside = components == int(np.argmax(overlap))
+    lo, hi = REFINE_AREA
+    if not lo * hull.sum() <= inside.sum() <= hi * hull.sum():
+        return None
+    if _colour_overlap(window, inside) > REFINE_MAX_OVERLAP:
+        return None  # the object's colours do not tell it from its surroundings
+    out = np.zeros_like(seed)
+    out[ry0:ry1, rx0:rx1] = inside
+    return out
+
+
 class MinimumDelayDetector:
     """Declare each independently moving object as soon as the evidence reaches the threshold.
 
@@ -445,20 +559,26 @@ class MinimumDelayDetector:
         self.timings: dict[str, float] = {"flow": 0.0, "background": 0.0, "evidence": 0.0}
         """Seconds spent so far in each step of :meth:`update`."""
 
-    def _prepare(self, frame: np.ndarray) -> np.ndarray:
-        gray = to_gray(check_image(frame, "frame"))
+    def _prepare(self, frame: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        frame = check_image(frame, "frame")
+        gray = to_gray(frame)
         if self._full_size is None:
             self._full_size = (gray.shape[1], gray.shape[0])
         elif (gray.shape[1], gray.shape[0]) != self._full_size:
             raise ValueError(f"frame must be {self._full_size[0]}x{self._full_size[1]} like the first; got {gray.shape[1]}x{gray.shape[0]}")
         d = self.config.downscale
+        colour = as_uint8(frame)
+        if colour.ndim == 2:
+            colour = np.repeat(colour[:, :, None], 3, axis=2)
         if d > 1:
-            gray = cv2.resize(gray, (gray.shape[1] // d, gray.shape[0] // d), interpolation=cv2.INTER_AREA)
-        return gray
+            size = (gray.shape[1] // d, gray.shape[0] // d)
+            gray = cv2.resize(gray, size, interpolation=cv2.INTER_AREA)
+            colour = cv2.resize(colour, size, interpolation=cv2.INTER_AREA)
+        return gray, colour
 
     def update(self, frame: np.ndarray) -> DetectorState:
         """Process the next frame."""
-        gray = self._prepare(frame)
+        gray, colour = self._prepare(frame)
         self._frame += 1
         if self._previous is None:
             self._previous = gray
@@ -541,13 +661,16 @@ class MinimumDelayDetector:
                 continue  # a flow error, not a moving object: its evidence is spent all the same
             if _leaving_view(now, shift, BORDER_MARGIN_PX // d):
                 continue  # on its way out of the view at the band: there is nothing left to follow
+            if config.colour_refinement:
+                # the residual of flow t-1 -> t marks where the object was in t-1: its own
+                # median flow carries the mask into frame t, where colour refines it
+                here = _shifted(now, shift)
+                refined = _refine_with_colour(colour, here)
+                if refined is not None:
+                    now = _shifted(refined, -shift)
             obj = _Object.tight(now, 0, 0)
-            # the residual of flow t-1 -> t marks where the object was in t-1: its own median
-            # flow carries the mask into frame t
             obj.shift = shift
-            dx, dy = obj.shift * d
-            full = cv2.resize(now.astype(np.uint8), self._full_size, interpolation=cv2.INTER_NEAREST)
-            full = cv2.warpAffine(full, np.array([[1, 0, dx], [0, 1, dy]], np.float32), self._full_size, flags=cv2.INTER_NEAREST).astype(bool)
+            full = cv2.resize(_shifted(now, shift).astype(np.uint8), self._full_size, interpolation=cv2.INTER_NEAREST).astype(bool)
             change = int(np.median(start[trail]))
             score = float(sum(f[0] for f in group))
             declarations.append(Declaration(frame=self._frame, change_frame=change, box=_extend_to_border(obj.box(d), self._full_size), mask=full, log_likelihood_ratio=score))
