@@ -327,3 +327,21 @@ def test_a_flat_coloured_object_is_declared_with_its_whole_box():
         assert len(declarations) == expected
         ious = [iou_matrix(d.box[None], np.nan_to_num(video.truth.boxes[d.frame]))[0].max() for d in declarations]
         assert (min(ious) >= 0.5) == refine
+
+
+def test_colour_takes_an_entering_object_to_the_image_edge():
+    """An object entering at the top: its residual is zeroed in the border band, so the seed
+    holds only the strip below it; the refinement goes on to the edge, where its colour is."""
+    from kinetrack.detection._detector import _refine_with_colour
+
+    rng = np.random.default_rng(4)
+    image = np.clip(120 + rng.normal(0, 6, (160, 200, 3)), 0, 255).astype(np.uint8)
+    image[0:22, 70:120] = (40, 60, 210)
+    seed = np.zeros((160, 200), bool)
+    seed[16:27, 72:118] = True  # outside the 16 px band: the object's lower rows and what it now covers
+    refined = _refine_with_colour(image, seed, band=16)
+    assert refined is not None
+    truth = np.zeros_like(seed)
+    truth[0:22, 70:120] = True
+    assert (refined & truth).sum() / (refined | truth).sum() > 0.85
+    assert _refine_with_colour(image, seed) is None  # without the band, the hull misses the object
