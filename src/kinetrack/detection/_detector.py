@@ -26,11 +26,12 @@ from kinetrack.image import as_uint8, check_image, to_gray
 
 __all__ = ["Declaration", "DetectorConfig", "DetectorState", "MinimumDelayDetector"]
 
-BORDER_MARGIN_PX = 16  # full-resolution px along the border where residuals are not trusted
+BORDER_MARGIN_PX = 8  # full-resolution px along the border where residuals are not trusted (one DIS patch)
 FOLLOW_GROWTH_PX = 3  # a followed object's mask may grow this much per frame
 ADJACENT_FRACTION = 0.5  # a region more than this much touching a declared object is its fringe
 MERGE_OVERLAP = 0.5  # followed objects sharing this much of the smaller one's mask are one object
 LEAVING_PX = 1.0  # a new region at the border moving out faster than this (px/frame) is leaving the view
+LEAVING_FRAMES = 3  # if it will be wholly in the border band within this many frames
 DENSITY_WINDOW = 5  # px: a followed object grows only where most of this window has strong residual
 PART_MARGIN = 0.25  # evidence this close to a followed object (fraction of its size) is a part of it
 REFINE_MARGIN = 0.5  # colour refinement looks this far around a declared region (fraction of its size)
@@ -372,19 +373,23 @@ def _group_parts(regions: list, shape: tuple[int, int]) -> list[list]:
 
 def _leaving_view(now: np.ndarray, shift: np.ndarray, band: int) -> bool:
     """Whether a region moving by ``shift`` (px per frame, faster than LEAVING_PX) out of the
-    view on some side will be in the border band next frame: it is leaving, and would be gone
-    before it could be followed. On DAVIS car-roundabout such regions were parked cars, whose
-    parallax (they are nearer than the buildings the homography follows) made them stand out
-    as they slid out at the left edge."""
+    view on some side will be wholly in the border band within LEAVING_FRAMES frames: it is
+    leaving, and would be gone before it could be followed. On DAVIS car-roundabout such
+    regions were parked cars, whose parallax (they are nearer than the buildings the homography
+    follows) made them stand out as they slid out at the left edge at 14-27 px/frame. An
+    object leaving slowly is still declared: it stays in view long enough to matter (with
+    "its near side in the band next frame", this missed a flat object leaving at 1.2 px/frame
+    on the synthetic suite)."""
     ys, xs = np.nonzero(now)
     h, w = now.shape
     reach = band + FOLLOW_GROWTH_PX
     vx, vy = shift
+    k = LEAVING_FRAMES
     return bool(
-        (vx < -LEAVING_PX and xs.min() + vx <= reach)
-        or (vx > LEAVING_PX and xs.max() + vx >= w - 1 - reach)
-        or (vy < -LEAVING_PX and ys.min() + vy <= reach)
-        or (vy > LEAVING_PX and ys.max() + vy >= h - 1 - reach)
+        (vx < -LEAVING_PX and xs.max() + k * vx <= reach)
+        or (vx > LEAVING_PX and xs.min() + k * vx >= w - 1 - reach)
+        or (vy < -LEAVING_PX and ys.max() + k * vy <= reach)
+        or (vy > LEAVING_PX and ys.min() + k * vy >= h - 1 - reach)
     )
 
 
