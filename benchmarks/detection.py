@@ -150,20 +150,33 @@ def _never_moving_declared(fs, boxes, truth) -> int:
     return count
 
 
-def speed() -> list[list]:
+SPEED_REPEATS = 5
+
+
+def speed() -> tuple[list[list], list[list]]:
+    """Frames/s of each detector at its default knob (median of SPEED_REPEATS passes, the
+    detectors taking turns so that a slow spell of the machine hits them alike), and our
+    detector's time per stage (ms/frame, medians)."""
     config = suite()[8][1]  # pan, fast and large
     video = render(config)
     frames = [video.frames[t] for t in range(N_FRAMES)]
-    rows = []
+    rates: dict[str, list[float]] = {}
+    stages: dict[str, list[float]] = {}
     with threads(1):
-        for name, _, _, make in _detectors():
-            default = DetectorConfig.threshold if name.endswith(("(ours)", "residual")) else BaselineConfig.persistence
-            detector = make(default)
-            start = time.perf_counter()
-            for frame in frames:
-                detector.update(frame)
-            rows.append([name, N_FRAMES / (time.perf_counter() - start)])
-    return rows
+        for _ in range(SPEED_REPEATS):
+            for name, _, _, make in _detectors():
+                default = DetectorConfig.threshold if name.endswith(("(ours)", "residual")) else BaselineConfig.persistence
+                detector = make(default)
+                start = time.perf_counter()
+                for frame in frames:
+                    detector.update(frame)
+                rates.setdefault(name, []).append(N_FRAMES / (time.perf_counter() - start))
+                if name.endswith("(ours)"):
+                    for stage, seconds in detector.timings.items():
+                        stages.setdefault(stage, []).append(1000 * seconds / (N_FRAMES - 1))
+    rows = [[name, float(np.median(r)), min(r), max(r)] for name, r in rates.items()]
+    breakdown = [[stage, float(np.median(ms))] for stage, ms in stages.items()]
+    return rows, breakdown
 
 
 def _best(points, name, far):
@@ -277,10 +290,12 @@ def run() -> str:
             cells.append("-" if best is None else f"{best[1][2]:.1f} (rate {best[1][1]:.2f}, {label} = {best[0]:g})")
         best_rows.append(cells)
     best = markdown_table(["detector", "best mean delay at FAR <= 0.1", "at FAR <= 0.3"], best_rows)
+    rates, stages = speed()
     return (
         f"One thread. 24 videos x 90 frames, 640x480; cameras {', '.join(CAMERAS)} x kinds {', '.join(KINDS)}.\n\n"
         f"### Delay against FAR\n\n{curve}\n\n![delay against FAR]({PLOT.name})\n\n### Best delay at a FAR bound\n\n{best}\n\n"
         f"Never-moving objects declared by ours at the default b = {DetectorConfig.threshold:g}: {never} (of 24).\n\n"
-        f"### Speed (pan, fast and large objects; flow computed)\n\n{markdown_table(['detector', 'frames/s'], speed())}\n\n"
+        f"### Speed (pan, fast and large objects; flow computed; {SPEED_REPEATS} passes)\n\n{markdown_table(['detector', 'frames/s (median)', 'min', 'max'], rates)}\n\n"
+        f"Ours per stage (ms/frame, median; evidence includes following, regions and declarations):\n\n{markdown_table(['stage', 'ms/frame'], stages)}\n\n"
         f"### Real sequences\n\n{real()}"
     )

@@ -96,8 +96,9 @@ class DetectorConfig:
         where the object's colours tell it from its surroundings. The residual of a
         flat-coloured object marks little more than its edges: on the synthetic suite at
         b = 2500 the first boxes of such objects went from IoU 0.42-0.72 to 0.80-0.98, the
-        detection rate from 0.88 to 0.90 and the false-alarm rate from 0.08 to 0.04. The
-        cars of DAVIS are grey on a grey road: they are left as their residual marks them.
+        detection rate from 0.88 to 0.90 and the false-alarm rate from 0.08 to 0.04 (with the
+        16 px border band of the time). The cars of DAVIS are grey on a grey road: they are
+        left as their residual marks them. It runs at declarations only.
     """
 
     threshold: float = 2500.0
@@ -588,26 +589,29 @@ class MinimumDelayDetector:
         self.timings: dict[str, float] = {"flow": 0.0, "background": 0.0, "evidence": 0.0}
         """Seconds spent so far in each step of :meth:`update`."""
 
-    def _prepare(self, frame: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        frame = check_image(frame, "frame")
-        gray = to_gray(frame)
+    def _prepare(self, frame: np.ndarray) -> np.ndarray:
+        gray = to_gray(check_image(frame, "frame"))
         if self._full_size is None:
             self._full_size = (gray.shape[1], gray.shape[0])
         elif (gray.shape[1], gray.shape[0]) != self._full_size:
             raise ValueError(f"frame must be {self._full_size[0]}x{self._full_size[1]} like the first; got {gray.shape[1]}x{gray.shape[0]}")
         d = self.config.downscale
+        if d > 1:
+            gray = cv2.resize(gray, (gray.shape[1] // d, gray.shape[0] // d), interpolation=cv2.INTER_AREA)
+        return gray
+
+    def _colour(self, frame: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+        """``frame`` as uint8 RGB at the working resolution ``shape`` (gray is repeated)."""
         colour = as_uint8(frame)
         if colour.ndim == 2:
             colour = np.repeat(colour[:, :, None], 3, axis=2)
-        if d > 1:
-            size = (gray.shape[1] // d, gray.shape[0] // d)
-            gray = cv2.resize(gray, size, interpolation=cv2.INTER_AREA)
-            colour = cv2.resize(colour, size, interpolation=cv2.INTER_AREA)
-        return gray, colour
+        if colour.shape[:2] != shape:
+            colour = cv2.resize(colour, (shape[1], shape[0]), interpolation=cv2.INTER_AREA)
+        return colour
 
     def update(self, frame: np.ndarray) -> DetectorState:
         """Process the next frame."""
-        gray, colour = self._prepare(frame)
+        gray = self._prepare(frame)
         self._frame += 1
         if self._previous is None:
             self._previous = gray
@@ -673,7 +677,7 @@ class MinimumDelayDetector:
         d = config.downscale
         found = [(float(evidence[y0:y1, x0:x1][region].sum()), x0, y0, x1, y1, region) for x0, y0, x1, y1, region in _candidate_regions(evidence > 0, declared, inside, config.min_area, evidence)]
         candidates, best = len(found), max((f[0] for f in found), default=0.0)
-        declarations = []
+        declarations, colour = [], None
         for group in _group_parts(sorted((f for f in found if f[0] >= config.threshold), key=lambda f: -f[0]), (h, w)):
             # the evidence regions also hold the trail of scene points the object crossed;
             # where it is now is where the residual of this frame is high
@@ -690,16 +694,18 @@ class MinimumDelayDetector:
                 continue  # a flow error, not a moving object: its evidence is spent all the same
             if _leaving_view(now, shift, BORDER_MARGIN_PX // d):
                 continue  # on its way out of the view at the band: there is nothing left to follow
-            if config.colour_refinement:
+            here = _shifted(now, shift)
+            if config.colour_refinement and here.any():
                 # the residual of flow t-1 -> t marks where the object was in t-1: its own
                 # median flow carries the mask into frame t, where colour refines it
-                here = _shifted(now, shift)
+                if colour is None:
+                    colour = self._colour(frame, (h, w))
                 refined = _refine_with_colour(colour, here, BORDER_MARGIN_PX // d)
-                if refined is not None:
-                    now = _shifted(refined, -shift)
+                if refined is not None and _shifted(refined, -shift).any():
+                    now, here = _shifted(refined, -shift), refined
             obj = _Object.tight(now, 0, 0)
             obj.shift = shift
-            full = cv2.resize(_shifted(now, shift).astype(np.uint8), self._full_size, interpolation=cv2.INTER_NEAREST).astype(bool)
+            full = cv2.resize(here.astype(np.uint8), self._full_size, interpolation=cv2.INTER_NEAREST).astype(bool)
             change = int(np.median(start[trail]))
             score = float(sum(f[0] for f in group))
             declarations.append(Declaration(frame=self._frame, change_frame=change, box=_extend_to_border(obj.box(d), self._full_size), mask=full, log_likelihood_ratio=score))
