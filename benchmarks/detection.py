@@ -86,10 +86,15 @@ def _cached_motion():
             cache_bg[key] = background(gray, f, **kw)
         return cache_bg[key]
 
+    def clear():
+        # both: a background fit is keyed by its flow's id, which a freed flow's successor may reuse
+        cache_flow.clear()
+        cache_bg.clear()
+
     for module in (_detector, _baselines):
         module.dense, module.estimate_background = dense, estimate
     try:
-        yield cache_flow.clear
+        yield clear
     finally:
         for module in (_detector, _baselines):
             module.dense, module.estimate_background = flow, background
