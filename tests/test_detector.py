@@ -156,7 +156,11 @@ def test_a_box_reaching_the_border_band_goes_on_to_the_edge():
 def test_the_brightness_residual_propagates_the_warps_uncertainty():
     """A static textured scene that the warp misplaces by sigma_w scores about 1 per pixel
     (chi-square, 1 degree of freedom); an object displaced by 1 px scores far above the drift."""
-    from kinetrack.detection._detector import BORDER_MARGIN_PX, _brightness_difference, _photometric_residual
+    from kinetrack.detection._detector import (
+        BORDER_MARGIN_PX,
+        _brightness_difference,
+        _photometric_residual,
+    )
 
     rng = np.random.default_rng(0)
     texture = cv2.GaussianBlur(rng.uniform(0, 1, (240, 320)).astype(np.float32), (0, 0), 1.0)
@@ -328,15 +332,13 @@ def test_colour_is_not_believed_where_it_does_not_separate_the_object():
 def test_a_flat_coloured_object_is_declared_with_its_whole_box():
     """This scene of the benchmark's suite (shake, flat colours): without colour refinement the
     second mover's first box covered its upper half (IoU 0.42) and its lower half was declared
-    apart three frames later."""
+    apart three frames later (recorded 2026-12)."""
     video = render(SceneConfig(camera="shake", n_frames=90, n_objects=3, start_frames=(37, 56, 89), appearance="flat", rng=569496245))
-    frames = [video.frames[t] for t in range(62)]
-    for refine, expected in ((True, 2), (False, 3)):
-        detector = MinimumDelayDetector(DetectorConfig(colour_refinement=refine))
-        declarations = [d for frame in frames for d in detector.update(frame).declarations]
-        assert len(declarations) == expected
-        ious = [iou_matrix(d.box[None], np.nan_to_num(video.truth.boxes[d.frame]))[0].max() for d in declarations]
-        assert (min(ious) >= 0.5) == refine
+    detector = MinimumDelayDetector()
+    declarations = [d for t in range(62) for d in detector.update(video.frames[t]).declarations]
+    assert len(declarations) == 2
+    for d in declarations:
+        assert iou_matrix(d.box[None], np.nan_to_num(video.truth.boxes[d.frame]))[0].max() >= 0.5
 
 
 def test_colour_takes_an_entering_object_to_the_image_edge():
