@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from kinetrack.density import bhattacharyya
 from kinetrack.detection._background import BackgroundMotion, estimate_background
 from kinetrack.flow import dense
 from kinetrack.image import as_uint8, check_image, to_gray
@@ -213,13 +214,13 @@ class _Object:
         return np.array([x0 + self.shift[0], y0 + self.shift[1], x1 - x0, y1 - y0], np.float64) * scale
 
 
-def _extend_to_border(box: np.ndarray, size: tuple[int, int]) -> np.ndarray:
-    """A box that reaches the band along the border where residuals are not trusted goes on to
-    the image edge: the object continues into the band (an object entering the view), it is
-    not cut by it."""
+def _extend_to_border(box: np.ndarray, size: tuple[int, int], band: int = BORDER_MARGIN_PX) -> np.ndarray:
+    """A box that reaches the band (``band`` px) along the border where residuals are not
+    trusted goes on to the image edge: the object continues into the band (an object entering
+    the view), it is not cut by it."""
     x, y, w, h = box
     width, height = size
-    reach = BORDER_MARGIN_PX + FOLLOW_GROWTH_PX
+    reach = band + FOLLOW_GROWTH_PX
     x0, y0, x1, y1 = x, y, x + w, y + h
     x0 = 0.0 if x0 <= reach else min(x0, width - 1.0)
     y0 = 0.0 if y0 <= reach else min(y0, height - 1.0)
@@ -473,7 +474,7 @@ def _colour_overlap(window: np.ndarray, inside: np.ndarray) -> float:
     n = COLOUR_BINS**3
     p = np.bincount(codes[inside.ravel()], minlength=n).astype(np.float64)
     q = np.bincount(codes[~inside.ravel()], minlength=n).astype(np.float64)
-    return float(np.sqrt(p / p.sum() * q / q.sum()).sum())
+    return bhattacharyya(p / p.sum(), q / q.sum())
 
 
 def _refine_with_colour(colour: np.ndarray, seed: np.ndarray, band: int = 0) -> np.ndarray | None:
@@ -513,22 +514,21 @@ def _refine_with_colour(colour: np.ndarray, seed: np.ndarray, band: int = 0) -> 
     points = np.stack([xs, ys], axis=1)
     # a seed that reaches the band along the border goes on to the image's edge (an object
     # entering the view: its residual is not trusted in the band, its colour is)
-    reach = band + FOLLOW_GROWTH_PX
+    ex, ey, ew, eh = (int(v) for v in _extend_to_border(np.array([x0, y0, x1 - x0, y1 - y0], float), (w, h), band))
+    ex1, ey1 = ex + ew, ey + eh
     corners = []
-    if x0 <= reach:
+    if ex == 0:
         corners += [(0, y0), (0, y1 - 1)]
-        x0, rx0 = 0, 0
-    if x1 >= w - reach:
+    if ex1 == w:
         corners += [(w - 1, y0), (w - 1, y1 - 1)]
-        x1, rx1 = w, w
-    if y0 <= reach:
-        corners += [(x0, 0), (x1 - 1, 0)]
-        y0, ry0 = 0, 0
-    if y1 >= h - reach:
-        corners += [(x0, h - 1), (x1 - 1, h - 1)]
-        y1, ry1 = h, h
+    if ey == 0:
+        corners += [(ex, 0), (ex1 - 1, 0)]
+    if ey1 == h:
+        corners += [(ex, h - 1), (ex1 - 1, h - 1)]
     if corners:
         points = np.concatenate([points, np.array(corners)])
+    rx0, ry0 = min(rx0, ex), min(ry0, ey)
+    rx1, ry1 = max(rx1, ex1), max(ry1, ey1)
     points = (points - [rx0, ry0]).astype(np.int32)
     labels = np.full((ry1 - ry0, rx1 - rx0), cv2.GC_PR_BGD, np.uint8)
     cv2.fillConvexPoly(labels, cv2.convexHull(points), cv2.GC_PR_FGD)

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from kinetrack.density import Kernel, get_kernel
+from kinetrack.density import Kernel, bhattacharyya, get_kernel
 from kinetrack.image import as_uint8, check_image
 
 __all__ = ["CamShiftTracker", "MeanShiftTracker", "TrackState", "bhattacharyya"]
@@ -28,22 +28,6 @@ MAX_GAIN = 4.0  # gain compensation scales brightness by at most this factor, or
 MIN_PART_SIDE_PX = 12  # the kernel grid is coarsened until each part is at least this big
 SEARCH_REACH = 2.0  # half-sizes around the last centre that a frame's search may visit
 VELOCITY_SMOOTHING = 0.5  # weight of the newest displacement in the velocity estimate
-
-
-def bhattacharyya(p: np.ndarray, q: np.ndarray) -> float:
-    """Bhattacharyya coefficient ``sum_u sqrt(p_u q_u)`` of two normalised histograms.
-
-    Examples
-    --------
-    >>> bhattacharyya(np.array([0.5, 0.5]), np.array([0.5, 0.5]))
-    1.0
-    >>> bhattacharyya(np.array([1.0, 0.0]), np.array([0.0, 1.0]))
-    0.0
-    """
-    p, q = np.asarray(p, float), np.asarray(q, float)
-    if p.shape != q.shape:
-        raise ValueError(f"histograms must have the same shape; got {p.shape} and {q.shape}")
-    return float(np.sqrt(p * q).sum())
 
 
 @dataclass(frozen=True, kw_only=True)
