@@ -6,7 +6,15 @@ The appearance trackers built on them live in :mod:`kinetrack.tracking`.
 """
 
 from kinetrack.density._kde import estimate_bandwidth, kde, scott_bandwidth, silverman_bandwidth
-from kinetrack.density._kernels import KERNELS, Biweight, Epanechnikov, Gaussian, Kernel, Uniform, get_kernel
+from kinetrack.density._kernels import (
+    KERNELS,
+    Biweight,
+    Epanechnikov,
+    Gaussian,
+    Kernel,
+    Uniform,
+    get_kernel,
+)
 from kinetrack.density._meanshift import MeanShiftResult, bin_seeds, mean_shift
 from kinetrack.density._similarity import bhattacharyya
 
