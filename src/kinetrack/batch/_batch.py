@@ -30,7 +30,11 @@ class VideoOutcome:
     status : {"done", "skipped", "failed"}
         ``skipped``: its outputs were already complete (a rerun).
     error : str or None
+    stage : str or None
+        The stage that failed (``run.json``'s ``failed_stage``: ``"read"``, ``"detection"``,
+        ``"tracking"``, ``"mapping"``, ``"outputs"``, ``"finish: ..."``), for a failed video.
     frames, declarations : int
+        Frames processed and objects declared, a failed video's up to its failure.
     seconds : float
         Wall time of its run (0 when skipped).
     """
@@ -39,6 +43,7 @@ class VideoOutcome:
     out_dir: str
     status: str
     error: str | None = None
+    stage: str | None = None
     frames: int = 0
     declarations: int = 0
     seconds: float = 0.0
@@ -89,14 +94,19 @@ def _expand(sources: str | Sequence[str | os.PathLike[str]]) -> list[str]:
 
 
 def _folders(sources: list[str]) -> list[str]:
-    """A folder name per source: its stem, made unique by a suffix when stems repeat."""
+    """A folder name per source: its stem; where stems repeat (``bear/video.mp4``,
+    ``boat/video.mp4``), the parent folder's name and the stem; made unique by a suffix when
+    those repeat too."""
+    paths = [Path(source.rstrip("/")) for source in sources]
+    stems = [p.stem or "video" for p in paths]
+    repeated = {stem for stem in stems if stems.count(stem) > 1}
     names: list[str] = []
     seen: dict[str, int] = {}
-    for source in sources:
-        stem = Path(source.rstrip("/")).stem or "video"
-        count = seen.get(stem, 0)
-        seen[stem] = count + 1
-        names.append(stem if count == 0 else f"{stem}-{count + 1}")
+    for path, stem in zip(paths, stems):
+        name = f"{path.parent.name}-{stem}" if stem in repeated and path.parent.name else stem
+        count = seen.get(name, 0)
+        seen[name] = count + 1
+        names.append(name if count == 0 else f"{name}-{count + 1}")
     return names
 
 
@@ -106,7 +116,15 @@ def _process(source: str, out_dir: str, config: PipelineConfig) -> VideoOutcome:
     try:
         result = Pipeline(config).run(source, out_dir, progress=False)
     except Exception as error:
-        return VideoOutcome(source=source, out_dir=out_dir, status="failed", error=f"{type(error).__name__}: {error}", seconds=time.perf_counter() - started)
+        # the run wrote what it computed and a run.json saying how far it got, and where it failed
+        try:
+            run = json.loads((Path(out_dir) / "run.json").read_text())
+        except (OSError, ValueError):
+            run = {}
+        return VideoOutcome(
+            source=source, out_dir=out_dir, status="failed", error=f"{type(error).__name__}: {error}", stage=run.get("failed_stage"),
+            frames=int(run.get("frames", 0)), declarations=int(run.get("declarations", 0)), seconds=time.perf_counter() - started,
+        )
     return VideoOutcome(source=source, out_dir=out_dir, status="done", frames=result.frames, declarations=len(result.events), seconds=time.perf_counter() - started)
 
 

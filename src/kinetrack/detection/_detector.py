@@ -23,7 +23,7 @@ import numpy as np
 from kinetrack.density import bhattacharyya
 from kinetrack.detection._background import BackgroundMotion, estimate_background
 from kinetrack.flow import dense
-from kinetrack.image import as_uint8, check_image, to_gray
+from kinetrack.image import as_uint8, check_image, sample_bilinear, to_gray
 
 __all__ = ["Declaration", "DetectorConfig", "DetectorState", "MinimumDelayDetector"]
 
@@ -437,9 +437,7 @@ def _motion_support(now: np.ndarray, shift: np.ndarray, gray: np.ndarray, previo
     a moving object: on DAVIS car-shadow such errors on the asphalt reached the threshold."""
     ys, xs = np.nonzero(now)
     h, w = gray.shape
-    px = np.clip(xs - shift[0], 0, w - 1).astype(np.float32)
-    py = np.clip(ys - shift[1], 0, h - 1).astype(np.float32)
-    moved = cv2.remap(previous, px[None], py[None], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)[0]
+    moved = sample_bilinear(previous, np.clip(xs - shift[0], 0, w - 1), np.clip(ys - shift[1], 0, h - 1))
     e_v = gray[ys, xs] - moved
     e_w = difference[ys, xs]
     return float(np.mean(e_w * e_w - e_v * e_v)) / (sigma_n * sigma_n)

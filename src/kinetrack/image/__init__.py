@@ -5,5 +5,6 @@ in one place.
 """
 
 from kinetrack.image._convert import as_float, as_uint8, check_image, to_gray
+from kinetrack.image._sample import sample_bilinear
 
-__all__ = ["as_float", "as_uint8", "check_image", "to_gray"]
+__all__ = ["as_float", "as_uint8", "check_image", "sample_bilinear", "to_gray"]

@@ -17,6 +17,8 @@ from kinetrack.pipeline._config import (
 from kinetrack.pipeline._evaluate import score_run
 from kinetrack.pipeline._run import Event, Pipeline, RunResult, remove_stale_temporaries
 from kinetrack.pipeline._stabilize import (
+    Anchor,
+    PlaneChain,
     StabilizationResult,
     stabilize,
     threshold_for_false_alarm_rate,
@@ -24,12 +26,14 @@ from kinetrack.pipeline._stabilize import (
 from kinetrack.pipeline._tracks import ObjectTracks, TrackedObject
 
 __all__ = [
+    "Anchor",
     "Event",
     "MapConfig",
     "ObjectTracks",
     "OutputConfig",
     "Pipeline",
     "PipelineConfig",
+    "PlaneChain",
     "RunResult",
     "StabilizationResult",
     "TrackConfig",

@@ -17,8 +17,8 @@ __all__ = ["score_run"]
 
 def _map_auc(result: RunResult, truth: GroundTruth) -> float:
     """ROC AUC of the map's occupancy probability at grid points of the frames between the
-    sampled ones, labelled by the true masks of the objects moving then, placed on the plane by
-    the true homographies."""
+    sampled ones (of the frames the map covers), labelled by the true masks of the objects
+    moving then, placed on the map's plane by the true homographies."""
     config = result.config.mapping
     if result.occupancy is None:
         return float("nan")
@@ -26,11 +26,14 @@ def _map_auc(result: RunResult, truth: GroundTruth) -> float:
     xs, ys = np.meshgrid(np.arange(config.spacing / 4, w, config.spacing), np.arange(config.spacing / 4, h, config.spacing))
     pixels = np.column_stack([xs.ravel(), ys.ravel(), np.ones(xs.size)])
     cols, rows = pixels[:, 0].astype(int), pixels[:, 1].astype(int)
-    frame0 = truth.homographies[0]
+    first, last = result.map_frames
+    anchor = truth.homographies[first]  # the map lives on the anchor frame's plane
     points, labels = [], []
     for i in range(config.every // 2, result.frames, config.every):
         t = int(result.frame_indices[i])
-        to_frame0 = frame0 @ np.linalg.inv(truth.homographies[t])
+        if not first <= t <= last:
+            continue
+        to_frame0 = anchor @ np.linalg.inv(truth.homographies[t])
         q = pixels @ to_frame0.T
         points.append(q[:, :2] / q[:, 2:])
         moving = truth.ids[(truth.onsets >= 0) & (truth.onsets <= t)]  # a still object is background

@@ -26,6 +26,7 @@ from kinetrack.detection import MinimumDelayDetector
 from kinetrack.evaluation import iou_matrix
 from kinetrack.mapping import OccupancyMap
 from kinetrack.pipeline._config import PipelineConfig, config_to_toml
+from kinetrack.pipeline._stabilize import Anchor, PlaneChain
 from kinetrack.pipeline._tracks import ObjectTracks
 from kinetrack.report import draw_overlay, plot_map, plot_statistics, thumbnail, write_report
 from kinetrack.video import CorruptFrameWarning, FrameProblem, VideoWriter, open_video, write_image
@@ -33,6 +34,7 @@ from kinetrack.video import CorruptFrameWarning, FrameProblem, VideoWriter, open
 __all__ = ["Event", "Pipeline", "RunResult", "remove_stale_temporaries"]
 
 MAX_THUMBNAILS = 48  # declarations shown in the report (all of them are in events.json)
+MAX_MAP_CELLS = 2_000_000  # map.png is rendered at a coarser resolution than asked rather than larger
 
 SCORE_NAMES = {
     "detection_rate": "moving objects declared (fraction)",
@@ -117,9 +119,13 @@ class RunResult:
     tracks : MotRecords
         Every measured track box (0-based frames).
     homographies : ndarray, shape (T, 3, 3)
-        Estimated background chain from frame 0 into each processed frame.
+        Estimated background chain from the anchor frame into each processed frame
+        (:class:`kinetrack.pipeline.PlaneChain`: frame 0, re-anchored where the chain
+        degenerates or the scene changes).
     occupancy : OccupancyMap or None
-        The map of where tracked objects were, in plane units (``mapping.pixels_per_unit``).
+        The map of where tracked objects were, in plane units (``mapping.pixels_per_unit``), on
+        the image plane of the anchor ``map_frames[0]``: of the runs between anchors, the one
+        with the most samples.
     timings : dict
         Seconds per stage.
     files : dict
@@ -128,6 +134,10 @@ class RunResult:
         Frames the source could not deliver.
     scores : dict
         Against ground truth, when the run was given it.
+    anchors : list of Anchor
+        The reference planes of the chain (source frame indices and why).
+    map_frames : (int, int)
+        First (the anchor) and last source frame of the map's samples.
     """
 
     out_dir: Path
@@ -146,6 +156,8 @@ class RunResult:
     files: dict[str, Path]
     problems: list[FrameProblem] = field(default_factory=list)
     scores: dict[str, float] = field(default_factory=dict)
+    anchors: list[Anchor] = field(default_factory=list)
+    map_frames: tuple[int, int] = (0, 0)
 
 
 def _versions() -> dict[str, str]:
@@ -198,8 +210,31 @@ class _Sampler:
         inside = (x >= b[..., 0]) & (x < b[..., 0] + b[..., 2]) & (y >= b[..., 1]) & (y < b[..., 1] + b[..., 3])
         return inside.any(axis=1)
 
-    def to_plane(self, chain: np.ndarray) -> np.ndarray:
-        return cv2.perspectiveTransform(self.points.reshape(-1, 1, 2), np.linalg.inv(chain)).reshape(-1, 2)
+
+class _MapSegments:
+    """The occupancy map of the current anchor's plane, and the best one (most samples) of the
+    planes before: a map lives on one plane, so a re-anchored chain starts a new one."""
+
+    def __init__(self, anchor: int) -> None:
+        self.current, self.span = OccupancyMap(), [anchor, anchor]
+        self.best: OccupancyMap | None = None
+        self.best_span = (anchor, anchor)
+
+    def add(self, points: np.ndarray, labels: np.ndarray, frame: int) -> None:
+        keep = np.isfinite(points).all(axis=1)
+        if keep.any():
+            self.current.add(points[keep], labels[keep])
+            self.span[1] = frame
+
+    def reanchor(self, anchor: int) -> None:
+        if self.best is None or self.current.n_cells > self.best.n_cells:
+            self.best, self.best_span = self.current, tuple(self.span)
+        self.current, self.span = OccupancyMap(), [anchor, anchor]
+
+    def result(self) -> tuple[OccupancyMap, tuple[int, int]]:
+        if self.best is None or self.current.n_cells >= self.best.n_cells:
+            return self.current, (self.span[0], self.span[1])
+        return self.best, self.best_span
 
 
 class Pipeline:
@@ -281,7 +316,9 @@ class Pipeline:
         total = min(filter(None, (video.frame_count, config.output.max_frames)), default=None)
         detector = MinimumDelayDetector(config.detector)
         tracks = ObjectTracks(config.tracking)
-        occupancy = OccupancyMap() if config.mapping.enabled else None
+        segments: _MapSegments | None = None
+        occupancy: OccupancyMap | None = None
+        map_frames = (0, 0)
         sampler = _Sampler(size, config.mapping.spacing)
         overlay = stack.enter_context(VideoWriter(out / "overlay.mp4", fps=fps)) if config.output.overlay else None
         stabilized = stack.enter_context(VideoWriter(out / "stabilized.mp4", fps=fps)) if config.output.stabilized else None
@@ -293,10 +330,12 @@ class Pipeline:
         events: list[Event] = []
         thumbs: list[tuple[str, np.ndarray]] = []
         rows: list[tuple[int, int, float, float, float, float, float]] = []
-        chain = np.eye(3)
+        chain: PlaneChain | None = None
+        stage = "read"
         reacquired = 0
         seen_problems = 0
         error: BaseException | None = None
+        failed_stage: str | None = None
         started = time.perf_counter()
         frames = iter(video)
         try:
@@ -312,12 +351,16 @@ class Pipeline:
                         _check_sizes(video.problems[seen_problems:], video.description)
                         seen_problems = len(video.problems)
                     image = frame.image
+                    stage = "detection"
                     state = detector.update(image)
-                    if state.background is not None:
-                        chain = state.background.H @ chain
-                        chain /= chain[2, 2]
+                    if chain is None:
+                        chain = PlaneChain(size, frame.index)
+                        segments = _MapSegments(frame.index) if config.mapping.enabled else None
+                    elif state.background is not None and chain.update(state.background.H, frame.index) and segments is not None:
+                        segments.reanchor(frame.index)
                     indices.append(frame.index)
-                    chains.append(chain.copy())
+                    chains.append(chain.H.copy())
+                    stage = "tracking"
                     t1 = time.perf_counter()
                     new = np.zeros(len(state.objects), bool)
                     new[len(state.objects) - len(state.declarations) :] = True  # declared now: listed last
@@ -327,8 +370,10 @@ class Pipeline:
                     ids = [t.id for t in tracked]
                     for t in tracked:
                         rows.append((frame.index, t.id, *map(float, t.box), t.similarity))
-                    if occupancy is not None and len(indices) % config.mapping.every == 1 % config.mapping.every:
-                        occupancy.add(sampler.to_plane(chain) / config.mapping.pixels_per_unit, sampler.labels(boxes))
+                    stage = "mapping"
+                    if segments is not None and len(indices) % config.mapping.every == 1 % config.mapping.every:
+                        segments.add(chain.to_plane(sampler.points) / config.mapping.pixels_per_unit, sampler.labels(boxes), frame.index)
+                    stage = "outputs"
                     t3 = time.perf_counter()
                     statistic = max([state.max_log_likelihood_ratio] + [d.log_likelihood_ratio for d in state.declarations])
                     statistics.append(statistic)
@@ -350,22 +395,23 @@ class Pipeline:
                     if overlay is not None:
                         overlay.write(draw_overlay(image, boxes=boxes, ids=ids, masks=new_masks, statistics=statistics, threshold=config.detector.threshold, label=f"frame {frame.index}"))
                     if stabilized is not None:
-                        stabilized.write(cv2.warpPerspective(image, np.linalg.inv(chain), size, flags=cv2.INTER_LINEAR))
+                        stabilized.write(cv2.warpPerspective(image, np.linalg.inv(chain.H), size, flags=cv2.INTER_LINEAR))
                     timings["tracking"] += t2 - t1
                     timings["mapping"] += t3 - t2
                     timings["outputs"] += time.perf_counter() - t3
                     if progress is not None:
                         progress(len(indices), total)
+                    stage = "read"
         except (Exception, KeyboardInterrupt) as caught:
-            error = caught
+            error, failed_stage = caught, stage
         if error is None:
             try:
                 _check_sizes(video.problems[seen_problems:], video.description)
             except ValueError as caught:
-                error = caught
+                error, failed_stage = caught, "read"
         elapsed = time.perf_counter() - started
         if not indices and error is None:
-            error = ValueError(f"{video.description} delivered no frames (empty or unreadable video)")
+            error, failed_stage = ValueError(f"{video.description} delivered no frames (empty or unreadable video)"), "read"
         timings = {**detector.timings, **timings}
         files: dict[str, Path] = {}
         t4 = time.perf_counter()
@@ -373,17 +419,25 @@ class Pipeline:
         if rows:
             table = np.array(rows, dtype=np.float64)
             records = MotRecords.from_arrays(table[:, 0], table[:, 1], table[:, 2:6], table[:, 6])
+        stage = "finish: tracks and events"
         try:  # what was computed is written even if one of these fails; run.json says why
             files["tracks.txt"] = write_mot(out / "tracks.txt", records)
             files["events.json"] = _write_json(out / "events.json", {"source": video.description, "threshold": config.detector.threshold, "fps": fps, "frames": len(indices), "events": [e.to_json() for e in events]})
+            stage = "finish: plots"
             if statistics:
                 files["statistics.png"] = plot_statistics(np.array(statistics), config.detector.threshold, out / "statistics.png", declarations=[e.frame for e in events], title=f"detection statistic: {video.description}")
+            stage = "finish: map"
+            if segments is not None:
+                occupancy, map_frames = segments.result()
             if occupancy is not None and occupancy.n_cells:
                 occupancy.fit()
                 files["map.npz"] = occupancy.save(out / "map.npz")
-                files["map.png"] = plot_map(occupancy.render(resolution=config.mapping.resolution), out / "map.png", title="where tracked objects were", y_down=True, unit=f"{config.mapping.pixels_per_unit:g} px")
+                xmin, ymin, xmax, ymax = occupancy.bounds
+                resolution = max(config.mapping.resolution, float(np.sqrt(max(xmax - xmin, 0) * max(ymax - ymin, 0) / MAX_MAP_CELLS)))
+                files["map.png"] = plot_map(occupancy.render(resolution=resolution), out / "map.png", title="where tracked objects were", y_down=True, unit=f"{config.mapping.pixels_per_unit:g} px")
         except Exception as caught:
-            error = error or caught
+            if error is None:
+                error, failed_stage = caught, stage
         timings["finish"] = time.perf_counter() - t4
         if overlay is not None:
             overlay.close()
@@ -396,6 +450,7 @@ class Pipeline:
             throughput=len(indices) / elapsed if elapsed > 0 else 0.0, events=events, tracks=records,
             homographies=np.array(chains).reshape(-1, 3, 3), occupancy=occupancy if occupancy is not None and occupancy.n_tiles else None,
             timings=timings, files=files, problems=list(video.problems),
+            anchors=[] if chain is None else list(chain.anchors), map_frames=map_frames,
         )
         if truth is not None and error is None:
             from kinetrack.pipeline._evaluate import score_run
@@ -406,6 +461,7 @@ class Pipeline:
         summary = {
             "complete": error is None,
             "error": None if error is None else f"{type(error).__name__}: {error}",
+            "failed_stage": failed_stage if error is not None else None,
             "source": video.description,
             "size": list(size),
             "fps": fps,
@@ -413,6 +469,8 @@ class Pipeline:
             "declarations": len(events),
             "reacquisitions": reacquired,
             "tracks": int(len(np.unique(records.ids))),
+            "anchors": [dataclasses.asdict(a) for a in result.anchors],
+            "map_frames": list(map_frames) if result.occupancy is not None else None,
             "throughput_fps": result.throughput,
             "timings_s": timings,
             "problems": [dataclasses.asdict(p) for p in video.problems],
