@@ -14,6 +14,7 @@ followed (their masks carried by the warps) so they are declared once.
 from __future__ import annotations
 
 import time
+from collections import deque
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 
@@ -43,6 +44,9 @@ COLOUR_VARIANCE_FLOOR = 1.0  # added to a mixture component's covariance (uint8 
 REFINE_AREA = (0.5, 2.0)  # a refined mask is kept if its area is within these factors of the seed's hull
 REFINE_MAX_OVERLAP = 0.3  # colour is believed only where object and surroundings overlap less (Bhattacharyya)
 COLOUR_BINS = 8  # per channel, for the overlap
+NOISE_HISTORY = 10  # frames of the brightness noise scale that a scene change is measured against
+GAIN_RANGE = (0.2, 5.0)  # the frame-to-frame exposure gain fitted to the brightness (a fade, an exposure jump)
+SATURATED = (2 / 255, 253 / 255)  # intensities at or beyond these are clipped by the sensor
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -92,6 +96,21 @@ class DetectorConfig:
         like the background (CDnet highway's leaves in the wind: false alarms 69 -> 7 from
         0.5 to 5, their support 0 to 2). The objects of the synthetic suite score 8.8 or
         more. ``-inf``: no check.
+    scene_change_ratio : float
+        A frame is a scene change (a cut, a flash, the return from a fade to black, something
+        covering the lens), not a moving object, when the brightness noise scale σ_n of the
+        background warp's residual (measured in the flattest quarter of the pixels, where
+        no motion shows) exceeds this many times its median over the last NOISE_HISTORY
+        frames: the evidence, the followed objects and their run starts are reset, and
+        :attr:`DetectorState.scene_change` says so. The per-frame noise scales themselves
+        adapt to a cut (the flow's residual spread and σ_n both grow), so the residuals
+        alone do not show one. Measured jumps: a synthetic cut 25.6, the return from a fade
+        16.6; the 7 DAVIS-train videos probed (water, a bumpy motocross ride, a drift) at
+        most 4.4.
+    scene_change_fraction : float
+        Also a scene change when the background model fails to explain (per-pixel
+        log-likelihood ratio above 0) more than this fraction of the view. A background
+        pixel exceeds 0 with probability about 0.1 (noise); DAVIS-train videos 0.09-0.19.
     colour_refinement : bool
         Refine a declared object's mask with colour (:func:`_refine_with_colour`, GrabCut),
         where the object's colours tell it from its surroundings. The residual of a
@@ -114,6 +133,8 @@ class DetectorConfig:
     photometric_drift: float = 2.0
     min_intensity_sigma: float = 1.0 / 255.0
     min_motion_support: float = 5.0
+    scene_change_ratio: float = 8.0
+    scene_change_fraction: float = 0.6
     colour_refinement: bool = True
 
     def __post_init__(self) -> None:
@@ -122,6 +143,10 @@ class DetectorConfig:
                 raise ValueError(f"{name} must be positive; got {getattr(self, name)!r}")
         if not isinstance(self.min_motion_support, (int, float)) or np.isnan(self.min_motion_support):
             raise ValueError(f"min_motion_support must be a number (-inf: no check); got {self.min_motion_support!r}")
+        if not (isinstance(self.scene_change_ratio, (int, float)) and self.scene_change_ratio > 1):
+            raise ValueError(f"scene_change_ratio must be a number > 1 (inf: never); got {self.scene_change_ratio!r}")
+        if not (isinstance(self.scene_change_fraction, (int, float)) and 0 < self.scene_change_fraction <= 1):
+            raise ValueError(f"scene_change_fraction must be in (0, 1] (1: never); got {self.scene_change_fraction!r}")
         if not (isinstance(self.min_area, int) and self.min_area >= 1):
             raise ValueError(f"min_area must be a positive int; got {self.min_area!r}")
         if not (isinstance(self.downscale, int) and self.downscale >= 1):
@@ -175,6 +200,13 @@ class DetectorState:
         follows in this frame by their residual, those declared now included: the
         measurements a tracker associates to its tracks. Those declared in this frame come
         last, in the order of ``declarations``.
+    unexplained : float
+        Fraction of the view (the pixels also seen in the previous frame) whose per-pixel
+        log-likelihood ratio is above 0: what the background model does not explain.
+    scene_change : bool
+        The frame is a scene change (``DetectorConfig.scene_change_ratio`` and
+        ``scene_change_fraction``): the evidence and the followed objects were reset,
+        nothing is declared at this frame.
     """
 
     frame: int
@@ -183,6 +215,8 @@ class DetectorState:
     max_log_likelihood_ratio: float
     declarations: list[Declaration] = field(default_factory=list)
     objects: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
+    unexplained: float = 0.0
+    scene_change: bool = False
 
 
 class _Object:
@@ -395,17 +429,44 @@ def _leaving_view(now: np.ndarray, shift: np.ndarray, band: int) -> bool:
     )
 
 
+def _exposure(gray: np.ndarray, warped: np.ndarray) -> tuple[float, float]:
+    """Gain a and offset c with ``I_t ≈ a I_{t-1}(w⁻¹(x)) + c`` (the camera's exposure, a fade):
+    least squares over the pixels that are not at the sensor's limits in either frame (clipped
+    values say nothing of the gain), refitted once on those within 2.5 robust standard
+    deviations, so that moving objects do not pull it. a is kept within GAIN_RANGE; (1, 0)
+    when the image is flat."""
+    x, y = warped.ravel().astype(np.float64), gray.ravel().astype(np.float64)
+    keep = (x > SATURATED[0]) & (x < SATURATED[1]) & (y > SATURATED[0]) & (y < SATURATED[1])
+    a, c = 1.0, 0.0
+    for _ in range(2):
+        xs, ys = x[keep], y[keep]
+        if xs.size < 16 or xs.var() < 1e-8:
+            return 1.0, 0.0
+        a = float(np.clip(np.cov(xs, ys, bias=True)[0, 1] / xs.var(), *GAIN_RANGE))
+        c = float(ys.mean() - a * xs.mean())
+        r = y - (a * x + c)
+        keep = np.abs(r) <= 2.5 * 1.4826 * np.median(np.abs(r)) + 1e-6
+    return a, c
+
+
 def _brightness_difference(gray: np.ndarray, previous: np.ndarray, H: np.ndarray, config: DetectorConfig) -> tuple[np.ndarray, np.ndarray, float]:
-    """``I_t(x) − I_{t-1}(w⁻¹(x))`` in frame t's pixels for the background warp w, the squared
-    gradient ``|∇I_t|²`` (per px), and the sensor noise scale σ_n of the difference: the robust
-    scale of the flattest quarter of the pixels, where a misregistration changes nothing."""
+    """``I_t(x) − (a I_{t-1}(w⁻¹(x)) + c)`` in frame t's pixels for the background warp w and
+    the exposure change (a, c) (:func:`_exposure`), the squared gradient ``|∇I_t|²`` (per px),
+    and the sensor noise scale σ_n of the difference: the robust scale of the flattest quarter
+    of the pixels, where a misregistration changes nothing. Without the exposure term an
+    exposure jump or a fade is a brightness residual over the whole frame; the prediction is
+    clipped to the sensor's range, as the image is (a ×1.5 jump saturated 11 % of a synthetic
+    frame, which was declared without the clip)."""
     h, w = gray.shape
     warped = cv2.warpPerspective(previous, H, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    sample = (slice(None, None, 4), slice(None, None, 4))  # a 1/16 sample is plenty for two quantiles and a line
+    a, c = _exposure(gray[sample], warped[sample])
+    if a != 1.0 or c != 0.0:  # the brighter frame saturates where the other's light would exceed the sensor's range
+        warped = np.clip(warped * np.float32(a) + np.float32(c), 0.0, 1.0)
     diff = gray - warped
     gx = cv2.Sobel(gray, cv2.CV_32F, 1, 0, ksize=3, scale=1 / 8)
     gy = cv2.Sobel(gray, cv2.CV_32F, 0, 1, ksize=3, scale=1 / 8)
     g2 = gx * gx + gy * gy
-    sample = (slice(None, None, 4), slice(None, None, 4))  # a 1/16 sample is plenty for two quantiles
     g2s, ds = g2[sample], np.abs(diff[sample])
     flat = g2s <= np.quantile(g2s, 0.25)
     sigma_n = max(float(np.median(ds[flat])) / 0.6745 if flat.any() else 0.0, config.min_intensity_sigma)
@@ -584,6 +645,7 @@ class MinimumDelayDetector:
         self._declared: np.ndarray | None = None  # union of the declared objects' masks
         self._objects: list[_Object] = []  # each declared object, followed
         self._full_size: tuple[int, int] | None = None
+        self._noise: deque[float] = deque(maxlen=NOISE_HISTORY)  # σ_n of the last frames of this scene
         self.timings: dict[str, float] = {"flow": 0.0, "background": 0.0, "evidence": 0.0}
         """Seconds spent so far in each step of :meth:`update`."""
 
@@ -664,10 +726,23 @@ class MinimumDelayDetector:
         evidence[restart] = 0.0
         start[restart] = self._frame
         self._evidence, self._start = evidence, start
+        strong = llr > 0
+        unexplained = float(strong[seen].mean()) if seen.any() else 1.0
+        jump = len(self._noise) >= 3 and sigma_n > config.scene_change_ratio * float(np.median(self._noise))
+        if jump or unexplained > config.scene_change_fraction:
+            self._noise.clear()
+            # a cut, a flash, the lens covered: the background model explains nothing, and
+            # nothing of the evidence so far is about this scene
+            self._evidence = np.zeros_like(evidence)
+            self._start = np.full(start.shape, self._frame, np.int32)
+            self._objects, self._declared = [], np.zeros(gray.shape, bool)
+            self._previous = gray
+            self.timings["evidence"] += time.perf_counter() - t2
+            return DetectorState(frame=self._frame, background=background, candidates=0, max_log_likelihood_ratio=0.0, unexplained=unexplained, scene_change=True)
+        self._noise.append(sigma_n)
         # follow each declared object by the median flow of its pixels; its evidence is not a
         # new candidate (an object next to it still is). Objects live in their bounding boxes,
         # so following costs their area, not the frame's.
-        strong = llr > 0
         self._objects, declared, inside = _follow_objects(self._objects, flow, strong, config.min_area)
         self._declared = declared
         evidence[declared] = 0.0  # a declared object's pixels are explained: no new evidence
@@ -711,5 +786,5 @@ class MinimumDelayDetector:
             obj.paste(self._declared)
         objects = np.array([_extend_to_border(o.box(d), self._full_size) for o in self._objects]).reshape(-1, 4)
         self.timings["evidence"] += time.perf_counter() - t2
-        return DetectorState(frame=self._frame, background=background, candidates=candidates, max_log_likelihood_ratio=best, declarations=declarations, objects=objects)
+        return DetectorState(frame=self._frame, background=background, candidates=candidates, max_log_likelihood_ratio=best, declarations=declarations, objects=objects, unexplained=unexplained)
 

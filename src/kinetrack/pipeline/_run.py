@@ -356,8 +356,11 @@ class Pipeline:
                     if chain is None:
                         chain = PlaneChain(size, frame.index)
                         segments = _MapSegments(frame.index) if config.mapping.enabled else None
-                    elif state.background is not None and chain.update(state.background.H, frame.index) and segments is not None:
-                        segments.reanchor(frame.index)
+                    elif state.scene_change or (state.background is not None and chain.update(state.background.H, frame.index)):
+                        if state.scene_change:  # a cut: the frames before are of another scene
+                            chain.reanchor(frame.index, "scene change")
+                        if segments is not None:
+                            segments.reanchor(frame.index)
                     indices.append(frame.index)
                     chains.append(chain.H.copy())
                     stage = "tracking"
