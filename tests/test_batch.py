@@ -95,3 +95,28 @@ def test_an_existing_scheduler_runs_the_batch(tmp_path):
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
         result = run_batch(str(tmp_path / "in" / "*.mp4"), tmp_path / "out", config=CONFIG, scheduler=cluster.scheduler_address)
     assert [o.status for o in result.outcomes] == ["done", "done"]
+
+
+def test_a_failed_video_records_the_frames_it_processed_and_the_stage(tmp_path):
+    """Regression: a video that failed was recorded with ``frames: 0``, though its frames had
+    been processed and written; a frame of another size (a folder that mixes sequences) stops
+    the run after 6 frames."""
+    from kinetrack.video import write_image
+
+    scene = render(SceneConfig(size=(160, 120), n_frames=8, n_objects=0, rng=1))
+    folder = tmp_path / "in" / "mixed"
+    folder.mkdir(parents=True)
+    for i, image in enumerate(scene.frames):
+        write_image(folder / f"{i:03d}.png", image if i < 6 else image[:100])
+    result = run_batch([str(folder)], tmp_path / "out", config=CONFIG, workers=1)
+    (outcome,) = result.outcomes
+    assert outcome.status == "failed" and "every frame must have the size of the first" in outcome.error
+    assert outcome.frames == 6 and outcome.stage == "read"
+    assert json.loads((tmp_path / "out" / "mixed" / "run.json").read_text())["failed_stage"] == "read"
+
+
+def test_repeated_stems_take_their_folders_name():
+    from kinetrack.batch._batch import _folders
+
+    assert _folders(["a/bear/video.mp4", "a/boat/video.mp4", "b/car.mp4"]) == ["bear-video", "boat-video", "car"]
+    assert _folders(["x/video.mp4", "y/x/video.mp4"]) == ["x-video", "x-video-2"]

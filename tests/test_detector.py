@@ -357,3 +357,25 @@ def test_colour_takes_an_entering_object_to_the_image_edge():
     truth[0:22, 70:120] = True
     assert (refined & truth).sum() / (refined | truth).sum() > 0.85
     assert _refine_with_colour(image, seed) is None  # without the band, the hull misses the object
+
+
+def test_an_object_larger_than_opencvs_map_limit_is_declared():
+    """Regression (DAVIS bear): a region of more than 32767 pixels went to ``cv2.remap`` as a
+    1 x N map, which OpenCV refuses; any large mover crashed the detector."""
+    scene = render(SceneConfig(size=(320, 240), n_frames=14, n_objects=1, object_size=(225.0, 235.0), object_speed=(3.0, 3.0), start_frames=(3,), rng=2))
+    assert (scene.truth.masks(6) > 0).sum() > 32767
+    detector = MinimumDelayDetector()
+    declared = [d for image in scene.frames for d in detector.update(image).declarations]
+    assert declared and declared[0].mask.sum() > 10000
+
+
+def test_a_scene_change_resets_the_evidence():
+    first = render(SceneConfig(size=(160, 120), n_frames=12, n_objects=0, camera="shake", rng=1))
+    second = render(SceneConfig(size=(160, 120), n_frames=12, n_objects=0, camera="shake", rng=2))
+    detector = MinimumDelayDetector()
+    states = [detector.update(image) for image in list(first.frames) + list(second.frames)]
+    assert [s.frame for s in states if s.scene_change] == [12]
+    assert all(not s.declarations for s in states)
+    assert MinimumDelayDetector(DetectorConfig(scene_change_ratio=float("inf"), scene_change_fraction=1.0)).config.scene_change_ratio == float("inf")
+    with pytest.raises(ValueError, match="scene_change_ratio must be a number > 1"):
+        DetectorConfig(scene_change_ratio=0.5)

@@ -206,3 +206,45 @@ def test_roc_auc_matches_scikit_learn_with_ties():
     assert roc_auc(labels, -scores) == pytest.approx(1 - roc_auc(labels, scores))
     with pytest.raises(ValueError, match="both classes"):
         roc_auc(np.ones(3, bool), np.arange(3.0))
+
+
+def test_a_turning_camera_re_anchors_the_chain_before_it_degenerates():
+    """Regression (DAVIS car-turn): the chained homographies of a turning camera sent the view
+    towards the plane's horizon, and the map of the plane asked for 18 TiB."""
+    from kinetrack.pipeline import PlaneChain
+
+    w, h = 320, 240
+    k = np.array([[w, 0, w / 2], [0, w, h / 2], [0, 0, 1.0]])
+    c, s = np.cos(np.deg2rad(3)), np.sin(np.deg2rad(3))
+    step = k @ np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]) @ np.linalg.inv(k)
+    chain = PlaneChain((w, h))
+    for t in range(1, 31):  # 90 degrees
+        chain.update(step, t)
+        view = chain.to_plane(np.array([[0.0, 0.0], [w - 1.0, h - 1.0], [0.0, h - 1.0], [w - 1.0, 0.0]]))
+        assert np.isfinite(view).all() and np.abs(view).max() < 40 * w
+    assert len(chain.anchors) >= 2 and chain.anchors[0].reason == "start"
+    assert {a.reason for a in chain.anchors[1:]} <= {"horizon", "area", "extent"}
+    # up to the first re-anchoring, the chain is the product of the steps
+    first = chain.anchors[1].frame
+    replay = PlaneChain((w, h))
+    for t in range(1, first):
+        replay.update(step, t)
+    expected = np.linalg.matrix_power(step, first - 1)
+    np.testing.assert_allclose(replay.H, expected / expected[2, 2], atol=1e-9)
+
+
+def test_a_map_over_a_huge_extent_renders_at_a_capped_size():
+    from kinetrack.mapping._sparse import grid_points
+    from kinetrack.pipeline._run import MAX_MAP_CELLS, _MapSegments, _render_resolution
+
+    segments = _MapSegments(0)
+    rng = np.random.default_rng(0)
+    points = np.concatenate([rng.uniform(0, 5, (200, 2)), [[4000.0, 3000.0]]])  # one far sample
+    segments.add(points, rng.random(len(points)) < 0.2, 10)
+    segments.add(np.full((3, 2), np.inf), np.zeros(3, bool), 11)  # a point at the horizon is dropped
+    occupancy, span = segments.result()
+    assert span == (0, 10) and np.isfinite(occupancy.bounds).all()
+    resolution = _render_resolution(occupancy.bounds, 0.1)
+    _, shape = grid_points(occupancy.bounds, resolution)
+    assert resolution > 0.1 and shape[0] * shape[1] <= MAX_MAP_CELLS * 1.01
+    assert _render_resolution((0.0, 0.0, 5.0, 5.0), 0.1) == 0.1  # a small map keeps the asked resolution

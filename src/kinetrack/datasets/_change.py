@@ -4,13 +4,15 @@ CDnet 2014 (Wang et al., CVPR workshops 2014)."""
 from __future__ import annotations
 
 import os
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import overload
 
 import numpy as np
 
 from kinetrack.datasets._synthetic import _ImageFrames
+from kinetrack.video import open_video
 
 __all__ = ["CDNET_LABELS", "ChangeSequence", "read_cdnet", "read_davis"]
 
@@ -44,11 +46,67 @@ def _sorted_files(folder: Path, suffixes: tuple[str, ...]) -> list[Path]:
     return sorted(p for p in folder.iterdir() if p.suffix.lower() in suffixes)
 
 
+class _VideoFrames(Sequence[np.ndarray]):
+    """The frames of a video file, decoded on access: reading them in order decodes each once;
+    going back reopens the file. Memory holds one frame."""
+
+    def __init__(self, path: Path, count: int) -> None:
+        self._path, self._count = path, count
+        self._frames: Iterator | None = None
+        self._source = None
+        self._next = 0
+
+    def __len__(self) -> int:
+        return self._count
+
+    def _rewind(self) -> None:
+        if self._source is not None:
+            self._source.close()
+        self._source = open_video(self._path)
+        self._frames, self._next = iter(self._source), 0
+
+    @overload
+    def __getitem__(self, index: int) -> np.ndarray: ...
+
+    @overload
+    def __getitem__(self, index: slice) -> list[np.ndarray]: ...
+
+    def __getitem__(self, index: int | slice) -> np.ndarray | list[np.ndarray]:
+        if isinstance(index, slice):
+            return [self[i] for i in range(self._count)[index]]
+        if not -self._count <= index < self._count:
+            raise IndexError(f"frame index {index} out of range for {self._count} frames")
+        index %= self._count
+        if self._frames is None or index < self._next:
+            self._rewind()
+        while True:
+            frame = next(self._frames, None)
+            if frame is None:
+                raise ValueError(f"{self._path} ends before frame {index} (it has {self._next} readable frames)")
+            self._next = frame.index + 1
+            if frame.index == index:
+                return frame.image
+            if frame.index > index:  # the decoder skipped a damaged frame
+                raise ValueError(f"{self._path}: frame {index} cannot be decoded")
+
+
 def read_davis(folder: str | os.PathLike[str]) -> ChangeSequence:
-    """Read a DAVIS 2016 sequence folder (``frames/%05d.jpg``, ``masks/%05d.png``)."""
+    """Read a DAVIS 2016 sequence folder: ``masks/%05d.png`` and the frames as
+    ``frames/%05d.jpg`` (the original layout) or ``video.mp4`` (frame i of the video is mask
+    i), decoded on access.
+
+    Examples
+    --------
+    >>> read_davis("no/such/folder")
+    Traceback (most recent call last):
+    ...
+    FileNotFoundError: no/such/folder/masks is missing
+    """
     folder = Path(folder)
-    frames = _sorted_files(folder / "frames", (".jpg", ".png"))
     masks = _sorted_files(folder / "masks", (".png",))
+    if not (folder / "frames").is_dir() and (folder / "video.mp4").is_file():
+        return ChangeSequence(name=folder.name, frames=_VideoFrames(folder / "video.mp4", len(masks)), labels=_ImageFrames(masks, color=False), evaluated=(0, len(masks) - 1))
+    frames = _sorted_files(folder / "frames", (".jpg", ".png"))
     if len(frames) != len(masks) or not frames:
         raise ValueError(f"{folder}: {len(frames)} frames but {len(masks)} masks")
     return ChangeSequence(name=folder.name, frames=_ImageFrames(frames), labels=_ImageFrames(masks, color=False), evaluated=(0, len(frames) - 1))

@@ -429,29 +429,30 @@ def _leaving_view(now: np.ndarray, shift: np.ndarray, band: int) -> bool:
     )
 
 
-def _exposure(gray: np.ndarray, warped: np.ndarray) -> tuple[float, float]:
-    """Gain a and offset c with ``I_t ≈ a I_{t-1}(w⁻¹(x)) + c`` (the camera's exposure, a fade):
-    least squares over the pixels that are not at the sensor's limits in either frame (clipped
-    values say nothing of the gain), refitted once on those within 2.5 robust standard
-    deviations, so that moving objects do not pull it. a is kept within GAIN_RANGE; (1, 0)
-    when the image is flat."""
+def _exposure(gray: np.ndarray, warped: np.ndarray) -> float:
+    """The exposure gain a with ``I_t ≈ a I_{t-1}(w⁻¹(x))`` (an exposure change, a fade): the
+    ratio of the sums of the two images over the pixels that are not at the sensor's limits in
+    either (clipped values say nothing of the gain), refitted once on those within 2.5 robust
+    standard deviations, so that moving objects do not pull it. A ratio of sums, not a
+    regression: misregistration and noise in the warped image would bias a regression's slope
+    towards 0 (with a least-squares slope and offset, a still 160x120 hand-held synthetic scene
+    gave a false alarm that the ratio does not), while a shift leaves a sum unchanged. Kept within GAIN_RANGE; 1 when too
+    little of the image is usable."""
     x, y = warped.ravel().astype(np.float64), gray.ravel().astype(np.float64)
     keep = (x > SATURATED[0]) & (x < SATURATED[1]) & (y > SATURATED[0]) & (y < SATURATED[1])
-    a, c = 1.0, 0.0
+    a = 1.0
     for _ in range(2):
-        xs, ys = x[keep], y[keep]
-        if xs.size < 16 or xs.var() < 1e-8:
-            return 1.0, 0.0
-        a = float(np.clip(np.cov(xs, ys, bias=True)[0, 1] / xs.var(), *GAIN_RANGE))
-        c = float(ys.mean() - a * xs.mean())
-        r = y - (a * x + c)
-        keep = np.abs(r) <= 2.5 * 1.4826 * np.median(np.abs(r)) + 1e-6
-    return a, c
+        if keep.sum() < 16:
+            return 1.0
+        a = float(np.clip(y[keep].sum() / x[keep].sum(), *GAIN_RANGE))
+        r = y - a * x
+        keep &= np.abs(r) <= 2.5 * 1.4826 * np.median(np.abs(r[keep])) + 1e-6
+    return a
 
 
 def _brightness_difference(gray: np.ndarray, previous: np.ndarray, H: np.ndarray, config: DetectorConfig) -> tuple[np.ndarray, np.ndarray, float]:
-    """``I_t(x) − (a I_{t-1}(w⁻¹(x)) + c)`` in frame t's pixels for the background warp w and
-    the exposure change (a, c) (:func:`_exposure`), the squared gradient ``|∇I_t|²`` (per px),
+    """``I_t(x) − a I_{t-1}(w⁻¹(x))`` in frame t's pixels for the background warp w and the
+    exposure gain a (:func:`_exposure`), the squared gradient ``|∇I_t|²`` (per px),
     and the sensor noise scale σ_n of the difference: the robust scale of the flattest quarter
     of the pixels, where a misregistration changes nothing. Without the exposure term an
     exposure jump or a fade is a brightness residual over the whole frame; the prediction is
@@ -460,9 +461,9 @@ def _brightness_difference(gray: np.ndarray, previous: np.ndarray, H: np.ndarray
     h, w = gray.shape
     warped = cv2.warpPerspective(previous, H, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     sample = (slice(None, None, 4), slice(None, None, 4))  # a 1/16 sample is plenty for two quantiles and a line
-    a, c = _exposure(gray[sample], warped[sample])
-    if a != 1.0 or c != 0.0:  # the brighter frame saturates where the other's light would exceed the sensor's range
-        warped = np.clip(warped * np.float32(a) + np.float32(c), 0.0, 1.0)
+    a = _exposure(gray[sample], warped[sample])
+    if a != 1.0:  # the brighter frame saturates where the other's light would exceed the sensor's range
+        warped = np.clip(warped * np.float32(a), 0.0, 1.0)
     diff = gray - warped
     gx = cv2.Sobel(gray, cv2.CV_32F, 1, 0, ksize=3, scale=1 / 8)
     gy = cv2.Sobel(gray, cv2.CV_32F, 0, 1, ksize=3, scale=1 / 8)

@@ -34,7 +34,7 @@ from kinetrack.video import CorruptFrameWarning, FrameProblem, VideoWriter, open
 __all__ = ["Event", "Pipeline", "RunResult", "remove_stale_temporaries"]
 
 MAX_THUMBNAILS = 48  # declarations shown in the report (all of them are in events.json)
-MAX_MAP_CELLS = 2_000_000  # map.png is rendered at a coarser resolution than asked rather than larger
+MAX_MAP_CELLS = 250_000  # map.png is rendered at a coarser resolution than asked rather than larger
 
 SCORE_NAMES = {
     "detection_rate": "moving objects declared (fraction)",
@@ -435,8 +435,7 @@ class Pipeline:
             if occupancy is not None and occupancy.n_cells:
                 occupancy.fit()
                 files["map.npz"] = occupancy.save(out / "map.npz")
-                xmin, ymin, xmax, ymax = occupancy.bounds
-                resolution = max(config.mapping.resolution, float(np.sqrt(max(xmax - xmin, 0) * max(ymax - ymin, 0) / MAX_MAP_CELLS)))
+                resolution = _render_resolution(occupancy.bounds, config.mapping.resolution)
                 files["map.png"] = plot_map(occupancy.render(resolution=resolution), out / "map.png", title="where tracked objects were", y_down=True, unit=f"{config.mapping.pixels_per_unit:g} px")
         except Exception as caught:
             if error is None:
@@ -487,6 +486,13 @@ class Pipeline:
         if error is not None:
             raise error
         return result
+
+
+def _render_resolution(bounds: tuple[float, float, float, float], resolution: float) -> float:
+    """``resolution``, or the coarser one at which a map over ``bounds`` has MAX_MAP_CELLS
+    cells: a picture, whatever the extent the video's camera covered."""
+    xmin, ymin, xmax, ymax = bounds
+    return max(resolution, float(np.sqrt(max(xmax - xmin, 0.0) * max(ymax - ymin, 0.0) / MAX_MAP_CELLS)))
 
 
 def _check_sizes(problems: list[FrameProblem], description: str) -> None:
