@@ -9,9 +9,10 @@ FAR = #FA / (#correct + #FA); delay = declaration frame - onset, a miss costing 
 visible frames. Each detector's knob is swept (b for ours and the single-frame baseline,
 persistence k for frame differencing and MOG2): the delay-FAR curve, the best delay at
 FAR <= 0.1 and <= 0.3, and frames/s. The curves are drawn in ``detection_delay_far.png``.
-(b) DAVIS 2016 car-roundabout and car-shadow (moving camera), (c) CDnet highway frames 470-770
-(fixed camera, a stream of cars; a car's identity is its ground-truth component linked over
-frames by overlap).
+(b) Real video, one threshold for every video: the 30 DAVIS 2016 train videos (the dev set,
+moving cameras: water, parallax, crowds, fast pans) under the DAVIS protocol, and CDnet highway
+frames 470-1700 (fixed camera, every mover labelled), with a contact sheet of our declarations
+per video under ``results/detection/``. ``python -m benchmarks.detection real`` runs (b) alone.
 
 The flow and background homography of each frame do not depend on the knob: they are computed
 once per video and reused by every setting of every detector (frames/s are measured without).
@@ -212,74 +213,134 @@ def _plot(points) -> None:
     figure.savefig(PLOT, format="png")
 
 
-def _sequence_rows(name, frames, truth_boxes, onsets, rows):
-    with threads(1):
+DEV_SET = "davis2016-train"  # 30 videos, one annotated object each
+CDNET_FRAMES = (469, 1699)  # 0-based, CDnet highway's temporal ROI (470-1700)
+RESULTS_DIR = Path(__file__).resolve().parents[1] / "results" / "detection"  # contact sheets (not in git)
+KIND_COLOURS = {"correct": (40, 200, 60), "false alarm": (230, 40, 40), "other": (240, 200, 0)}
+
+
+def _default(name: str):
+    return DetectorConfig.threshold if name.endswith(("(ours)", "residual")) else BaselineConfig.persistence
+
+
+def _declarations(detector, frames) -> tuple[list[int], list[np.ndarray], list[np.ndarray], float]:
+    """Frames, boxes and masks of a detector's declarations over ``frames`` (any iterable),
+    and its frames/s."""
+    fs, boxes, masks = [], [], []
+    start, n = time.perf_counter(), 0
+    for t, frame in enumerate(frames):
+        n += 1
+        for d in detector.update(frame).declarations:
+            fs.append(t)
+            boxes.append(d.box)
+            masks.append(d.mask)
+    return fs, boxes, masks, n / (time.perf_counter() - start)
+
+
+def _sheet(name: str, frames, fs, boxes, masks, kinds) -> Path | None:
+    """A contact sheet of a video's declarations (thumbnail of each: frame, box, mask), framed in
+    the colour of its kind, written under ``results/detection/``."""
+    from kinetrack.report import thumbnail
+    from kinetrack.video import write_image
+
+    if not fs:
+        return None
+    tiles = []
+    for t, box, mask, kind in list(zip(fs, boxes, masks, kinds))[:60]:
+        tile = thumbnail(frames[t], box, mask, size=140)
+        cv2.rectangle(tile, (0, 0), (139, 139), KIND_COLOURS[kind], 3)
+        cv2.putText(tile, f"t={t} {kind}", (5, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (255, 255, 255), 1, cv2.LINE_AA)
+        tiles.append(tile)
+    columns = 10
+    rows = -(-len(tiles) // columns)
+    sheet = np.zeros((rows * 144, min(columns, len(tiles)) * 144, 3), np.uint8)
+    for i, tile in enumerate(tiles):
+        r, c = divmod(i, columns)
+        sheet[r * 144 : r * 144 + 140, c * 144 : c * 144 + 140] = tile
+    RESULTS_DIR.mkdir(parents=True, exist_ok=True)
+    return write_image(RESULTS_DIR / f"{name}.png", sheet)
+
+
+def davis_dev(videos: list[str] | None = None) -> tuple[str, str]:
+    """The DAVIS protocol over the dev set (``evaluation.annotated_object_metrics``), every
+    detector at its default knob (one threshold for every video): per video and in total."""
+    from kinetrack.evaluation import annotated_object_metrics
+
+    root = data_root() / "change" / DEV_SET
+    names = videos or sorted(p.name for p in root.iterdir() if (p / "masks").is_dir())
+    per_video: list = []
+    totals: dict = {}
+    with threads(1), _cached_motion() as clear:
+        for name in names:
+            sequence = read_davis(root / name)
+            frames = [sequence.frames[t] for t in range(len(sequence.frames))]
+            masks = [sequence.labels[t] for t in range(len(frames))]
+            for detector_name, _, _, make in _detectors():
+                fs, boxes, dmasks, fps = _declarations(make(_default(detector_name)), frames)
+                m = annotated_object_metrics(np.array(fs), np.array(boxes).reshape(-1, 4), masks)
+                entry = totals.setdefault(detector_name, {"declared": 0, "delays": [], "fa": 0, "others": 0, "fps": [], "frames": 0})
+                entry["declared"] += m.declared
+                entry["delays"].append(m.delay)
+                entry["fa"] += m.false_alarms
+                entry["others"] += m.others
+                entry["fps"].append(fps)
+                entry["frames"] += len(frames)
+                if detector_name.endswith("(ours)"):
+                    _sheet(f"davis-{name}", frames, fs, boxes, dmasks, m.kinds)
+                    per_video.append([name, len(frames), "yes" if m.declared else "no", f"{m.delay:.0f}", m.false_alarms, m.others, f"{fps:.1f}"])
+            clear()
+            print(f"  {name}: {per_video[-1]}", flush=True)
+    rows = []
+    for detector_name, e in totals.items():
+        n = len(e["delays"])
+        far = e["fa"] / max(e["declared"] + e["fa"], 1)
+        rows.append([detector_name, f"{e['declared']}/{n}", f"{np.mean(e['delays']):.1f}", e["fa"], f"{far:.2f}", f"{e['others'] / n:.1f}", f"{np.median(e['fps']):.1f}"])
+    total = markdown_table(["detector (default knob)", "declared", "mean delay (frames)", "false alarms", "FAR", "others per video", "frames/s (median)"], rows)
+    videos_table = markdown_table(["video (ours)", "frames", "declared", "delay", "false alarms", "others", "frames/s"], per_video)
+    return total, videos_table
+
+
+def cdnet_highway() -> str:
+    """CDnet highway over its scored frames (``evaluation.motion_label_metrics``)."""
+    from kinetrack.evaluation import motion_label_metrics
+
+    highway = read_cdnet(data_root() / "change" / "cdnet2014" / "highway")
+    first, last = CDNET_FRAMES
+    frames = [highway.frames[t] for t in range(first, last + 1)]
+    labels = [highway.labels[t] for t in range(first, last + 1)]
+    rows = []
+    with threads(1), _cached_motion() as clear:
         for detector_name, _, _, make in _detectors():
-            if detector_name.startswith("single"):
-                continue
-            default = DetectorConfig.threshold if detector_name.endswith("(ours)") else BaselineConfig.persistence
-            start = time.perf_counter()
-            fs, boxes = _run(make(default), frames)
-            fps = len(frames) / (time.perf_counter() - start)
-            m = detection_metrics(fs, boxes, truth_boxes, onsets)
-            moving = np.isfinite(m.delays)
-            rows.append([name, detector_name, f"{m.detected[moving].sum()}/{moving.sum()}", f"{np.mean(m.delays[moving]):.1f}", m.false_alarms, f"{m.far:.2f}", fps])
-
-
-def _component_boxes(label: np.ndarray, min_area: int = 30) -> np.ndarray:
-    n, _, stats, _ = cv2.connectedComponentsWithStats((label == 255).astype(np.uint8), connectivity=8)
-    keep = stats[1:, cv2.CC_STAT_AREA] >= min_area
-    return stats[1:, :4][keep].astype(np.float64)
-
-
-def _link(boxes_per_frame: list[np.ndarray], min_iou: float = 0.3) -> tuple[np.ndarray, np.ndarray]:
-    """Give ground-truth components identities by overlap with the previous frame's."""
-    from kinetrack.evaluation import iou_matrix
-
-    ids_per_frame, next_id = [], 0
-    previous, previous_ids = np.zeros((0, 4)), []
-    for boxes in boxes_per_frame:
-        ids = []
-        overlap = iou_matrix(boxes, previous) if len(previous) and len(boxes) else np.zeros((len(boxes), 0))
-        for i in range(len(boxes)):
-            j = int(np.argmax(overlap[i])) if overlap.shape[1] else -1
-            if j >= 0 and overlap[i, j] >= min_iou:
-                ids.append(previous_ids[j])
-            else:
-                ids.append(next_id)
-                next_id += 1
-        ids_per_frame.append(ids)
-        previous, previous_ids = boxes, ids
-    truth = np.full((len(boxes_per_frame), next_id, 4), np.nan)
-    for t, (boxes, ids) in enumerate(zip(boxes_per_frame, ids_per_frame)):
-        for box, k in zip(boxes, ids):
-            truth[t, k] = box
-    onsets = np.array([int(np.flatnonzero(np.isfinite(truth[:, k, 0]))[0]) for k in range(next_id)])
-    return truth, onsets
+            fs, boxes, dmasks, fps = _declarations(make(_default(detector_name)), frames)
+            m = motion_label_metrics(np.array(fs), np.array(boxes).reshape(-1, 4), labels)
+            delay = np.nanmean(m.delays) if np.isfinite(m.delays).any() else float("nan")
+            rows.append([detector_name, len(fs), f"{m.precision:.2f}", f"{m.recalled}/{m.objects}", f"{m.recall:.2f}", f"{delay:.1f}", f"{fps:.1f}"])
+            if detector_name.endswith("(ours)"):
+                kinds = ["correct" if r else "false alarm" for r in m.right]
+                _sheet("cdnet-highway", frames, fs, boxes, dmasks, kinds)
+        clear()
+    return markdown_table(["detector (default knob)", "declarations", "precision", "objects recalled", "recall", "mean delay of recalled (frames)", "frames/s"], rows)
 
 
 def real() -> str:
     try:
-        root = data_root() / "change"
+        data_root()
     except FileNotFoundError as error:
         return f"(skipped: {error})"
-    rows: list = []
-    for name in ("car-roundabout", "car-shadow"):
-        sequence = read_davis(root / "davis2016" / name)
-        frames = [sequence.frames[t] for t in range(len(sequence.frames))]
-        truth = np.array([_component_boxes(sequence.labels[t])[:1] if len(_component_boxes(sequence.labels[t])) else np.full((1, 4), np.nan) for t in range(len(frames))])
-        # the object's box: the bounding box of its whole mask, not of one component
-        for t in range(len(frames)):
-            ys, xs = np.nonzero(sequence.labels[t] > 0)
-            truth[t, 0] = [xs.min(), ys.min(), xs.max() - xs.min() + 1, ys.max() - ys.min() + 1] if len(xs) else np.nan
-        _sequence_rows(f"DAVIS {name}", frames, truth, np.array([0]), rows)
-    highway = read_cdnet(root / "cdnet2014" / "highway")
-    first, last = 469, 769
-    frames = [highway.frames[t] for t in range(first, last)]
-    truth, onsets = _link([_component_boxes(highway.labels[t]) for t in range(first, last)])
-    onsets = np.where(onsets == 0, -1, onsets)  # cars already in view at the first frame are not scored
-    _sequence_rows(f"CDnet highway {first + 1}-{last}", frames, truth, onsets, rows)
-    return markdown_table(["sequence", "detector (default knob)", "moving objects declared", "mean delay (frames)", "false alarms", "FAR", "frames/s"], rows)
+    total, per_video = davis_dev()
+    return (
+        f"#### DAVIS 2016 train (dev set, 30 videos, 854x480), DAVIS protocol\n\n"
+        "A declaration is correct when its box has IoU >= 0.5 with the annotated mask's box at its frame and the object "
+        "was not declared before; one that holds annotated pixels but is not correct (a part, a merge, a repeat) is a "
+        "false alarm; one disjoint from the mask is an other (an unannotated mover or a false alarm). Delay: "
+        "declaration frame - first frame with the object; a miss costs the rest of the video. FAR = FA / (correct + FA). "
+        f"Contact sheets of our declarations: `results/detection/davis-<video>.png` (not in git).\n\n{total}\n\n{per_video}\n\n"
+        f"#### CDnet 2014 highway, frames {CDNET_FRAMES[0] + 1}-{CDNET_FRAMES[1] + 1} (320x240, fixed camera)\n\n"
+        "A declaration is right when >= 30 % of its box is ground-truth motion (label 255 dilated 3 px); objects are the "
+        "connected components of label 255 linked over frames (IoU >= 0.3) that enter during the frames; one is recalled "
+        "when a declaration matches it (IoU >= 0.3).\n\n"
+        f"{cdnet_highway()}"
+    )
 
 
 def run() -> str:
@@ -304,3 +365,9 @@ def run() -> str:
         f"Ours per stage (ms/frame, median; evidence includes following, regions and declarations):\n\n{markdown_table(['stage', 'ms/frame'], stages)}\n\n"
         f"### Real sequences\n\n{real()}"
     )
+
+
+if __name__ == "__main__":  # python -m benchmarks.detection [real]: one part, printed, not recorded
+    import sys
+
+    print(real() if sys.argv[1:] == ["real"] else run())

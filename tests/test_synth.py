@@ -200,3 +200,104 @@ def test_config_errors_name_the_argument(kwargs, match):
 def test_config_rejects_a_generator_as_rng():
     with pytest.raises(TypeError, match="rng must be a non-negative int seed"):
         SceneConfig(rng=np.random.default_rng(0))  # type: ignore[arg-type]
+
+
+# -- the realistic nuisances ---------------------------------------------------------------
+@pytest.fixture(scope="module")
+def parallax_video() -> SyntheticVideo:
+    return render(SceneConfig(camera="track", structures=4, parallax=(0.5, 1.0), n_frames=16, n_objects=2, start_frames=(2, 4), rng=3, **CLEAN))
+
+
+def test_structures_are_background_in_parallax_and_their_flow_is_exact(parallax_video):
+    truth = parallax_video.truth
+    scene = truth.dense
+    for t in range(0, truth.n_frames - 1, 4):
+        warped, valid = _warp_back(parallax_video.frames[t + 1], truth.flow(t))
+        error = np.abs(warped - parallax_video.frames[t].astype(np.float32)).mean(axis=2)[valid]
+        assert valid.mean() > 0.85 and error.mean() < 2.0, (t, error.mean())
+    t = 8
+    surfaces, flow = scene.surfaces(t), truth.flow(t)
+    ground_shift = scene.translations[t + 1] - scene.translations[t]
+    assert np.hypot(*ground_shift) > 1.0
+    structures = [k for k, o in enumerate(scene.objects) if o.owner == 0]
+    assert len(structures) == 4
+    for k in structures:
+        on = (surfaces == k + 1) & np.isfinite(flow).all(axis=2)
+        if on.sum() < 50:
+            continue
+        assert (truth.labels(t)[on] == 0).all()  # background, not an object
+        p = scene.objects[k].parallax
+        np.testing.assert_allclose(np.median(flow[on], axis=0), (1 + p) * ground_shift, atol=0.05)  # nearer: faster
+
+
+def test_water_and_foliage_change_the_texture_where_flow_is_unknown():
+    video = render(SceneConfig(camera="static", dynamic_textures=("water", "foliage", "flicker"), n_objects=0, n_frames=6, rng=2, **CLEAN))
+    truth, scene = video.truth, video.truth.dense
+    unknown = np.isnan(truth.flow(2)).any(axis=2)
+    change = np.abs(video.frames[3].astype(np.float32) - video.frames[2].astype(np.float32)).mean(axis=2)
+    nonrigid = scene._nonrigid(2)
+    assert unknown[nonrigid].all() and not unknown[~nonrigid].any()
+    assert change[nonrigid].mean() > 1.0  # the texture moves there (soft edges included)
+    weight = scene._dynamic_weight(scene.dynamic[2], scene._plane_points(2))
+    flicker = (weight > 0.99) & ~nonrigid
+    gains = scene.dynamic[2].gains
+    for t in (1, 3, 5):  # the flickering region's brightness follows its gains, with a known flow
+        ratio = video.frames[t][flicker].astype(np.float64).sum() / video.frames[0][flicker].astype(np.float64).sum()
+        assert abs(ratio - gains[t] / gains[0]) < 0.01, (t, ratio, gains[t] / gains[0])
+    assert change[~nonrigid & (weight == 0)].max() < 1.0  # the rest is still
+    assert not truth.labels(2).any() and (truth.onsets < 0).all()
+
+
+def test_an_articulated_figure_is_one_object_whose_parts_move_differently():
+    video = render(SceneConfig(camera="static", articulated=1, n_objects=1, start_frames=(2,), object_size=(60.0, 80.0), n_frames=12, rng=4, **CLEAN))
+    truth, scene = video.truth, video.truth.dense
+    assert len(scene.objects) == 3 and {o.owner for o in scene.objects} == {1}
+    t = 7
+    surfaces, flow = scene.surfaces(t), truth.flow(t)
+    motions = [np.median(flow[(surfaces == k + 1) & np.isfinite(flow).all(axis=2)], axis=0) for k in range(3)]
+    assert np.linalg.norm(motions[1] - motions[0]) > 0.3 and np.linalg.norm(motions[2] - motions[1]) > 0.3
+    ys, xs = np.nonzero(truth.labels(t) == 1)
+    x, y, w, h = truth.boxes[t, 0]
+    assert xs.min() >= x - 1 and xs.max() <= x + w and ys.min() >= y - 1 and ys.max() <= y + h  # the box holds every part
+    warped, valid = _warp_back(video.frames[t + 1], flow)
+    assert np.abs(warped - video.frames[t].astype(np.float32)).mean(axis=2)[valid].mean() < 2.0
+
+
+def test_a_group_starts_side_by_side_and_separates():
+    video = render(SceneConfig(camera="static", group_size=3, n_objects=3, start_frames=(5, 20, 30), object_speed=(2.0, 2.0), n_frames=60, rng=6, **CLEAN))
+    truth = video.truth
+    assert (truth.start_frames == 5).all()  # the leader's start
+    centres = truth.boxes[..., :2] + truth.boxes[..., 2:] / 2
+    gaps = lambda t: np.linalg.norm(centres[t, 1:] - centres[t, :1], axis=1)  # noqa: E731
+    assert gaps(5).max() < 120 and (gaps(59) > gaps(5) + 5).all()
+
+
+def test_compression_and_motion_blur_change_the_pixels_not_the_truth():
+    base = dict(camera="pan", n_objects=2, start_frames=(1, 2), object_speed=(5.0, 5.0), n_frames=6, rng=9)
+    plain, jpeg, blurred = (render(SceneConfig(**base, **extra)) for extra in ({}, {"jpeg_quality": 60}, {"motion_blur": 1.0}))
+    np.testing.assert_array_equal(np.nan_to_num(plain.truth.boxes), np.nan_to_num(jpeg.truth.boxes))
+    np.testing.assert_array_equal(np.nan_to_num(plain.truth.boxes), np.nan_to_num(blurred.truth.boxes))
+    difference = np.abs(jpeg.frames[3].astype(np.float32) - plain.frames[3].astype(np.float32))
+    assert 0.5 < difference.mean() < 8.0
+    np.testing.assert_array_equal(jpeg.frames[3], jpeg.frames[3])  # deterministic
+
+    def sharpness(image):
+        return float(np.abs(cv2.Sobel(cv2.cvtColor(image, cv2.COLOR_RGB2GRAY).astype(np.float32), cv2.CV_32F, 1, 0)).mean())
+
+    assert sharpness(blurred.frames[3]) < 0.9 * sharpness(plain.frames[3])  # a horizontal pan blurs along x
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        (dict(dynamic_textures=("lava",)), "dynamic_textures must be a tuple of"),
+        (dict(n_objects=2, articulated=3), "articulated must be an int in"),
+        (dict(group_size=0), "group_size must be a positive int"),
+        (dict(motion_blur=2.0), "motion_blur"),
+        (dict(jpeg_quality=0), "jpeg_quality"),
+        (dict(structures=-1), "structures"),
+    ],
+)
+def test_nuisance_settings_name_the_argument(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        SceneConfig(**kwargs)

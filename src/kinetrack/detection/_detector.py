@@ -45,6 +45,7 @@ REFINE_AREA = (0.5, 2.0)  # a refined mask is kept if its area is within these f
 REFINE_MAX_OVERLAP = 0.3  # colour is believed only where object and surroundings overlap less (Bhattacharyya)
 COLOUR_BINS = 8  # per channel, for the overlap
 NOISE_HISTORY = 10  # frames of the brightness noise scale that a scene change is measured against
+SETTLE_FRAMES = 3  # after a scene change, frames whose evidence is not kept (the change may still be under way)
 GAIN_RANGE = (0.2, 5.0)  # the frame-to-frame exposure gain fitted to the brightness (a fade, an exposure jump)
 SATURATED = (2 / 255, 253 / 255)  # intensities at or beyond these are clipped by the sensor
 
@@ -104,7 +105,9 @@ class DetectorConfig:
         frames: the evidence, the followed objects and their run starts are reset, and
         :attr:`DetectorState.scene_change` says so. The per-frame noise scales themselves
         adapt to a cut (the flow's residual spread and σ_n both grow), so the residuals
-        alone do not show one. Measured jumps: a synthetic cut 25.6, the return from a fade
+        alone do not show one. The SETTLE_FRAMES frames after a scene change keep no evidence
+        either: what caused it may still be under way (a fade, a cover sliding off the lens
+        leaves a trail of uncovered scene that the previous frame did not show). Measured jumps: a synthetic cut 25.6, the return from a fade
         16.6; the 7 DAVIS-train videos probed (water, a bumpy motocross ride, a drift) at
         most 4.4.
     scene_change_fraction : float
@@ -206,7 +209,7 @@ class DetectorState:
     scene_change : bool
         The frame is a scene change (``DetectorConfig.scene_change_ratio`` and
         ``scene_change_fraction``): the evidence and the followed objects were reset,
-        nothing is declared at this frame.
+        nothing is declared at this frame nor in the SETTLE_FRAMES frames after it.
     """
 
     frame: int
@@ -647,6 +650,7 @@ class MinimumDelayDetector:
         self._objects: list[_Object] = []  # each declared object, followed
         self._full_size: tuple[int, int] | None = None
         self._noise: deque[float] = deque(maxlen=NOISE_HISTORY)  # σ_n of the last frames of this scene
+        self._settling = 0  # frames left after a scene change in which no evidence is kept
         self.timings: dict[str, float] = {"flow": 0.0, "background": 0.0, "evidence": 0.0}
         """Seconds spent so far in each step of :meth:`update`."""
 
@@ -730,16 +734,24 @@ class MinimumDelayDetector:
         strong = llr > 0
         unexplained = float(strong[seen].mean()) if seen.any() else 1.0
         jump = len(self._noise) >= 3 and sigma_n > config.scene_change_ratio * float(np.median(self._noise))
-        if jump or unexplained > config.scene_change_fraction:
+        changed = jump or unexplained > config.scene_change_fraction
+        if changed:
             self._noise.clear()
+            self._settling = SETTLE_FRAMES
+        elif self._settling:
+            self._settling -= 1
+            self._noise.append(sigma_n)
+        if changed or self._settling:
             # a cut, a flash, the lens covered: the background model explains nothing, and
-            # nothing of the evidence so far is about this scene
+            # nothing of the evidence so far is about this scene; nor of the next few frames,
+            # while what caused it ends (a fade, a cover sliding away) and the new scene's
+            # noise is learned
             self._evidence = np.zeros_like(evidence)
             self._start = np.full(start.shape, self._frame, np.int32)
             self._objects, self._declared = [], np.zeros(gray.shape, bool)
             self._previous = gray
             self.timings["evidence"] += time.perf_counter() - t2
-            return DetectorState(frame=self._frame, background=background, candidates=0, max_log_likelihood_ratio=0.0, unexplained=unexplained, scene_change=True)
+            return DetectorState(frame=self._frame, background=background, candidates=0, max_log_likelihood_ratio=0.0, unexplained=unexplained, scene_change=changed)
         self._noise.append(sigma_n)
         # follow each declared object by the median flow of its pixels; its evidence is not a
         # new candidate (an object next to it still is). Objects live in their bounding boxes,

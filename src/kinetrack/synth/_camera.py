@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["camera_trajectory"]
+__all__ = ["camera_trajectory", "camera_translation"]
 
 PAN_PX_PER_FRAME = 2.0  # image shift at the centre for amplitude 1
 SHAKE_PX = 4.0
@@ -14,6 +14,9 @@ SHAKE_FREQUENCIES = (0.03, 0.25)  # cycles per frame
 ZOOM_PER_FRAME = 0.004
 ORBIT_RAD_PER_FRAME = 0.004
 ORBIT_TILT = 0.12  # perspective term at the frame's border for amplitude 1
+TRACK_PX_PER_FRAME = 2.0  # a translating camera: the ground slides this fast at amplitude 1
+TRACK_BOB_PX = 3.0  # and bobs up and down by this much
+TRACK_BOB_PERIOD = 40.0  # frames
 
 
 def _about(centre: tuple[float, float], matrix: np.ndarray) -> np.ndarray:
@@ -42,6 +45,8 @@ def camera_trajectory(
     -----
     "pan" is a pure rotation about the camera's vertical axis, ``H = K R_y(theta) K^-1``
     (H&Z 8.4.2, the homography of a rotating camera), with focal length equal to the width.
+    "track" translates the camera parallel to the ground (a dolly shot): the ground's image
+    slides, and surfaces nearer than the ground slide faster (:func:`camera_translation`).
     """
     width, height = size
     centre = ((width - 1) / 2.0, (height - 1) / 2.0)
@@ -64,6 +69,9 @@ def camera_trajectory(
         for i in range(n_frames):
             c, s = scale[i] * np.cos(angle[i]), scale[i] * np.sin(angle[i])
             out[i] = _about(centre, np.array([[c, -s, dx[i]], [s, c, dy[i]], [0, 0, 1.0]]))
+    elif motion == "track":
+        for i, (dx, dy) in enumerate(_track(n_frames, amplitude, rng)):
+            out[i] = np.array([[1.0, 0, dx], [0, 1.0, dy], [0, 0, 1.0]])
     elif motion == "zoom":
         for i, scale in enumerate((1.0 + amplitude * ZOOM_PER_FRAME) ** t):
             out[i] = _about(centre, np.diag([scale, scale, 1.0]))
@@ -76,3 +84,29 @@ def camera_trajectory(
     else:
         raise ValueError(f"unknown camera motion {motion!r}")
     return out / out[:, 2:3, 2:3]
+
+
+def _track(n_frames: int, amplitude: float, rng: np.random.Generator) -> np.ndarray:
+    """The image shift (n_frames, 2) of the ground under the "track" camera."""
+    t = np.arange(n_frames, dtype=np.float64)
+    direction = rng.choice([-1.0, 1.0])
+    bob = TRACK_BOB_PX * np.sin(2 * np.pi * t / TRACK_BOB_PERIOD)
+    return amplitude * np.column_stack([direction * TRACK_PX_PER_FRAME * t, bob])
+
+
+def camera_translation(homographies: np.ndarray, motion: str, size: tuple[int, int]) -> np.ndarray:
+    """The part of each frame's image motion of the ground that comes from the camera's
+    translation, shape (n_frames, 2) px: what a surface nearer than the ground multiplies (its
+    image moves by ``(1 + p) d_t`` for a parallax p: depth ratio ground / surface minus 1).
+
+    A rotating or zooming camera ("pan", "zoom", "orbit", "static") has none: every depth moves
+    alike. "shake" and "track" translate: the shift of the frame's centre, rotation and scale
+    about the centre taken out.
+    """
+    n = len(homographies)
+    if motion not in ("shake", "track"):
+        return np.zeros((n, 2))
+    width, height = size
+    centre = np.array([(width - 1) / 2.0, (height - 1) / 2.0, 1.0])
+    mapped = homographies @ centre
+    return mapped[:, :2] / mapped[:, 2:3] - centre[:2]

@@ -5,9 +5,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
-__all__ = ["APPEARANCES", "CAMERA_MOTIONS", "SceneConfig"]
+__all__ = ["APPEARANCES", "CAMERA_MOTIONS", "DYNAMIC_TEXTURES", "SceneConfig"]
 
-CAMERA_MOTIONS = ("static", "pan", "shake", "zoom", "orbit")
+CAMERA_MOTIONS = ("static", "pan", "shake", "zoom", "orbit", "track")
+DYNAMIC_TEXTURES = ("water", "foliage", "flicker")
 APPEARANCES = ("textured", "flat")
 MAX_OBJECTS = 255  # label images are 8-bit
 MIN_SIDE = 32
@@ -41,10 +42,12 @@ class SceneConfig:
         Number of frames, >= 2.
     fps : float
         Frame rate reported to readers and written to videos.
-    camera : {"static", "pan", "shake", "zoom", "orbit"}
+    camera : {"static", "pan", "shake", "zoom", "orbit", "track"}
         Camera motion: still; a rotation about the vertical axis (the view slides sideways);
         hand-held jitter (smooth random translation, rotation and scale); zoom-in about the
-        centre; an orbit (in-plane rotation with a changing perspective tilt).
+        centre; an orbit (in-plane rotation with a changing perspective tilt); a translation
+        parallel to the ground (a dolly: 2 px/frame sideways with a 3 px bob), the camera
+        that shows ``structures`` in parallax.
     camera_amplitude : float
         Scales the camera motion (1: about 2 px/frame for "pan", 4 px of jitter for "shake").
     n_objects : int
@@ -71,6 +74,34 @@ class SceneConfig:
         Amplitude of a slow global gain change: frame t is scaled by
         ``1 + illumination_drift * sin(2 pi t / P + phi)`` with a random phase and a period P of
         ``max(n_frames, 60)`` frames (0.05: brightness within ±5 % of its mean level).
+    structures : int
+        Static surfaces standing nearer to the camera than the ground (walls, poles, boxes:
+        upright textured rectangles, each on its own plane), drawn over everything else. Under
+        a translating camera ("shake", "track") a surface's image moves ``1 + p`` times as far
+        as the ground's, p drawn from ``parallax`` (the depth ratio ground / surface minus 1):
+        parallax, which no single homography explains. They are background: label 0.
+    parallax : (float, float)
+        Range of p.
+    dynamic_textures : tuple of str
+        Regions of the ground (soft ellipses fixed on it) whose texture changes without
+        anything moving as an object: "water" (travelling ripples displace the texture by up to
+        1.5 px and glints modulate its brightness), "foliage" (a smooth random field sways the
+        texture by up to 2 px), "flicker" (its brightness jumps randomly, 8 % per frame). Their
+        true flow is NaN for water and foliage (no rigid motion), the ground's for flicker.
+    articulated : int
+        How many of the objects that do not enter (the first ones) are articulated figures: a
+        body and two limbs that swing about joints at its base (25 degrees either way, a
+        16-frame cycle) once it moves. All three parts carry the object's label.
+    group_size : int
+        The objects that do not enter come in groups of this many: the same start frame and
+        speed, side by side, headings 16 degrees apart, so that they separate as they go.
+    motion_blur : float
+        Fraction of the frame interval the shutter is open: each surface is blurred along its
+        own motion by this fraction of its displacement per frame (0: none). Masks and boxes
+        are the surfaces' geometric footprints.
+    jpeg_quality : int, optional
+        Each frame goes through a JPEG round trip at this quality (1-100; lossy compression's
+        blocks and ringing).
     rng : int or None
         Seed. ``None`` draws a fresh one (recorded in the rendered video as ``seed``). A
         ``Generator`` is not accepted here because a configuration must be reproducible from
@@ -100,6 +131,13 @@ class SceneConfig:
     entering: int = 0
     noise: float = 2.0
     illumination_drift: float = 0.02
+    structures: int = 0
+    parallax: tuple[float, float] = (0.3, 1.0)
+    dynamic_textures: tuple[str, ...] = ()
+    articulated: int = 0
+    group_size: int = 1
+    motion_blur: float = 0.0
+    jpeg_quality: int | None = None
     rng: int | None = 0
 
     @property
@@ -148,5 +186,18 @@ class SceneConfig:
             raise ValueError(f"noise must be a standard deviation in [0, 255] grey levels; got {self.noise!r}")
         if not 0 <= self.illumination_drift < 1:
             raise ValueError(f"illumination_drift must be in [0, 1); got {self.illumination_drift!r}")
+        if not isinstance(self.structures, int) or not 0 <= self.structures <= MAX_OBJECTS:
+            raise ValueError(f"structures must be an int in [0, {MAX_OBJECTS}]; got {self.structures!r}")
+        _check_range("parallax", self.parallax, low=0.0)
+        if not isinstance(self.dynamic_textures, tuple) or any(kind not in DYNAMIC_TEXTURES for kind in self.dynamic_textures):
+            raise ValueError(f"dynamic_textures must be a tuple of {DYNAMIC_TEXTURES}; got {self.dynamic_textures!r}")
+        if not isinstance(self.articulated, int) or not 0 <= self.articulated <= self.n_objects - self.entering:
+            raise ValueError(f"articulated must be an int in [0, n_objects - entering = {self.n_objects - self.entering}]; got {self.articulated!r}")
+        if not isinstance(self.group_size, int) or self.group_size < 1:
+            raise ValueError(f"group_size must be a positive int; got {self.group_size!r}")
+        if not 0 <= self.motion_blur <= 1:
+            raise ValueError(f"motion_blur must be a fraction of the frame interval in [0, 1]; got {self.motion_blur!r}")
+        if self.jpeg_quality is not None and (not isinstance(self.jpeg_quality, int) or not 1 <= self.jpeg_quality <= 100):
+            raise ValueError(f"jpeg_quality must be an int in [1, 100] or None; got {self.jpeg_quality!r}")
         if self.rng is not None and (not isinstance(self.rng, int) or isinstance(self.rng, bool) or self.rng < 0):
             raise TypeError(f"rng must be a non-negative int seed or None; got {self.rng!r}")
