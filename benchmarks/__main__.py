@@ -7,7 +7,7 @@ import sys
 
 from benchmarks._harness import record
 
-ALL = ("synth", "flow", "homography", "tracking", "meanshift", "detection", "mapping", "pipeline")
+ALL = ("synth", "flow", "homography", "tracking", "meanshift", "detection", "mapping", "pipeline", "devset")
 
 
 def main(argv: list[str]) -> int:

@@ -51,20 +51,34 @@ KINDS = {
     "noise 4": dict(noise=4.0),
     "flat colour": dict(appearance="flat"),
 }
+# the realistic half: what a single homography does not explain, and what real cameras add
+REALISTIC_CAMERAS = ("static", "shake", "track", "pan")
+REALISTIC_KINDS = {
+    "parallax": dict(structures=4),
+    "water": dict(dynamic_textures=("water",)),
+    "foliage, flicker": dict(dynamic_textures=("foliage", "flicker")),
+    "articulated": dict(articulated=2),
+    "group of 3": dict(n_objects=4, group_size=3),
+    "blur, JPEG, noise, light": dict(noise=3.0, illumination_drift=0.15, motion_blur=0.5, jpeg_quality=70),
+}
 B_SWEEP = (500.0, 1000.0, 2500.0, 5000.0, 10000.0, 20000.0, 40000.0)
 K_SWEEP = (1, 2, 3, 5, 8)
 PLOT = Path(__file__).with_name("detection_delay_far.png")
 
 
-def suite() -> list[tuple[str, SceneConfig]]:
+def suite(realistic: bool = True) -> list[tuple[str, SceneConfig]]:
+    """The 24 plane scenes (``CAMERAS`` x ``KINDS``), then, with ``realistic``, the 24 with
+    nuisances (``REALISTIC_CAMERAS`` x ``REALISTIC_KINDS``); in each, the last object never moves."""
     out = []
-    for c, camera in enumerate(CAMERAS):
-        for k, (kind, extra) in enumerate(KINDS.items()):
-            rng = np.random.default_rng(100 * c + k)
-            n = extra.get("n_objects", 3)
-            entering = extra.get("entering", 0)
-            starts = tuple(int(s) for s in rng.integers(10, 61, n - entering - 1)) + (N_FRAMES - 1,)
-            out.append((f"{camera}, {kind}", SceneConfig(camera=camera, n_frames=N_FRAMES, start_frames=starts, rng=int(rng.integers(1 << 30)), **{"n_objects": n, **extra})))
+    halves = [(0, CAMERAS, KINDS)] + ([(1000, REALISTIC_CAMERAS, REALISTIC_KINDS)] if realistic else [])
+    for base, cameras, kinds in halves:
+        for c, camera in enumerate(cameras):
+            for k, (kind, extra) in enumerate(kinds.items()):
+                rng = np.random.default_rng(base + 100 * c + k)
+                n = extra.get("n_objects", 3)
+                entering = extra.get("entering", 0)
+                starts = tuple(int(s) for s in rng.integers(10, 61, n - entering - 1)) + (N_FRAMES - 1,)
+                out.append((f"{camera}, {kind}", SceneConfig(camera=camera, n_frames=N_FRAMES, start_frames=starts, rng=int(rng.integers(1 << 30)), **{"n_objects": n, **extra})))
     return out
 
 
@@ -120,9 +134,11 @@ def _run(detector, frames) -> tuple[np.ndarray, np.ndarray]:
 def synthetic() -> tuple[str, dict]:
     videos = suite()
     totals: dict = {}
+    halves: dict = {}  # (half, detector) at its default knob
     never_declared = 0
     with threads(1), _cached_motion() as clear:
-        for _, config in videos:
+        for index, (_, config) in enumerate(videos):
+            half = "plane scenes" if index < len(CAMERAS) * len(KINDS) else "realistic scenes"
             video = render(config)
             frames = [video.frames[t] for t in range(N_FRAMES)]
             truth = video.truth
@@ -136,11 +152,21 @@ def synthetic() -> tuple[str, dict]:
                     entry["detected"] += m.detected[moving].tolist()
                     entry["correct"] += m.correct
                     entry["false"] += m.false_alarms
+                    if knob == _default(name):
+                        part = halves.setdefault((half, name), {"delays": [], "detected": [], "correct": 0, "false": 0})
+                        part["delays"] += m.delays[moving].tolist()
+                        part["detected"] += m.detected[moving].tolist()
+                        part["correct"] += m.correct
+                        part["false"] += m.false_alarms
                     if name.startswith("minimum") and knob == DetectorConfig.threshold:
                         never_declared += _never_moving_declared(fs, boxes, truth)
             clear()
-    points = {key: (v["false"] / max(v["correct"] + v["false"], 1), float(np.mean(v["detected"])), float(np.mean(v["delays"]))) for key, v in totals.items()}
-    return never_declared, points
+
+    def summary(v):
+        return (v["false"] / max(v["correct"] + v["false"], 1), float(np.mean(v["detected"])), float(np.mean(v["delays"])))
+
+    points = {key: summary(v) for key, v in totals.items()}
+    return never_declared, points, {key: summary(v) for key, v in halves.items()}
 
 
 def _never_moving_declared(fs, boxes, truth) -> int:
@@ -206,7 +232,7 @@ def _plot(points) -> None:
         axes.plot(xs, ys, "o-", label=name)
     axes.set_xlabel("FAR = #FA / (#correct + #FA)")
     axes.set_ylabel("mean delay (frames; a miss costs its remaining frames)")
-    axes.set_title("synthetic suite, 24 videos: delay against false-alarm rate")
+    axes.set_title("synthetic suite, 48 videos: delay against false-alarm rate")
     axes.legend(fontsize=8)
     axes.grid(alpha=0.3)
     figure.tight_layout()
@@ -344,7 +370,7 @@ def real() -> str:
 
 
 def run() -> str:
-    never, points = synthetic()
+    never, points, halves = synthetic()
     _plot(points)
     rows = [[name, f"{label} = {knob:g}", f"{points[(name, knob)][0]:.2f}", f"{points[(name, knob)][1]:.2f}", f"{points[(name, knob)][2]:.1f}"] for name, label, knobs, _ in _detectors() for knob in knobs]
     curve = markdown_table(["detector", "knob", "FAR", "detection rate", "mean delay (frames)"], rows)
@@ -356,11 +382,15 @@ def run() -> str:
             cells.append("-" if best is None else f"{best[1][2]:.1f} (rate {best[1][1]:.2f}, {label} = {best[0]:g})")
         best_rows.append(cells)
     best = markdown_table(["detector", "best mean delay at FAR <= 0.1", "at FAR <= 0.3"], best_rows)
+    half_rows = [[half, name, f"{v[0]:.2f}", f"{v[1]:.2f}", f"{v[2]:.1f}"] for (half, name), v in sorted(halves.items())]
+    by_half = markdown_table(["videos", "detector (default knob)", "FAR", "detection rate", "mean delay (frames)"], half_rows)
     rates, stages = speed()
     return (
-        f"One thread. 24 videos x 90 frames, 640x480; cameras {', '.join(CAMERAS)} x kinds {', '.join(KINDS)}.\n\n"
-        f"### Delay against FAR\n\n{curve}\n\n![delay against FAR]({PLOT.name})\n\n### Best delay at a FAR bound\n\n{best}\n\n"
-        f"Never-moving objects declared by ours at the default b = {DetectorConfig.threshold:g}: {never} (of 24).\n\n"
+        f"One thread. 48 videos x 90 frames, 640x480: 24 plane scenes (cameras {', '.join(CAMERAS)} x kinds {', '.join(KINDS)}) "
+        f"and 24 realistic ones (cameras {', '.join(REALISTIC_CAMERAS)} x {', '.join(REALISTIC_KINDS)}).\n\n"
+        f"### Delay against FAR (all 48)\n\n{curve}\n\n![delay against FAR]({PLOT.name})\n\n### Best delay at a FAR bound (all 48)\n\n{best}\n\n"
+        f"### Plane and realistic scenes apart (default knobs)\n\n{by_half}\n\n"
+        f"Never-moving objects declared by ours at the default b = {DetectorConfig.threshold:g}: {never} (of 48).\n\n"
         f"### Speed (pan, fast and large objects; flow computed; {SPEED_REPEATS} passes)\n\n{markdown_table(['detector', 'frames/s (median)', 'min', 'max'], rates)}\n\n"
         f"Ours per stage (ms/frame, median; evidence includes following, regions and declarations):\n\n{markdown_table(['stage', 'ms/frame'], stages)}\n\n"
         f"### Real sequences\n\n{real()}"

@@ -135,6 +135,24 @@ def test_change_datasets_are_read(data_root):
     cdnet = read_cdnet(data_root / "change" / "cdnet2014" / "highway")
     assert len(cdnet.frames) == 1700 and cdnet.evaluated == (469, 1699)
     assert cdnet.frames[0].shape == (240, 320, 3)
+    train = read_davis(data_root / "change" / "davis2016-train" / "bear")  # the train layout: video.mp4
+    assert len(train.frames) == len(train.labels) == 82
+    last, first = train.frames[81], train.frames[0]  # going back reopens the video
+    assert last.shape == first.shape == train.labels[77].shape + (3,) and train.labels[77].ndim == 2
+    np.testing.assert_array_equal(first, train.frames[0])
+
+
+@pytest.mark.real_data
+def test_every_dev_set_video_runs_through_the_detector_on_its_largest_object(data_root):
+    """Regression (DAVIS-train bear): a region of more than 32767 pixels crashed the detector
+    in cv2.remap. Bear's first 12 frames hold such a region."""
+    from kinetrack.datasets import read_davis
+
+    train = read_davis(data_root / "change" / "davis2016-train" / "bear")
+    assert (train.labels[10] > 0).sum() > 32767
+    detector = MinimumDelayDetector()
+    declared = [d for t in range(12) for d in detector.update(train.frames[t]).declarations]
+    assert any(d.mask.sum() > 32767 for d in declared)
 
 
 def test_a_box_reaching_the_border_band_goes_on_to_the_edge():
