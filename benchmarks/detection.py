@@ -321,7 +321,7 @@ def davis_dev(videos: list[str] | None = None) -> tuple[str, str]:
         n = len(e["delays"])
         far = e["fa"] / max(e["declared"] + e["fa"], 1)
         rows.append([detector_name, f"{e['declared']}/{n}", f"{np.mean(e['delays']):.1f}", e["fa"], f"{far:.2f}", f"{e['others'] / n:.1f}", f"{np.median(e['fps']):.1f}"])
-    total = markdown_table(["detector (default knob)", "declared", "mean delay (frames)", "false alarms", "FAR", "others per video", "frames/s (median)"], rows)
+    total = markdown_table(["detector (default knob)", "declared", "mean delay (frames)", "false alarms", "FAR", "others per video", "frames/s (median; the others reuse ours' flow)"], rows)
     videos_table = markdown_table(["video (ours)", "frames", "declared", "delay", "false alarms", "others", "frames/s"], per_video)
     return total, videos_table
 
@@ -345,7 +345,7 @@ def cdnet_highway() -> str:
                 kinds = ["correct" if r else "false alarm" for r in m.right]
                 _sheet("cdnet-highway", frames, fs, boxes, dmasks, kinds)
         clear()
-    return markdown_table(["detector (default knob)", "declarations", "precision", "objects recalled", "recall", "mean delay of recalled (frames)", "frames/s"], rows)
+    return markdown_table(["detector (default knob)", "declarations", "precision", "objects recalled", "recall", "mean delay of recalled (frames)", "frames/s (the others reuse ours' flow)"], rows)
 
 
 def real() -> str:

@@ -6,8 +6,8 @@ truth: camera homographies, dense flow, masks, boxes, identities, visibility and
 which each object starts to move; :func:`save` writes them in standard formats.
 """
 
-from kinetrack.synth._config import APPEARANCES, CAMERA_MOTIONS, SceneConfig
+from kinetrack.synth._config import APPEARANCES, CAMERA_MOTIONS, DYNAMIC_TEXTURES, SceneConfig
 from kinetrack.synth._render import SyntheticVideo, render
 from kinetrack.synth._save import save
 
-__all__ = ["APPEARANCES", "CAMERA_MOTIONS", "SceneConfig", "SyntheticVideo", "render", "save"]
+__all__ = ["APPEARANCES", "CAMERA_MOTIONS", "DYNAMIC_TEXTURES", "SceneConfig", "SyntheticVideo", "render", "save"]

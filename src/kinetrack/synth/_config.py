@@ -111,10 +111,10 @@ class SceneConfig:
     --------
     >>> SceneConfig(camera="pan", n_objects=2, rng=3).size
     (640, 480)
-    >>> SceneConfig(camera="dolly")
+    >>> SceneConfig(camera="crane")
     Traceback (most recent call last):
     ...
-    ValueError: camera must be one of ('static', 'pan', 'shake', 'zoom', 'orbit'); got 'dolly'
+    ValueError: camera must be one of ('static', 'pan', 'shake', 'zoom', 'orbit', 'track'); got 'crane'
     """
 
     size: tuple[int, int] = (640, 480)
