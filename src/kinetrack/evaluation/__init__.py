@@ -4,7 +4,13 @@ identity measures). Formats and metrics only; no algorithm lives here."""
 from kinetrack.evaluation._boxes import box_iou, iou_matrix
 from kinetrack.evaluation._detection import DetectionMetrics, detection_metrics
 from kinetrack.evaluation._mot import MotMetrics, mot_metrics
-from kinetrack.evaluation._real import AnnotatedObjectMetrics, MotionLabelMetrics, annotated_object_metrics, mask_box, motion_label_metrics
+from kinetrack.evaluation._real import (
+    AnnotatedObjectMetrics,
+    MotionLabelMetrics,
+    annotated_object_metrics,
+    mask_box,
+    motion_label_metrics,
+)
 from kinetrack.evaluation._roc import roc_auc
 from kinetrack.evaluation._sot import SotMetrics, sot_metrics
 
