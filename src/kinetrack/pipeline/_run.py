@@ -197,7 +197,7 @@ def remove_stale_temporaries(folder: Path) -> int:
 
 class _Sampler:
     """Samples of the view for the map: a grid in each sampled frame, occupied inside the
-    tracks' boxes, moved into the plane of frame 0."""
+    tracks' boxes (the caller moves them into the anchor's plane, :meth:`PlaneChain.to_plane`)."""
 
     def __init__(self, size: tuple[int, int], spacing: float) -> None:
         w, h = size
