@@ -1,5 +1,6 @@
-"""Stabilisation: every frame warped into the first one by the chained background
-homographies, and the threshold that gives a target false-alarm rate on a null scene."""
+"""Stabilisation: every frame warped into a reference plane (the first frame's, re-anchored
+where the chain degenerates) by the chained background homographies, and the threshold that
+gives a target false-alarm rate on a null scene."""
 
 from __future__ import annotations
 
@@ -163,7 +164,9 @@ class StabilizationResult:
 
 def stabilize(source: Any, out: str | os.PathLike[str], *, flow_method: str = "fast", max_frames: int | None = None, progress: Any = None) -> StabilizationResult:
     """Write ``source`` warped into its first frame (REFERENCE.md sec. 2: the background
-    homography from dense flow, chained ``H_{0->t} = H_{t-1->t} H_{0->t-1}``).
+    homography from dense flow, chained ``H_{0->t} = H_{t-1->t} H_{0->t-1}``), or into the
+    frame the chain was last re-anchored at where it degenerated (:class:`PlaneChain`; a turn,
+    a long pan).
 
     Parameters
     ----------
