@@ -176,6 +176,24 @@ def test_appearance_keeps_a_track_when_the_regions_stop():
         assert reported[0].source == ("region" if t < 4 else "appearance")
 
 
+def test_a_scene_change_ends_every_track_and_its_appearance():
+    """After a cut the objects tracked are gone: neither a region of the new scene nor the
+    colours under the old boxes may continue their tracks (the pipeline calls ``end_all`` at a
+    detector's scene change)."""
+    rng = np.random.default_rng(0)
+    ground = rng.integers(90, 110, (120, 160, 3), dtype=np.uint8)
+    frame = ground.copy()
+    frame[50:70, 30:54] = rng.integers(0, 256, (20, 24, 3), dtype=np.uint8)
+    box = np.array([[30, 50, 24, 20]], float)
+    tracks = ObjectTracks()
+    assert [t.id for t in tracks.update(frame, box)] == [1]
+    assert [t.id for t in tracks.update(frame, np.zeros((0, 4)))] == [1]  # appearance keeps it
+    tracks.end_all()
+    assert tracks.update(frame, np.zeros((0, 4))) == []  # nothing follows the old colours
+    assert tracks.update(frame, box, np.array([False])) == []  # an old object's region starts nothing
+    assert [t.id for t in tracks.update(frame, box)] == [2]  # a new declaration: a new id
+
+
 def test_a_lost_track_ends_after_max_age():
     ground = np.full((120, 160, 3), 100, np.uint8)
     ground[50:70, 30:54] = 250

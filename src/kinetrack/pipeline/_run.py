@@ -359,6 +359,7 @@ class Pipeline:
                     elif state.scene_change or (state.background is not None and chain.update(state.background.H, frame.index)):
                         if state.scene_change:  # a cut: the frames before are of another scene
                             chain.reanchor(frame.index, "scene change")
+                            tracks.end_all()
                         if segments is not None:
                             segments.reanchor(frame.index)
                     indices.append(frame.index)

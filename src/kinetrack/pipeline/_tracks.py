@@ -74,6 +74,13 @@ class ObjectTracks:
         self._predicted: dict[int, np.ndarray] = {}
         self._without_region: dict[int, int] = {}  # consecutive frames measured by appearance only
 
+    def end_all(self) -> None:
+        """End every track and its appearance model (a scene change); ids go on."""
+        self._tracker.end_all()
+        self._appearance.clear()
+        self._predicted.clear()
+        self._without_region.clear()
+
     def update(self, image: np.ndarray, regions: np.ndarray, new: np.ndarray | None = None) -> list[TrackedObject]:
         """Advance one frame.
 

@@ -180,6 +180,23 @@ class MultiObjectTracker:
     def __len__(self) -> int:
         return len(self._ids)
 
+    def end_all(self) -> None:
+        """End every live track (a scene change: what was tracked is gone); the ids of new
+        tracks go on from the last one, so no id is reused.
+
+        Examples
+        --------
+        >>> tracker = MultiObjectTracker(TrackerConfig(min_hits=0))
+        >>> [t.id for t in tracker.update(np.array([[0, 0, 10, 10.0]]))]
+        [1]
+        >>> tracker.end_all()
+        >>> [t.id for t in tracker.update(np.array([[0, 0, 10, 10.0]]))]
+        [2]
+        """
+        alive = np.zeros(len(self._ids), bool)
+        for name in ("_x", "_P", "_ids", "_age", "_hits", "_streak", "_since"):
+            setattr(self, name, getattr(self, name)[alive])
+
     def _check(self, boxes: np.ndarray, scores: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         boxes = np.asarray(boxes, dtype=np.float64)
         if boxes.ndim != 2 or boxes.shape[1] != 4:
