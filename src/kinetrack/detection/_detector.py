@@ -107,13 +107,16 @@ class DetectorConfig:
         adapt to a cut (the flow's residual spread and σ_n both grow), so the residuals
         alone do not show one. The SETTLE_FRAMES frames after a scene change keep no evidence
         either: what caused it may still be under way (a fade, a cover sliding off the lens
-        leaves a trail of uncovered scene that the previous frame did not show). Measured jumps: a synthetic cut 25.6, the return from a fade
-        16.6; the 7 DAVIS-train videos probed (water, a bumpy motocross ride, a drift) at
-        most 4.4.
+        leaves a trail of uncovered scene that the previous frame did not show: 4 ghost
+        declarations without it). Measured jumps: a synthetic cut 25.6, the return from a
+        fade 16.6; the 5 DAVIS-train videos probed (bear, breakdance-flare, drift-turn,
+        mallard-water, motocross-bumps) at most 4.4.
     scene_change_fraction : float
         Also a scene change when the background model fails to explain (per-pixel
         log-likelihood ratio above 0) more than this fraction of the view. A background
-        pixel exceeds 0 with probability about 0.1 (noise); DAVIS-train videos 0.09-0.19.
+        pixel exceeds 0 with probability about 0.1 (noise); on 4 DAVIS-train videos probed
+        (bear, dog-agility, drift-turn, mallard-water) the fraction was 0.09-0.13 in the
+        median frame and 0.19 at most.
     colour_refinement : bool
         Refine a declared object's mask with colour (:func:`_refine_with_colour`, GrabCut),
         where the object's colours tell it from its surroundings. The residual of a
@@ -439,8 +442,8 @@ def _exposure(gray: np.ndarray, warped: np.ndarray) -> float:
     standard deviations, so that moving objects do not pull it. A ratio of sums, not a
     regression: misregistration and noise in the warped image would bias a regression's slope
     towards 0 (with a least-squares slope and offset, a still 160x120 hand-held synthetic scene
-    gave a false alarm that the ratio does not), while a shift leaves a sum unchanged. Kept within GAIN_RANGE; 1 when too
-    little of the image is usable."""
+    gave a false alarm that the ratio does not), while a shift leaves a sum unchanged. Kept
+    within GAIN_RANGE; 1 when too little of the image is usable."""
     x, y = warped.ravel().astype(np.float64), gray.ravel().astype(np.float64)
     keep = (x > SATURATED[0]) & (x < SATURATED[1]) & (y > SATURATED[0]) & (y < SATURATED[1])
     a = 1.0
