@@ -36,6 +36,19 @@ def test_synth_writes_a_scene_that_reads_back(tmp_path):
     assert (out / "video.mp4").is_file() and len(list((out / "flow").iterdir())) == 4
 
 
+def test_synth_writes_a_realistic_scene(tmp_path):
+    out = tmp_path / "scene"
+    command = ["-q", "synth", "--out", str(out), "--frames", "4", "--size", "96x64", "--objects", "2", "--camera", "track",
+               "--structures", "2", "--dynamic", "water", "--dynamic", "flicker", "--articulated", "1", "--jpeg-quality", "80", "--seed", "3"]
+    result = runner.invoke(app, command)
+    assert result.exit_code == 0, result.output
+    scene = read_synthetic(out)
+    assert scene.config["structures"] == 2 and list(scene.config["dynamic_textures"]) == ["water", "flicker"]
+    assert scene.config["articulated"] == 1 and scene.config["jpeg_quality"] == 80 and scene.config["camera"] == "track"
+    bad = runner.invoke(app, ["synth", "--out", str(tmp_path / "b"), "--dynamic", "lava"])
+    assert bad.exit_code == 1 and "dynamic_textures must be a tuple of" in bad.output
+
+
 def test_synth_reports_bad_options_in_one_line(tmp_path):
     result = runner.invoke(app, ["synth", "--out", str(tmp_path), "--camera", "dolly"])
     assert result.exit_code == 1

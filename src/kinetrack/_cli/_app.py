@@ -143,6 +143,12 @@ def synth_command(
     objects: Annotated[int, typer.Option(help="Number of objects.")] = synth.SceneConfig.n_objects,
     entering: Annotated[int, typer.Option(help="How many objects enter the view instead of starting still.")] = 0,
     noise: Annotated[float, typer.Option(help="Sensor noise sigma in grey levels.")] = synth.SceneConfig.noise,
+    structures: Annotated[int, typer.Option(help="Static walls, poles and boxes nearer than the ground (parallax under a translating camera: --camera track or shake).")] = 0,
+    dynamic: Annotated[list[str] | None, typer.Option("--dynamic", help=f"A region of dynamic texture, repeatable: {', '.join(synth.DYNAMIC_TEXTURES)}.")] = None,
+    articulated: Annotated[int, typer.Option(help="How many objects are articulated figures (a body and two swinging limbs).")] = 0,
+    group_size: Annotated[int, typer.Option(help="Objects that do not enter come in groups of this many, side by side, separating.")] = 1,
+    motion_blur: Annotated[float, typer.Option(help="Fraction of the frame interval the shutter is open (0: no blur).")] = 0.0,
+    jpeg_quality: Annotated[int | None, typer.Option(help="JPEG round trip of every frame at this quality (1-100).")] = None,
     seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
     mp4: Annotated[bool, typer.Option("--mp4/--no-mp4", help="Also write video.mp4.")] = False,
     flow: Annotated[bool, typer.Option("--flow/--no-flow", help="Write the true flow fields.")] = True,
@@ -150,7 +156,8 @@ def synth_command(
     """Render a synthetic scene and write it with its ground truth."""
     config = synth.SceneConfig(
         size=_parse_size(size), n_frames=frames, camera=camera, n_objects=objects,  # type: ignore[arg-type]
-        entering=entering, noise=noise, rng=seed,
+        entering=entering, noise=noise, structures=structures, dynamic_textures=tuple(dynamic or ()),
+        articulated=articulated, group_size=group_size, motion_blur=motion_blur, jpeg_quality=jpeg_quality, rng=seed,
     )
     video = synth.render(config)
     _write_scene(video, out, mp4=mp4, flow=flow)
