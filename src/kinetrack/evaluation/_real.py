@@ -31,6 +31,14 @@ def mask_box(mask: np.ndarray) -> np.ndarray:
     return np.array([xs.min(), ys.min(), xs.max() - xs.min() + 1, ys.max() - ys.min() + 1], np.float64)
 
 
+def _window(box: np.ndarray, shape: tuple[int, ...]) -> tuple[slice, slice]:
+    """The pixels a box ``(x, y, w, h)`` covers in an image of ``shape``, clipped to it."""
+    h, w = shape[:2]
+    x0, y0 = int(np.clip(np.floor(box[0]), 0, w)), int(np.clip(np.floor(box[1]), 0, h))
+    x1, y1 = int(np.clip(np.ceil(box[0] + box[2]), 0, w)), int(np.clip(np.ceil(box[1] + box[3]), 0, h))
+    return slice(y0, max(y1, y0)), slice(x0, max(x1, x0))
+
+
 @dataclass(frozen=True, kw_only=True)
 class AnnotatedObjectMetrics:
     """Declarations against the one annotated object of a video (the DAVIS protocol).
@@ -106,10 +114,7 @@ def annotated_object_metrics(frames: np.ndarray, boxes: np.ndarray, masks: Seque
             declared_at = t
             kinds.append(CORRECT)
             continue
-        h, w = masks[t].shape[:2]
-        x0, y0 = int(np.clip(np.floor(box[0]), 0, w)), int(np.clip(np.floor(box[1]), 0, h))
-        x1, y1 = int(np.clip(np.ceil(box[0] + box[2]), 0, w)), int(np.clip(np.ceil(box[1] + box[3]), 0, h))
-        kinds.append(FALSE_ALARM if np.any(masks[t][y0:y1, x0:x1]) else OTHER)
+        kinds.append(FALSE_ALARM if np.any(masks[t][_window(box, masks[t].shape)]) else OTHER)
     if onset < 0:
         delay = float("nan")
     elif declared_at is None:
@@ -215,13 +220,9 @@ def motion_label_metrics(
         moving = np.asarray(labels[t]) == moving_label
         if t in by_frame:
             grown = cv2.dilate(moving.astype(np.uint8), kernel).astype(bool)
-            h, w = grown.shape
             for i in by_frame[t]:
-                x, y, bw, bh = boxes[i]
-                x0, y0 = int(np.clip(np.floor(x), 0, w)), int(np.clip(np.floor(y), 0, h))
-                x1, y1 = int(np.clip(np.ceil(x + bw), 0, w)), int(np.clip(np.ceil(y + bh), 0, h))
-                area = (x1 - x0) * (y1 - y0)
-                right[i] = area > 0 and grown[y0:y1, x0:x1].sum() >= min_moving * area
+                covered = grown[_window(boxes[i], grown.shape)]
+                right[i] = covered.size > 0 and covered.sum() >= min_moving * covered.size
         current = []
         comps = _components(moving, min_area)
         if len(comps):
