@@ -370,7 +370,18 @@ def real() -> str:
 
 
 def run() -> str:
-    never, points, halves = synthetic()
+    # the real-video part runs in a second process alongside the synthetic one (each on one
+    # thread): on a 2-core machine this halves the wall time of the benchmark
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(1) as pool:
+        real_part = pool.submit(real)
+        never, points, halves = synthetic()
+        real_section = real_part.result()
+    return _report(never, points, halves, real_section)
+
+
+def _report(never, points, halves, real_section: str) -> str:
     _plot(points)
     rows = [[name, f"{label} = {knob:g}", f"{points[(name, knob)][0]:.2f}", f"{points[(name, knob)][1]:.2f}", f"{points[(name, knob)][2]:.1f}"] for name, label, knobs, _ in _detectors() for knob in knobs]
     curve = markdown_table(["detector", "knob", "FAR", "detection rate", "mean delay (frames)"], rows)
@@ -393,7 +404,7 @@ def run() -> str:
         f"Never-moving objects declared by ours at the default b = {DetectorConfig.threshold:g}: {never} (of 48).\n\n"
         f"### Speed (pan, fast and large objects; flow computed; {SPEED_REPEATS} passes)\n\n{markdown_table(['detector', 'frames/s (median)', 'min', 'max'], rates)}\n\n"
         f"Ours per stage (ms/frame, median; evidence includes following, regions and declarations):\n\n{markdown_table(['stage', 'ms/frame'], stages)}\n\n"
-        f"### Real sequences\n\n{real()}"
+        f"### Real sequences\n\n{real_section}"
     )
 
 

@@ -156,36 +156,33 @@ def test_every_dev_set_video_runs_through_the_detector_on_its_largest_object(dat
 
 
 def test_a_box_reaching_the_border_band_goes_on_to_the_edge():
-    from kinetrack.detection._detector import BORDER_MARGIN_PX, _extend_to_border
+    from kinetrack.detection._regions import BORDER_MARGIN_PX, extend_to_border
 
     size = (640, 480)
     inside = np.array([100.0, 100.0, 50.0, 40.0])
-    assert np.array_equal(_extend_to_border(inside, size), inside)
+    assert np.array_equal(extend_to_border(inside, size), inside)
     top = np.array([216.0, BORDER_MARGIN_PX + 1.0, 35.0, 13.0])  # an object entering from the top
-    assert np.allclose(_extend_to_border(top, size), [216.0, 0.0, 35.0, BORDER_MARGIN_PX + 14.0])
+    assert np.allclose(extend_to_border(top, size), [216.0, 0.0, 35.0, BORDER_MARGIN_PX + 14.0])
     near = 640 - BORDER_MARGIN_PX - 25.0 - 2.0  # its right side 2 px short of the band
     corner = np.array([near, 480 - BORDER_MARGIN_PX - 27.0, 25.0, 25.0])
-    assert np.allclose(_extend_to_border(corner, size), [corner[0], corner[1], 640 - corner[0], 480 - corner[1]])
+    assert np.allclose(extend_to_border(corner, size), [corner[0], corner[1], 640 - corner[0], 480 - corner[1]])
     gone = np.array([-60.0, -80.0, 47.0, 33.0])  # carried out of the view by its flow
-    x, y, w, h = _extend_to_border(gone, size)
+    x, y, w, h = extend_to_border(gone, size)
     assert x >= 0 and y >= 0 and w >= 1 and h >= 1 and x + w <= 640 and y + h <= 480
 
 
 def test_the_brightness_residual_propagates_the_warps_uncertainty():
     """A static textured scene that the warp misplaces by sigma_w scores about 1 per pixel
     (chi-square, 1 degree of freedom); an object displaced by 1 px scores far above the drift."""
-    from kinetrack.detection._detector import (
-        BORDER_MARGIN_PX,
-        _brightness_difference,
-        _photometric_residual,
-    )
+    from kinetrack.detection._evidence import brightness_difference, photometric_residual
+    from kinetrack.detection._regions import BORDER_MARGIN_PX
 
     rng = np.random.default_rng(0)
     texture = cv2.GaussianBlur(rng.uniform(0, 1, (240, 320)).astype(np.float32), (0, 0), 1.0)
     shifted = cv2.warpAffine(texture, np.float32([[1, 0, 0.3], [0, 1, 0]]), (320, 240), borderMode=cv2.BORDER_REFLECT)
     config = DetectorConfig()
     noise = lambda: rng.normal(0, 2 / 255, texture.shape).astype(np.float32)
-    score = lambda now, before: _photometric_residual(*_brightness_difference(now, before, np.eye(3), config), 0.3, config)
+    score = lambda now, before: photometric_residual(*brightness_difference(now, before, np.eye(3), config.min_intensity_sigma), np.float32(0.3**2), config.saturation, BORDER_MARGIN_PX)
     still = score(texture + noise(), shifted + noise())
     inner = (slice(20, -20), slice(20, -20))
     assert 0.3 < np.median(still[inner]) < 1.5
@@ -205,7 +202,7 @@ def test_a_region_is_declared_only_if_its_own_motion_explains_the_image():
     """The motion support of a patch that moved by 3 px is large; that of a static patch with
     a flow error claiming 3 px (what DIS does on fine texture at large displacements) is
     negative: the background explains its brightness better."""
-    from kinetrack.detection._detector import _brightness_difference, _motion_support
+    from kinetrack.detection._evidence import brightness_difference, motion_support
 
     rng = np.random.default_rng(1)
     texture = cv2.GaussianBlur(rng.uniform(0, 1, (240, 320)).astype(np.float32), (0, 0), 1.5)
@@ -214,61 +211,61 @@ def test_a_region_is_declared_only_if_its_own_motion_explains_the_image():
     config = DetectorConfig()
     region = np.zeros(texture.shape, bool)
     region[100:140, 153:193] = True
-    diff, _, sigma_n = _brightness_difference(moved, texture, np.eye(3), config)
-    assert _motion_support(region, np.array([3.0, 0.0]), moved, texture, diff, max(sigma_n, 2 / 255)) > 10
-    diff, _, sigma_n = _brightness_difference(texture, texture, np.eye(3), config)
-    assert _motion_support(region, np.array([3.0, 0.0]), texture, texture, diff, 2 / 255) < -10
+    diff, _, sigma_n = brightness_difference(moved, texture, np.eye(3), config.min_intensity_sigma)
+    assert motion_support(region, np.array([3.0, 0.0]), moved, texture, diff, max(sigma_n, 2 / 255)) > 10
+    diff, _, sigma_n = brightness_difference(texture, texture, np.eye(3), config.min_intensity_sigma)
+    assert motion_support(region, np.array([3.0, 0.0]), texture, texture, diff, 2 / 255) < -10
 
 
 def test_a_followed_object_does_not_spread_through_noise():
     """Strong residual at 12 % of the background's pixels (noise) must not let a followed
     object's mask grow frame after frame (on CDnet highway one took the whole road); a dense
     strong region next to it (the rest of an entering object) is still taken in."""
-    from kinetrack.detection._detector import _follow_objects, _Object
+    from kinetrack.detection._regions import FollowedObject, follow_objects
 
     rng = np.random.default_rng(0)
     flow = np.zeros((200, 200, 2), np.float32)
-    objects = [_Object(np.ones((20, 20), bool), 90, 90)]
+    objects = [FollowedObject(np.ones((20, 20), bool), 90, 90)]
     for _ in range(30):
         strong = rng.random((200, 200)) < 0.12
         strong[90:110, 90:110] = True
-        objects, _, _ = _follow_objects(objects, flow, strong, 30)
+        objects, _, _ = follow_objects(objects, flow, strong, 30)
     assert len(objects) == 1 and objects[0].mask.sum() < 2 * 400
     strong = np.zeros((200, 200), bool)
     strong[90:110, 90:130] = True  # 20 px more of it, dense
     for _ in range(10):
-        objects, _, _ = _follow_objects(objects, flow, strong, 30)
+        objects, _, _ = follow_objects(objects, flow, strong, 30)
     assert objects[0].mask.sum() >= 0.9 * 800
 
 
 def test_a_region_sliding_out_of_the_view_is_leaving():
-    from kinetrack.detection._detector import _leaving_view
+    from kinetrack.detection._regions import leaving_view
 
     region = np.zeros((100, 200), bool)
     region[40:60, 30:50] = True  # 30 px from the left edge, the band is 16 (+3) px
-    assert _leaving_view(region, np.array([-12.0, 0.0]), 16)  # wholly in the band within 3 frames
-    assert not _leaving_view(region, np.array([-5.0, 0.0]), 16)  # not yet
-    assert not _leaving_view(region, np.array([12.0, 0.0]), 16)  # moving in
+    assert leaving_view(region, np.array([-12.0, 0.0]), 16)  # wholly in the band within 3 frames
+    assert not leaving_view(region, np.array([-5.0, 0.0]), 16)  # not yet
+    assert not leaving_view(region, np.array([12.0, 0.0]), 16)  # moving in
     region[:] = False
     region[40:60, 5:25] = True  # entering from the left
-    assert not _leaving_view(region, np.array([3.0, 0.0]), 16)
+    assert not leaving_view(region, np.array([3.0, 0.0]), 16)
     region[:] = False
     region[40:60, 17:60] = True  # at the band, leaving slowly: in view for many frames yet
-    assert not _leaving_view(region, np.array([-1.5, 0.0]), 16)
-    assert _leaving_view(region.T, np.array([0.0, -20.0]), 16)  # the same at the top, fast
+    assert not leaving_view(region, np.array([-1.5, 0.0]), 16)
+    assert leaving_view(region.T, np.array([0.0, -20.0]), 16)  # the same at the top, fast
 
 
 def test_same_frame_parts_are_grouped_whatever_their_order():
     """A weak piece next to the object's far end joins the object once the pieces between
     them have (the first version grouped in one pass, strongest first, and declared it apart)."""
-    from kinetrack.detection._detector import _group_parts
+    from kinetrack.detection._regions import group_parts
 
     def piece(score, x0, x1):
         return (score, x0, 0, x1, 10, np.ones((10, x1 - x0), bool))
 
-    groups = _group_parts([piece(100, 200, 300), piece(50, 110, 150), piece(10, 160, 200)], (10, 400))
+    groups = group_parts([piece(100, 200, 300), piece(50, 110, 150), piece(10, 160, 200)], (10, 400))
     assert len(groups) == 1 and len(groups[0]) == 3
-    assert len(_group_parts([piece(100, 200, 300), piece(50, 0, 40)], (10, 400))) == 2  # far apart: two
+    assert len(group_parts([piece(100, 200, 300), piece(50, 0, 40)], (10, 400))) == 2  # far apart: two
 
 
 @pytest.mark.parametrize("camera", ["static", "pan"])
@@ -297,16 +294,16 @@ def test_fast_large_objects_are_declared_once_each():
 
 
 def test_pieces_of_one_object_declared_in_the_same_frame_are_one_declaration():
-    from kinetrack.detection._detector import _group_parts
+    from kinetrack.detection._regions import group_parts
 
     def region(x0, y0, w, h):
         return (float(w * h), x0, y0, x0 + w, y0 + h, np.ones((h, w), bool))
 
     big, piece, far = region(100, 100, 100, 80), region(205, 120, 15, 30), region(400, 300, 30, 30)
-    groups = _group_parts([big, piece, far], (480, 640))
+    groups = group_parts([big, piece, far], (480, 640))
     assert [[r[1] for r in g] for g in groups] == [[100, 205], [400]]
     # the piece is a part only of an object it lies next to
-    assert len(_group_parts([big, region(240, 120, 15, 30)], (480, 640))) == 2
+    assert len(group_parts([big, region(240, 120, 15, 30)], (480, 640))) == 2
 
 
 def _flat_square_scene(object_rgb, background_rgb, *, seed_rows=slice(55, 80)):
@@ -326,25 +323,25 @@ def _flat_square_scene(object_rgb, background_rgb, *, seed_rows=slice(55, 80)):
 def test_colour_refines_a_flat_object_from_its_edges():
     """The residual marks a flat square's edges only; GrabCut from that seed recovers the
     square, and does so whatever state OpenCV's global random generator is in."""
-    from kinetrack.detection._detector import _refine_with_colour
+    from kinetrack.detection._refine import refine_with_colour
 
     image, seed, truth = _flat_square_scene((200, 40, 40), (120, 125, 118))
-    refined = _refine_with_colour(image, seed)
+    refined = refine_with_colour(image, seed)
     assert refined is not None
     seed_iou = (seed & truth).sum() / (seed | truth).sum()
     refined_iou = (refined & truth).sum() / (refined | truth).sum()
     assert seed_iou < 0.3 and refined_iou > 0.9
     cv2.setRNGSeed(12345)
-    again = _refine_with_colour(image, seed)
+    again = refine_with_colour(image, seed)
     assert np.array_equal(again, refined)
 
 
 def test_colour_is_not_believed_where_it_does_not_separate_the_object():
     """An object of the ground's own colour (DAVIS's grey cars on a grey road): the seed stands."""
-    from kinetrack.detection._detector import _refine_with_colour
+    from kinetrack.detection._refine import refine_with_colour
 
     image, seed, _ = _flat_square_scene((120, 125, 118), (120, 125, 118))
-    assert _refine_with_colour(image, seed) is None
+    assert refine_with_colour(image, seed) is None
 
 
 def test_a_flat_coloured_object_is_declared_with_its_whole_box():
@@ -362,19 +359,19 @@ def test_a_flat_coloured_object_is_declared_with_its_whole_box():
 def test_colour_takes_an_entering_object_to_the_image_edge():
     """An object entering at the top: its residual is zeroed in the border band, so the seed
     holds only the strip below it; the refinement goes on to the edge, where its colour is."""
-    from kinetrack.detection._detector import _refine_with_colour
+    from kinetrack.detection._refine import refine_with_colour
 
     rng = np.random.default_rng(4)
     image = np.clip(120 + rng.normal(0, 6, (160, 200, 3)), 0, 255).astype(np.uint8)
     image[0:22, 70:120] = (40, 60, 210)
     seed = np.zeros((160, 200), bool)
     seed[16:27, 72:118] = True  # outside a 16 px band: the object's lower rows and what it now covers
-    refined = _refine_with_colour(image, seed, band=16)
+    refined = refine_with_colour(image, seed, band=16)
     assert refined is not None
     truth = np.zeros_like(seed)
     truth[0:22, 70:120] = True
     assert (refined & truth).sum() / (refined | truth).sum() > 0.85
-    assert _refine_with_colour(image, seed) is None  # without the band, the hull misses the object
+    assert refine_with_colour(image, seed) is None  # without the band, the hull misses the object
 
 
 def test_an_object_larger_than_opencvs_map_limit_is_declared():

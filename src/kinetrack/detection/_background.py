@@ -10,7 +10,7 @@ import numpy as np
 
 from kinetrack.geometry import find_homography
 
-__all__ = ["BackgroundMotion", "estimate_background"]
+__all__ = ["BackgroundMotion", "background_field", "estimate_background"]
 
 GRID_STEP = 8  # px between flow samples
 STRUCTURE_WINDOW = 7  # px, window of the structure tensor that rates a sample
@@ -65,3 +65,45 @@ def estimate_background(gray: np.ndarray, flow: np.ndarray, *, rng: np.random.Ge
     if not result.ok:
         return BackgroundMotion(H=np.eye(3), inlier_ratio=0.0, ok=False)
     return BackgroundMotion(H=result.H, inlier_ratio=float(result.inliers.mean()), ok=True)
+
+
+
+def background_field(vectors: np.ndarray, exclude: np.ndarray, cells: int, shrink: float = 0.0) -> np.ndarray | None:
+    """The background's motion that the homography leaves over (H x W x 2, float32, in frame
+    t-1's pixels), as a smooth field: the median of the residual ``vectors`` in each of a
+    grid of cells (``cells`` along the longer side), then the median over each 3 x 3 block of
+    cells, interpolated bilinearly. A compact mover covering less than half of a block is an
+    outlier to both medians; what spans the view (water the camera moves past, the parallax of
+    a ground plane) is background. ``exclude`` (followed objects) is left out. None when
+    ``cells`` is 0."""
+    if not cells:
+        return None
+    h, w = vectors.shape[:2]
+    step = max(w, h) / cells
+    gw, gh = max(round(w / step), 1), max(round(h / step), 1)
+    keep = ~exclude
+    grid = np.zeros((gh, gw, 2), np.float32)
+    known = np.zeros((gh, gw), bool)
+    ys = np.linspace(0, h, gh + 1).astype(int)
+    xs = np.linspace(0, w, gw + 1).astype(int)
+    for i in range(gh):
+        for j in range(gw):
+            cell = vectors[ys[i] : ys[i + 1] : 2, xs[j] : xs[j + 1] : 2]
+            ok = keep[ys[i] : ys[i + 1] : 2, xs[j] : xs[j + 1] : 2]
+            if ok.sum() >= 0.25 * ok.size:
+                grid[i, j] = np.median(cell[ok], axis=0)
+                known[i, j] = True
+    if not known.any():
+        return None
+    smooth = np.zeros_like(grid)
+    for i in range(gh):
+        for j in range(gw):
+            block = known[max(i - 1, 0) : i + 2, max(j - 1, 0) : j + 2]
+            smooth[i, j] = np.median(grid[max(i - 1, 0) : i + 2, max(j - 1, 0) : j + 2][block], axis=0)
+    # below the flow's accuracy the field is noise (the medians of a static scene's residual
+    # wander by some 0.05 px), and it would only blur a slow object's brightness residual
+    size = np.linalg.norm(smooth, axis=2, keepdims=True)
+    smooth *= np.maximum(1.0 - shrink / np.maximum(size, 1e-9), 0.0)
+    if not smooth.any():
+        return None
+    return cv2.resize(smooth, (w, h), interpolation=cv2.INTER_LINEAR)

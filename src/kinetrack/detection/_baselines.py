@@ -12,14 +12,14 @@ import cv2
 import numpy as np
 
 from kinetrack.detection._background import estimate_background
-from kinetrack.detection._detector import (
+from kinetrack.detection._detector import Declaration, DetectorState
+from kinetrack.detection._regions import (
     BORDER_MARGIN_PX,
-    Declaration,
-    DetectorState,
-    _candidate_regions,
-    _extend_to_border,
-    _follow_objects,
-    _Object,
+    FollowedObject,
+    candidate_regions,
+    extend_to_border,
+    follow_objects,
+    reported_boxes,
 )
 from kinetrack.flow import dense
 from kinetrack.image import check_image, to_gray
@@ -81,7 +81,7 @@ class _PersistenceDetector:
         self._frame = -1
         self._previous: np.ndarray | None = None
         self._count: np.ndarray | None = None
-        self._objects: list[_Object] = []
+        self._objects: list[FollowedObject] = []
         self._size: tuple[int, int] | None = None
 
     def _foreground(self, gray: np.ndarray, image: np.ndarray, H: np.ndarray) -> np.ndarray:  # pragma: no cover - interface
@@ -111,22 +111,22 @@ class _PersistenceDetector:
         self._previous = gray
         carried = cv2.warpPerspective(self._count, background.H, (w, h), flags=cv2.INTER_NEAREST)
         count = np.where(foreground, carried + 1, 0).astype(np.float32)
-        self._objects, declared, inside = _follow_objects(self._objects, flow, foreground, config.min_area)
+        self._objects, declared, inside = follow_objects(self._objects, flow, foreground, config.min_area)
         count[declared] = 0
         self._count = count
         declarations, best, candidates = [], 0.0, 0
-        for x0, y0, x1, y1, region in _candidate_regions(count >= config.persistence, declared, inside, config.min_area, count):
+        for x0, y0, x1, y1, region in candidate_regions(count >= config.persistence, declared, inside, config.min_area, count):
             candidates += 1
             persisted = float(count[y0:y1, x0:x1][region].mean())
             best = max(best, persisted)
-            obj = _Object.tight(region, x0, y0)
+            obj = FollowedObject.tight(region, x0, y0)
             obj.shift = np.zeros(2)  # the mask is already in frame t
             full = np.zeros((h, w), bool)
             obj.paste(full)
-            declarations.append(Declaration(frame=self._frame, change_frame=self._frame - config.persistence + 1, box=_extend_to_border(obj.box(1), (w, h)), mask=full, log_likelihood_ratio=persisted))
+            declarations.append(Declaration(frame=self._frame, change_frame=self._frame - config.persistence + 1, box=extend_to_border(obj.box(1), (w, h)), mask=full, log_likelihood_ratio=persisted))
             self._objects.append(obj)
             count[y0:y1, x0:x1][region] = 0
-        objects = np.array([_extend_to_border(o.box(1), (w, h)) for o in self._objects]).reshape(-1, 4)
+        objects = reported_boxes(self._objects, 1, (w, h))
         return DetectorState(frame=self._frame, background=background, candidates=candidates, max_log_likelihood_ratio=best, declarations=declarations, objects=objects)
 
     def _start(self, image: np.ndarray) -> None:

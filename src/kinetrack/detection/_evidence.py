@@ -1,0 +1,117 @@
+"""The per-pixel evidence of the minimum-delay detector (REFERENCE.md sec. 5): the residuals
+of the background-only model, flow and brightness, normalised by the variances expected before
+a change, which are estimated from the frame itself; and the motion support that tells a
+moving region from a flow error. Public in the package, for :mod:`kinetrack.detection`'s
+detectors."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from kinetrack.image import sample_bilinear
+
+__all__ = ["brightness_difference", "exposure_gain", "motion_support", "photometric_residual", "warp_variance_scale"]
+
+GAIN_RANGE = (0.2, 5.0)  # the frame-to-frame exposure gain fitted to the brightness (a fade, an exposure jump)
+SATURATED = (2 / 255, 253 / 255)  # intensities at or beyond these are clipped by the sensor
+CHI2_1_MEDIAN = 0.4549  # the median of a chi-square with 1 degree of freedom
+
+
+def exposure_gain(gray: np.ndarray, warped: np.ndarray) -> float:
+    """The exposure gain a with ``I_t ≈ a I_{t-1}(w⁻¹(x))`` (an exposure change, a fade): the
+    ratio of the sums of the two images over the pixels that are not at the sensor's limits in
+    either (clipped values say nothing of the gain), refitted once on those within 2.5 robust
+    standard deviations, so that moving objects do not pull it. A ratio of sums, not a
+    regression: misregistration and noise in the warped image would bias a regression's slope
+    towards 0 (with a least-squares slope and offset, a still 160x120 hand-held synthetic scene
+    gave a false alarm that the ratio does not), while a shift leaves a sum unchanged. Kept
+    within GAIN_RANGE; 1 when too little of the image is usable."""
+    x, y = warped.ravel().astype(np.float64), gray.ravel().astype(np.float64)
+    keep = (x > SATURATED[0]) & (x < SATURATED[1]) & (y > SATURATED[0]) & (y < SATURATED[1])
+    a = 1.0
+    for _ in range(2):
+        if keep.sum() < 16:
+            return 1.0
+        a = float(np.clip(y[keep].sum() / x[keep].sum(), *GAIN_RANGE))
+        r = y - a * x
+        keep &= np.abs(r) <= 2.5 * 1.4826 * np.median(np.abs(r[keep])) + 1e-6
+    return a
+
+
+def brightness_difference(gray: np.ndarray, previous: np.ndarray, H: np.ndarray, min_sigma: float, field: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, float]:
+    """``I_t(x) − a I_{t-1}(w⁻¹(x))`` in frame t's pixels for the background warp w and the
+    exposure gain a (:func:`exposure_gain`), the squared gradient ``|∇I_t|²`` (per px),
+    and the sensor noise scale σ_n of the difference: the robust scale of the flattest quarter
+    of the pixels, where a misregistration changes nothing. Without the exposure term an
+    exposure jump or a fade is a brightness residual over the whole frame; the prediction is
+    clipped to the sensor's range, as the image is (a ×1.5 jump saturated 11 % of a synthetic
+    frame, which was declared without the clip)."""
+    h, w = gray.shape
+    if field is None:
+        warped = cv2.warpPerspective(previous, H, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    else:  # x in frame t came from H^-1 x - field (the field is smooth: taken at x, not at its source)
+        xs, ys = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
+        source = cv2.perspectiveTransform(np.stack([xs, ys], axis=-1).reshape(-1, 1, 2), np.linalg.inv(H)).reshape(h, w, 2) - field
+        warped = cv2.remap(previous, source[..., 0], source[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    sample = (slice(None, None, 4), slice(None, None, 4))  # a 1/16 sample is plenty for two quantiles and a line
+    a = exposure_gain(gray[sample], warped[sample])
+    if a != 1.0:  # the brighter frame saturates where the other's light would exceed the sensor's range
+        warped = np.clip(warped * np.float32(a), 0.0, 1.0)
+    diff = gray - warped
+    gx = cv2.Sobel(gray, cv2.CV_32F, 1, 0, ksize=3, scale=1 / 8)
+    gy = cv2.Sobel(gray, cv2.CV_32F, 0, 1, ksize=3, scale=1 / 8)
+    g2 = gx * gx + gy * gy
+    g2s, ds = g2[sample], np.abs(diff[sample])
+    flat = g2s <= np.quantile(g2s, 0.25)
+    sigma_n = max(float(np.median(ds[flat])) / 0.6745 if flat.any() else 0.0, min_sigma)
+    return diff, g2, sigma_n
+
+
+def warp_variance_scale(diff: np.ndarray, g2: np.ndarray, sigma_n: float, sigma_w: float) -> float:
+    """The factor c >= 1 by which the frame's textured pixels ask the warp's variance σ_w² to
+    be scaled for their brightness residual to be noise: ``diff² / (σ_n² + |∇I|² c σ_w²)`` is a
+    chi-square with 1 degree of freedom for the background, so its median over the textured
+    half of the pixels (where the warp's error shows) should be CHI2_1_MEDIAN. Pixel i is at
+    that median for ``c_i = (diff_i² / q − σ_n²) / (|∇I_i|² σ_w²)``, so the median of the
+    c_i is the exact solution (the moving objects are a minority): a quantity of the frame,
+    not a constant. The flow's residual spread σ_w underestimates the misregistration where
+    the flow smooths fine texture, blur or small parallax."""
+    sample = (slice(None, None, 4), slice(None, None, 4))
+    g2s, ds = g2[sample], diff[sample]
+    textured = g2s > np.median(g2s)
+    if textured.sum() < 16:
+        return 1.0
+    c = (ds[textured] ** 2 / CHI2_1_MEDIAN - sigma_n * sigma_n) / (g2s[textured] * sigma_w * sigma_w + 1e-12)
+    return max(float(np.median(c)), 1.0)
+
+
+def photometric_residual(diff: np.ndarray, g2: np.ndarray, sigma_n: float, warp_variance: float, saturation: float, band: int) -> np.ndarray:
+    """``ρ(I_t(x) − I_{t-1}(w⁻¹(x))) / σ²(x)`` (REFERENCE.md sec. 5) from the brightness
+    difference ``diff`` and squared gradient ``g2`` of :func:`brightness_difference`, with
+    ``ρ(y) = min(y², β)`` and a variance that propagates the warp's own uncertainty:
+    ``σ²(x) = σ_n² + |∇I(x)|² σ_w²``, σ_w (px) being the noise scale of the flow residual. A
+    pixel of a textured object moving d px then scores about (d / σ_w)², even where the flow
+    smoothed the motion away (slow, small objects); a static edge that the warp misplaces by
+    σ_w scores about 1. The band along the border, where the warp is not trusted, scores 0."""
+    out = np.minimum(diff * diff / (sigma_n * sigma_n + g2 * np.float32(warp_variance)), saturation)
+    m = band
+    out[:m], out[-m:], out[:, :m], out[:, -m:] = 0, 0, 0, 0
+    return out
+
+
+def motion_support(now: np.ndarray, shift: np.ndarray, gray: np.ndarray, previous: np.ndarray, difference: np.ndarray, sigma_n: float) -> float:
+    """The log-likelihood ratio per pixel of a region's own motion against the background's,
+    from this frame's brightness (REFERENCE.md sec. 5: background-only residual minus the
+    segmented model's): the mean over the region's pixels ``now`` (frame t) of
+    ``(e_w² − e_v²) / σ_n²``, with ``e_w`` the background warp's brightness ``difference`` and
+    ``e_v = I_t(x) − I_{t-1}(x − v)`` that of the region moving by its median flow v. A flow
+    that departs from the background's without explaining the image any better is a flow error
+    (a large displacement over fine texture, which the coarse levels of DIS do not see), not
+    a moving object: on DAVIS car-shadow such errors on the asphalt reached the threshold."""
+    ys, xs = np.nonzero(now)
+    h, w = gray.shape
+    moved = sample_bilinear(previous, np.clip(xs - shift[0], 0, w - 1), np.clip(ys - shift[1], 0, h - 1))
+    e_v = gray[ys, xs] - moved
+    e_w = difference[ys, xs]
+    return float(np.mean(e_w * e_w - e_v * e_v)) / (sigma_n * sigma_n)

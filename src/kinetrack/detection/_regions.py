@@ -1,0 +1,355 @@
+"""Regions and objects of the detectors (REFERENCE.md sec. 5): candidate regions of evidence,
+the declared objects followed from frame to frame by their own motion, their parts, and the
+view's border. Public in the package: the minimum-delay detector and the baselines share it."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import cv2
+import numpy as np
+
+__all__ = [
+    "BORDER_MARGIN_PX",
+    "FollowedObject",
+    "candidate_regions",
+    "extend_to_border",
+    "follow_objects",
+    "group_parts",
+    "leaving_view",
+    "reported_boxes",
+    "same_motion",
+    "segment_by_motion",
+    "shifted",
+    "union",
+]
+
+BORDER_MARGIN_PX = 8  # full-resolution px along the border where residuals are not trusted (one DIS patch)
+FOLLOW_GROWTH_PX = 3  # a followed object's mask may grow this much per frame
+NEAR_MARGIN = 1.0  # a region this close to a followed object (fraction of its size), moving with it, is its part
+AGREE_FRACTION = 0.5  # two motions agree when they differ by less than this fraction of the larger (against the background)
+LOST_FRAMES = 25  # frames a followed object without residual is kept (carried by its flow) before it is forgotten
+ADJACENT_FRACTION = 0.5  # a region more than this much touching a declared object is its fringe
+MERGE_OVERLAP = 0.5  # followed objects sharing this much of the smaller one's mask are one object
+LEAVING_PX = 1.0  # a new region at the border moving out faster than this (px/frame) is leaving the view
+LEAVING_FRAMES = 3  # if it will be wholly in the border band within this many frames
+DENSITY_WINDOW = 5  # px: a followed object grows only where most of this window has strong residual
+PART_MARGIN = 0.25  # evidence this close to a followed object (fraction of its size) is a part of it
+
+
+class FollowedObject:
+    """A followed object: its mask in its bounding box at the working resolution, and the
+    median flow of its pixels (where it was headed)."""
+
+    __slots__ = ("lost", "mask", "shift", "x0", "y0")
+
+    def __init__(self, mask: np.ndarray, x0: int, y0: int, shift: np.ndarray | None = None, lost: int = 0) -> None:
+        self.mask, self.x0, self.y0 = mask, x0, y0
+        self.shift = np.zeros(2) if shift is None else shift
+        self.lost = lost  # frames since its own residual last marked it
+
+    @classmethod
+    def tight(cls, mask: np.ndarray, x0: int, y0: int) -> FollowedObject:
+        ys, xs = np.nonzero(mask)
+        return cls(mask[ys.min() : ys.max() + 1, xs.min() : xs.max() + 1], x0 + int(xs.min()), y0 + int(ys.min()))
+
+    @property
+    def bounds(self) -> tuple[int, int, int, int]:
+        return self.x0, self.y0, self.x0 + self.mask.shape[1], self.y0 + self.mask.shape[0]
+
+    def paste(self, canvas: np.ndarray) -> None:
+        x0, y0, x1, y1 = self.bounds
+        canvas[y0:y1, x0:x1] |= self.mask
+
+    def box(self, scale: int) -> np.ndarray:
+        """``(x, y, w, h)`` at full resolution, carried into the current frame by its flow."""
+        x0, y0, x1, y1 = self.bounds
+        return np.array([x0 + self.shift[0], y0 + self.shift[1], x1 - x0, y1 - y0], np.float64) * scale
+
+
+def extend_to_border(box: np.ndarray, size: tuple[int, int], band: int = BORDER_MARGIN_PX) -> np.ndarray:
+    """A box that reaches the band (``band`` px) along the border where residuals are not
+    trusted goes on to the image edge: the object continues into the band (an object entering
+    the view), it is not cut by it."""
+    x, y, w, h = box
+    width, height = size
+    reach = band + FOLLOW_GROWTH_PX
+    x0, y0, x1, y1 = x, y, x + w, y + h
+    x0 = 0.0 if x0 <= reach else min(x0, width - 1.0)
+    y0 = 0.0 if y0 <= reach else min(y0, height - 1.0)
+    x1 = float(width) if x1 >= width - reach else max(x1, x0 + 1.0)  # at least 1 px, in the frame
+    y1 = float(height) if y1 >= height - reach else max(y1, y0 + 1.0)
+    return np.array([x0, y0, x1 - x0, y1 - y0])
+
+
+def follow_objects(objects: list[FollowedObject], flow: np.ndarray, strong: np.ndarray, min_area: int) -> tuple[list[FollowedObject], np.ndarray, np.ndarray]:
+    """Follow every declared object into this frame and merge those that became one; returns
+    the objects, the union of their masks, and where their boxes are (:func:`inside_objects`)."""
+    dense = cv2.boxFilter(strong.astype(np.float32), -1, (DENSITY_WINDOW, DENSITY_WINDOW)) > 0.5
+    followed = merge_overlapping([o for o in (_follow(o, flow, strong, dense, min_area) for o in objects) if o is not None])
+    declared = np.zeros(strong.shape, bool)
+    for o in followed:
+        o.paste(declared)
+    return followed, declared, inside_objects(followed, strong.shape)
+
+
+def candidate_regions(mask: np.ndarray, declared: np.ndarray, inside: np.ndarray, min_area: int, evidence: np.ndarray) -> Iterator[tuple[int, int, int, int, np.ndarray]]:
+    """The connected components of ``mask`` that may be new objects, each as its box (grown by
+    FOLLOW_GROWTH_PX) ``x0, y0, x1, y1`` and its pixels in that box. Skipped: regions smaller
+    than ``min_area``, fringes of declared objects (mostly touching their masks), and parts of
+    declared objects (mostly inside their grown boxes), whose ``evidence`` is spent (set to 0)."""
+    h, w = mask.shape
+    count, labels, stats, _ = cv2.connectedComponentsWithStats((mask & ~declared).astype(np.uint8), connectivity=8)
+    g = FOLLOW_GROWTH_PX
+    for label in range(1, count):
+        if stats[label, cv2.CC_STAT_AREA] < min_area:
+            continue
+        x, y, bw, bh = (int(v) for v in stats[label, :4])
+        x0, y0, x1, y1 = max(x - g, 0), max(y - g, 0), min(x + bw + g, w), min(y + bh + g, h)
+        region = labels[y0:y1, x0:x1] == label
+        ring = cv2.dilate(region.astype(np.uint8), np.ones((2 * g + 1, 2 * g + 1), np.uint8)).astype(bool)
+        if (ring & declared[y0:y1, x0:x1]).sum() > ADJACENT_FRACTION * region.sum():
+            continue  # a fringe of a declared object's evidence
+        if inside[y0:y1, x0:x1][region].mean() > ADJACENT_FRACTION:
+            evidence[y0:y1, x0:x1][region] = 0  # a part of a declared object
+            continue
+        yield x0, y0, x1, y1, region
+
+
+def inside_objects(objects: list[FollowedObject], shape: tuple[int, int]) -> np.ndarray:
+    """Where the followed objects' boxes are, grown by FOLLOW_GROWTH_PX plus PART_MARGIN of
+    their size: evidence mostly in there belongs to a declared object (a part its mask did not
+    keep, the leading edge of an object whose flow lags behind it), not to a new one. On the
+    benchmark's suite the margin took false alarms at b = 2500 from 13 to 8 (fragments of fast,
+    large objects)."""
+    inside = np.zeros(shape, bool)
+    for o in objects:
+        x0, y0, x1, y1 = part_zone(o.bounds)
+        inside[max(y0, 0) : y1, max(x0, 0) : x1] = True
+    return inside
+
+
+def part_zone(bounds) -> tuple[int, int, int, int]:
+    """A box ``x0, y0, x1, y1`` grown by FOLLOW_GROWTH_PX plus PART_MARGIN of its size: where
+    evidence is a part of the object in it."""
+    x0, y0, x1, y1 = bounds
+    gx = FOLLOW_GROWTH_PX + int(PART_MARGIN * (x1 - x0))
+    gy = FOLLOW_GROWTH_PX + int(PART_MARGIN * (y1 - y0))
+    return x0 - gx, y0 - gy, x1 + gx, y1 + gy
+
+
+def _follow(obj: FollowedObject, flow: np.ndarray, strong: np.ndarray, dense: np.ndarray, min_area: int) -> FollowedObject | None:
+    """Move an object by the median flow of its pixels and keep the pixels whose residual is
+    still ``strong``; it may grow by FOLLOW_GROWTH_PX, over pixels where the strong residual is
+    also ``dense`` (most of a DENSITY_WINDOW around). Strong residual alone holds at some 10 %
+    of the background's pixels (noise), through which a mask grown unchecked spreads without
+    bound: on CDnet highway one took the whole road within 100 frames, and every car after it
+    counted as its part. None when too little is left."""
+    h, w = strong.shape
+    ys, xs = np.nonzero(obj.mask)
+    ys, xs = ys + obj.y0, xs + obj.x0
+    shift = np.median(flow[ys, xs], axis=0)
+    nx = np.clip(np.rint(xs + shift[0]).astype(np.int64), 0, w - 1)
+    ny = np.clip(np.rint(ys + shift[1]).astype(np.int64), 0, h - 1)
+    g = FOLLOW_GROWTH_PX
+    x0, y0 = max(int(nx.min()) - g, 0), max(int(ny.min()) - g, 0)
+    x1, y1 = min(int(nx.max()) + g + 1, w), min(int(ny.max()) + g + 1, h)
+    moved = np.zeros((y1 - y0, x1 - x0), np.uint8)
+    moved[ny - y0, nx - x0] = 1
+    near = cv2.dilate(moved, np.ones((3, 3), np.uint8)).astype(bool)  # where it was, give or take a pixel
+    reach = cv2.dilate(moved, np.ones((2 * g + 1, 2 * g + 1), np.uint8)).astype(bool)
+    moved = reach & strong[y0:y1, x0:x1] & (near | dense[y0:y1, x0:x1])
+    if moved.sum() < min_area:
+        # no residual marks it now (it stopped, or it moves like the background here): it is
+        # carried by its pixels' flow, unreported, for LOST_FRAMES, and taken up again where
+        # its residual returns, not declared again
+        if obj.lost >= LOST_FRAMES:
+            return None
+        dx, dy = (int(v) for v in np.rint(shift))
+        bx0, by0, bx1, by1 = obj.bounds
+        if bx1 + dx <= 0 or by1 + dy <= 0 or bx0 + dx >= w or by0 + dy >= h:
+            return None  # it left the view
+        cx0, cy0 = max(bx0 + dx, 0), max(by0 + dy, 0)
+        cx1, cy1 = min(bx1 + dx, w), min(by1 + dy, h)
+        mask = obj.mask[cy0 - by0 - dy : cy1 - by0 - dy, cx0 - bx0 - dx : cx1 - bx0 - dx]
+        if not mask.any():
+            return None
+        return FollowedObject(mask, cx0, cy0, shift, obj.lost + 1)
+    followed = FollowedObject.tight(moved, x0, y0)
+    followed.shift = shift
+    return followed
+
+
+def merge_overlapping(objects: list[FollowedObject]) -> list[FollowedObject]:
+    """Objects whose masks overlap by more than MERGE_OVERLAP of the smaller one have become
+    one (their followed masks grew into each other): keep their union, once."""
+    merged = True
+    while merged:
+        merged = False
+        for i in range(len(objects)):
+            a = objects[i]
+            ax0, ay0, ax1, ay1 = a.bounds
+            for j in range(i + 1, len(objects)):
+                b = objects[j]
+                bx0, by0, bx1, by1 = b.bounds
+                x0, y0, x1, y1 = max(ax0, bx0), max(ay0, by0), min(ax1, bx1), min(ay1, by1)
+                if x1 <= x0 or y1 <= y0:
+                    continue
+                inter = (a.mask[y0 - ay0 : y1 - ay0, x0 - ax0 : x1 - ax0] & b.mask[y0 - by0 : y1 - by0, x0 - bx0 : x1 - bx0]).sum()
+                if inter <= MERGE_OVERLAP * min(a.mask.sum(), b.mask.sum()):
+                    continue
+                objects[i] = union(a, b)
+                del objects[j]
+                merged = True
+                break
+            if merged:
+                break
+    return objects
+
+
+def union(a: FollowedObject, b: FollowedObject) -> FollowedObject:
+    """One object of two: the union of their masks, moving by their area-weighted motion."""
+    ax0, ay0, ax1, ay1 = a.bounds
+    bx0, by0, bx1, by1 = b.bounds
+    ux0, uy0, ux1, uy1 = min(ax0, bx0), min(ay0, by0), max(ax1, bx1), max(ay1, by1)
+    union = np.zeros((uy1 - uy0, ux1 - ux0), bool)
+    union[ay0 - uy0 : ay1 - uy0, ax0 - ux0 : ax1 - ux0] |= a.mask
+    union[by0 - uy0 : by1 - uy0, bx0 - ux0 : bx1 - ux0] |= b.mask
+    weight = a.mask.sum() / (a.mask.sum() + b.mask.sum())
+    return FollowedObject(union, ux0, uy0, weight * a.shift + (1 - weight) * b.shift, min(a.lost, b.lost))
+
+
+def segment_by_motion(now: np.ndarray, flow: np.ndarray, predicted: np.ndarray, sigma: float, min_area: int) -> tuple[np.ndarray, np.ndarray]:
+    """A declared region's mask and motion by two-motion segmentation (REFERENCE.md sec. 5: each
+    region with its own warp): its motion v is the median flow of its pixels that move against
+    the background (flow residual above 2 sigma); its mask, the pixels around it (its box grown
+    by PART_MARGIN) whose flow v explains better than the background's ``predicted`` flow and
+    that move, in the connected pieces that meet the region. The evidence of a region also
+    holds the uncovered background behind a moving object and a blur of flow errors around it:
+    on DAVIS-train the first boxes of 8 of the 10 missed objects were too large (IoU 0.2-0.48
+    with the annotation). Returns ``now`` and its median flow where too few pixels move.
+
+    Parameters
+    ----------
+    now : ndarray, shape (H, W), bool
+    flow, predicted : ndarray, shape (H, W, 2)
+    sigma : float
+        Noise scale of the flow residual (px).
+    min_area : int
+
+    Returns
+    -------
+    mask : ndarray, shape (H, W), bool
+    shift : ndarray, shape (2,)
+    """
+    h, w = now.shape
+    ys, xs = np.nonzero(now)
+    x0, y0, x1, y1 = int(xs.min()), int(ys.min()), int(xs.max()) + 1, int(ys.max()) + 1
+    gx = FOLLOW_GROWTH_PX + int(PART_MARGIN * (x1 - x0))
+    gy = FOLLOW_GROWTH_PX + int(PART_MARGIN * (y1 - y0))
+    x0, y0, x1, y1 = max(x0 - gx, 0), max(y0 - gy, 0), min(x1 + gx, w), min(y1 + gy, h)
+    f, p = flow[y0:y1, x0:x1], predicted[y0:y1, x0:x1]
+    against = np.linalg.norm(f - p, axis=2)
+    moving = against > 2 * sigma
+    seed = now[y0:y1, x0:x1] & moving
+    if seed.sum() < min_area:
+        return now, np.median(flow[now], axis=0)
+    shift = np.median(f[seed], axis=0)
+    support = moving & (np.linalg.norm(f - shift, axis=2) < against)
+    _, labels = cv2.connectedComponents(support.astype(np.uint8), connectivity=8)
+    hit = np.unique(labels[seed & support])
+    keep = np.isin(labels, hit[hit > 0])
+    if keep.sum() < min_area:
+        return now, np.median(flow[now], axis=0)
+    mask = np.zeros_like(now)
+    mask[y0:y1, x0:x1] = keep
+    return mask, np.median(f[keep], axis=0)
+
+
+def same_motion(now: np.ndarray, shift: np.ndarray, objects: list[FollowedObject], predicted: np.ndarray, sigma: float) -> int | None:
+    """The followed object that a region ``now`` moving by ``shift`` (its median flow) is a part
+    of, if any: one whose box, grown by NEAR_MARGIN of its size, holds most of the region, and
+    whose motion agrees with the region's: they differ by less than AGREE_FRACTION of the
+    larger of their motions against the background (``predicted``, the background's flow),
+    plus the flow's noise ``sigma`` (the paper's motion segmentation: regions whose warps agree
+    and touch are one object; a mover beside it with its own motion is another)."""
+    ys, xs = np.nonzero(now)
+    own = float(np.linalg.norm(shift - np.median(predicted[ys, xs], axis=0)))
+    h, w = now.shape
+    for i, o in enumerate(objects):
+        x0, y0, x1, y1 = o.bounds
+        mx, my = int(NEAR_MARGIN * (x1 - x0)) + FOLLOW_GROWTH_PX, int(NEAR_MARGIN * (y1 - y0)) + FOLLOW_GROWTH_PX
+        if ((xs >= x0 - mx) & (xs < x1 + mx) & (ys >= y0 - my) & (ys < y1 + my)).mean() <= ADJACENT_FRACTION:
+            continue
+        oy, ox = np.nonzero(o.mask)
+        oy, ox = np.clip(oy + y0, 0, h - 1), np.clip(ox + x0, 0, w - 1)
+        theirs = float(np.linalg.norm(o.shift - np.median(predicted[oy, ox], axis=0)))
+        if float(np.linalg.norm(shift - o.shift)) <= AGREE_FRACTION * max(own, theirs) + sigma:
+            return i
+    return None
+
+
+def group_parts(regions: list, shape: tuple[int, int]) -> list[list]:
+    """Regions that reach the threshold in the same frame, strongest first, grouped into
+    objects: a region mostly within PART_MARGIN of a group's box is a part of that object (a
+    large object whose residual broke into pieces), as it would be one frame later
+    (:func:`inside_objects`). A group grows from its strongest region until no other region
+    lies in its zone, so a part is found however the pieces are ordered by strength."""
+    remaining = list(regions)
+    groups: list[list] = []
+    while remaining:
+        seed = remaining.pop(0)
+        group, box = [seed], list(seed[1:5])
+        grown = True
+        while grown:
+            grown = False
+            for item in list(remaining):
+                _, x0, y0, x1, y1, region = item
+                ys, xs = np.nonzero(region)
+                zx0, zy0, zx1, zy1 = part_zone(box)
+                px, py = xs + x0, ys + y0
+                if ((px >= zx0) & (px < zx1) & (py >= zy0) & (py < zy1)).mean() > ADJACENT_FRACTION:
+                    group.append(item)
+                    remaining.remove(item)
+                    box = [min(box[0], x0), min(box[1], y0), max(box[2], x1), max(box[3], y1)]
+                    grown = True
+        groups.append(group)
+    return groups
+
+
+def leaving_view(now: np.ndarray, shift: np.ndarray, band: int) -> bool:
+    """Whether a region moving by ``shift`` (px per frame, faster than LEAVING_PX) out of the
+    view on some side will be wholly in the border band within LEAVING_FRAMES frames: it is
+    leaving, and would be gone before it could be followed. On DAVIS car-roundabout such
+    regions were parked cars, whose parallax (they are nearer than the buildings the homography
+    follows) made them stand out as they slid out at the left edge at 14-27 px/frame. An
+    object leaving slowly is still declared: it stays in view long enough to matter (with
+    "its near side in the band next frame", this missed a flat object leaving at 1.2 px/frame
+    on the synthetic suite)."""
+    ys, xs = np.nonzero(now)
+    h, w = now.shape
+    reach = band + FOLLOW_GROWTH_PX
+    vx, vy = shift
+    k = LEAVING_FRAMES
+    return bool(
+        (vx < -LEAVING_PX and xs.max() + k * vx <= reach)
+        or (vx > LEAVING_PX and xs.min() + k * vx >= w - 1 - reach)
+        or (vy < -LEAVING_PX and ys.max() + k * vy <= reach)
+        or (vy > LEAVING_PX and ys.min() + k * vy >= h - 1 - reach)
+    )
+
+
+def shifted(mask: np.ndarray, shift: np.ndarray) -> np.ndarray:
+    """``mask`` moved by ``shift`` (px, rounded to the nearest pixel)."""
+    dx, dy = (int(v) for v in np.rint(shift))
+    out = np.zeros_like(mask)
+    h, w = mask.shape
+    out[max(dy, 0) : h + min(dy, 0), max(dx, 0) : w + min(dx, 0)] = mask[max(-dy, 0) : h + min(-dy, 0), max(-dx, 0) : w + min(-dx, 0)]
+    return out
+
+
+def reported_boxes(objects: list[FollowedObject], scale: int, size: tuple[int, int]) -> np.ndarray:
+    """``(K, 4)`` boxes ``(x, y, w, h)`` at full resolution (``size``: width, height) of the
+    followed objects that their residual marks in this frame, in order; objects carried
+    without residual (``lost``) are not reported, so that no box stays on empty background."""
+    return np.array([extend_to_border(o.box(scale), size) for o in objects if not o.lost]).reshape(-1, 4)
