@@ -1,0 +1,175 @@
+"""The detector on the kinds of scene that real video holds and one plane does not: movers side
+by side, an articulated mover, an object that stops and goes on, 3-D structure in parallax, water;
+and the pieces that handle them (followed objects kept while lost, parts merged by their motion,
+the background field, motion segmentation)."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from kinetrack.detection import DetectorConfig, MinimumDelayDetector
+from kinetrack.detection._background import background_field
+from kinetrack.detection._regions import FollowedObject, same_motion, segment_by_motion
+from kinetrack.evaluation import detection_metrics, iou_matrix
+from kinetrack.synth import SceneConfig, render
+
+SIZE = (320, 240)
+PATCH = 40
+
+
+def _texture(rng: np.random.Generator, shape: tuple[int, int]) -> np.ndarray:
+    return cv2.GaussianBlur(rng.uniform(0, 1, shape).astype(np.float32), (0, 0), 1.5)
+
+
+def _patches(paths, n_frames: int, seed: int = 0) -> tuple[list[np.ndarray], np.ndarray]:
+    """A still camera over a textured ground and textured square patches, patch k at
+    ``paths[k](t)`` (its top-left corner, px) in frame t: the frames and the true boxes
+    (T, K, 4)."""
+    rng = np.random.default_rng(seed)
+    w, h = SIZE
+    ground = _texture(rng, (h, w))
+    patches = [0.5 * _texture(rng, (PATCH, PATCH)) + 0.5 * rng.uniform(0.2, 0.8) for _ in paths]
+    frames, boxes = [], []
+    for t in range(n_frames):
+        frame = ground.copy()
+        for patch, path in zip(patches, paths):
+            M = np.float32([[1, 0, path(t)[0]], [0, 1, path(t)[1]]])
+            inside = cv2.warpAffine(np.ones_like(patch), M, (w, h))
+            frame = frame * (1 - inside) + cv2.warpAffine(patch, M, (w, h)) * inside
+        frames.append(np.clip(frame + rng.normal(0, 1 / 255, frame.shape), 0, 1).astype(np.float32))
+        boxes.append([[*path(t), PATCH, PATCH] for path in paths])
+    return frames, np.array(boxes, float)
+
+
+def _declarations(frames, config: DetectorConfig | None = None):
+    detector = MinimumDelayDetector(config)
+    return [d for frame in frames for d in detector.update(frame).declarations]
+
+
+def test_movers_side_by_side_with_different_motions_are_two():
+    """Two patches 4 px apart, one going up and one going down: two declarations, each on its
+    own mover (vtest.avi's walkers side by side)."""
+    frames, boxes = _patches([lambda t: (120.0, 100 - 1.5 * max(t - 5, 0)), lambda t: (164.0, 100 + 1.5 * max(t - 5, 0))], 40)
+    declarations = _declarations(frames)
+    assert len(declarations) == 2
+    overlaps = np.array([iou_matrix(d.box[None], boxes[d.frame])[0] for d in declarations])
+    assert ((overlaps > 0).sum(axis=1) == 1).all()  # each declaration on one mover
+    assert set(overlaps.argmax(axis=1)) == {0, 1}  # and one on each
+
+
+def _stop_and_go(t: int) -> tuple[float, float]:
+    if t < 5:
+        return 60.0, 100.0
+    if t < 25:
+        return 60.0 + 2 * (t - 5), 100.0
+    if t < 40:
+        return 100.0, 100.0  # still for 15 frames
+    return 100.0 + 2 * (t - 40), 100.0
+
+
+def test_an_object_that_stops_and_goes_on_is_declared_once(monkeypatch):
+    """It is the same object where it stopped: kept (unreported) while no residual marks it,
+    and taken up again when it moves. Without the lost objects it is declared a second time."""
+    frames, boxes = _patches([_stop_and_go], 60)
+    declarations = _declarations(frames)
+    assert len(declarations) == 1
+    assert iou_matrix(declarations[0].box[None], boxes[declarations[0].frame])[0, 0] >= 0.5
+    detector = MinimumDelayDetector()
+    reported = [len(detector.update(frame).objects) for frame in frames]
+    assert reported[20] == 1 and reported[35] == 0 and reported[50] == 1  # no box while it stands still
+    import kinetrack.detection._regions as regions
+
+    monkeypatch.setattr(regions, "LOST_FRAMES", 0)
+    assert len(_declarations(frames)) == 2
+
+
+def test_an_articulated_mover_is_one_declaration():
+    """A body with two swinging limbs (the synthetic suite's articulated figure): one declaration
+    each, on the figure, over its whole walk."""
+    for seed in range(2):
+        video = render(SceneConfig(size=SIZE, n_frames=60, camera="static", n_objects=1, articulated=1, start_range=(10, 20), rng=seed))
+        detector = MinimumDelayDetector()
+        frames, boxes = [], []
+        for t in range(60):
+            for d in detector.update(video.frames[t]).declarations:
+                frames.append(t)
+                boxes.append(d.box)
+        m = detection_metrics(frames, boxes, video.truth.boxes, video.truth.onsets)
+        assert (len(frames), m.correct, m.false_alarms) == (1, 1, 0)
+
+
+def test_a_dynamic_texture_of_foliage_and_flicker_is_never_declared():
+    for camera in ("static", "shake"):
+        video = render(SceneConfig(size=SIZE, n_frames=50, camera=camera, n_objects=1, start_frames=(49,), dynamic_textures=("foliage", "flicker"), rng=1))
+        assert _declarations([video.frames[t] for t in range(49)]) == []
+
+
+@pytest.mark.xfail(strict=True, reason="issue 18: travelling ripples are coherent motion to the residual; per-pixel pre-change statistics are not built yet")
+def test_water_is_never_declared():
+    declared = 0
+    for seed in range(3):
+        video = render(SceneConfig(size=SIZE, n_frames=50, camera="static", n_objects=1, start_frames=(49,), dynamic_textures=("water",), rng=seed))
+        declared += len(_declarations([video.frames[t] for t in range(49)]))
+    assert declared == 0
+
+
+@pytest.mark.xfail(strict=True, reason="issue 18: a surface nearer than the ground is declared under a translating camera (one homography; the plane + parallax model was tried and is degenerate for a tracking camera)")
+def test_static_structure_in_parallax_is_never_declared():
+    declared = 0
+    for seed in range(2):
+        video = render(SceneConfig(size=SIZE, n_frames=50, camera="track", n_objects=1, start_frames=(49,), structures=4, rng=seed))
+        declared += len(_declarations([video.frames[t] for t in range(49)]))
+    assert declared == 0
+
+
+def test_a_part_that_moves_with_a_followed_object_is_that_object():
+    h, w = 100, 200
+    predicted = np.zeros((h, w, 2), np.float32)
+    followed = FollowedObject(np.ones((20, 20), bool), 50, 40, shift=np.array([3.0, 0.0]))
+    near = np.zeros((h, w), bool)
+    near[40:60, 72:80] = True  # just right of it
+    assert same_motion(near, np.array([2.8, 0.2]), [followed], predicted, 0.3) == 0
+    assert same_motion(near, np.array([-3.0, 0.0]), [followed], predicted, 0.3) is None  # the other way: another mover
+    far = np.zeros((h, w), bool)
+    far[40:60, 150:160] = True
+    assert same_motion(far, np.array([3.0, 0.0]), [followed], predicted, 0.3) is None  # same motion, far away
+
+
+def test_the_background_field_takes_a_smooth_flow_and_leaves_a_compact_mover():
+    """A ground plane's parallax (residual growing linearly down the view) is background; a
+    40 x 40 px mover in it is not absorbed; followed objects are left out of the fit."""
+    h, w = 240, 320
+    ys = np.mgrid[0:h, 0:w][0].astype(np.float32)
+    vectors = np.zeros((h, w, 2), np.float32)
+    vectors[..., 0] = 2.0 * ys / h  # 0 at the top, 2 px at the bottom
+    vectors[100:140, 140:180] += (0.0, 4.0)  # a mover
+    field = background_field(vectors, np.zeros((h, w), bool), 8, shrink=0.3)
+    ground = np.zeros((h, w), bool)
+    ground[20:-20, 20:-20] = True  # within half a cell of the border the field is held, not extrapolated
+    ground[90:150, 130:190] = False
+    assert np.abs(field - vectors)[ground].max() < 0.3 + 0.3  # the shrink, and a cell's step of the ramp
+    assert np.abs(field[110:130, 150:170, 1]).max() < 0.5  # the mover stays a residual
+    assert background_field(np.zeros((h, w, 2), np.float32) + 0.05, np.zeros((h, w), bool), 8, shrink=0.3) is None  # below the flow's accuracy
+    assert background_field(vectors, np.zeros((h, w), bool), 0) is None
+
+
+def test_motion_segmentation_cuts_the_uncovered_background_away():
+    """The evidence of a mover also holds the ground it uncovered, where the flow is the
+    background's: cut away; the mover's pixels that the region missed are taken in."""
+    h, w = 120, 200
+    flow = np.zeros((h, w, 2), np.float32)
+    flow[40:80, 100:140] = (3.0, 0.0)  # the mover
+    region = np.zeros((h, w), bool)
+    region[40:80, 70:130] = True  # its trail behind it and most of it
+    mask, shift = segment_by_motion(region, flow, np.zeros_like(flow), 0.3, 30)
+    assert np.allclose(shift, (3.0, 0.0))
+    expected = np.zeros((h, w), bool)
+    expected[40:80, 100:140] = True
+    assert np.array_equal(mask, expected)
+
+
+def test_the_new_options_are_checked():
+    with pytest.raises(ValueError, match="background_cells"):
+        DetectorConfig(background_cells=-1)
