@@ -28,6 +28,7 @@ BORDER_MARGIN_PX = 8  # full-resolution px along the border where residuals are 
 FOLLOW_GROWTH_PX = 3  # a followed object's mask may grow this much per frame
 NEAR_MARGIN = 1.0  # a region this close to a followed object (fraction of its size), moving with it, is its part
 AGREE_FRACTION = 0.5  # two motions agree when they differ by less than this fraction of the larger (against the background)
+REVIVE_FRACTION = 0.5  # a lost object is taken up again when residual marks this much of its mask
 LOST_FRAMES = 25  # frames a followed object without residual is kept (carried by its flow) before it is forgotten
 ADJACENT_FRACTION = 0.5  # a region more than this much touching a declared object is its fringe
 MERGE_OVERLAP = 0.5  # followed objects sharing this much of the smaller one's mask are one object
@@ -124,6 +125,8 @@ def inside_objects(objects: list[FollowedObject], shape: tuple[int, int]) -> np.
     large objects)."""
     inside = np.zeros(shape, bool)
     for o in objects:
+        if o.lost:
+            continue  # no residual marks it: a new mover over there is not its part
         x0, y0, x1, y1 = part_zone(o.bounds)
         inside[max(y0, 0) : y1, max(x0, 0) : x1] = True
     return inside
@@ -159,10 +162,11 @@ def _follow(obj: FollowedObject, flow: np.ndarray, strong: np.ndarray, dense: np
     near = cv2.dilate(moved, np.ones((3, 3), np.uint8)).astype(bool)  # where it was, give or take a pixel
     reach = cv2.dilate(moved, np.ones((2 * g + 1, 2 * g + 1), np.uint8)).astype(bool)
     moved = reach & strong[y0:y1, x0:x1] & (near | dense[y0:y1, x0:x1])
-    if moved.sum() < min_area:
+    if moved.sum() < min_area or (obj.lost and moved.sum() < REVIVE_FRACTION * obj.mask.sum()):
         # no residual marks it now (it stopped, or it moves like the background here): it is
         # carried by its pixels' flow, unreported, for LOST_FRAMES, and taken up again where
-        # its residual returns, not declared again
+        # its residual returns over most of it (not where a passer-by crosses it), not
+        # declared again
         if obj.lost >= LOST_FRAMES:
             return None
         dx, dy = (int(v) for v in np.rint(shift))
@@ -191,6 +195,8 @@ def merge_overlapping(objects: list[FollowedObject]) -> list[FollowedObject]:
             ax0, ay0, ax1, ay1 = a.bounds
             for j in range(i + 1, len(objects)):
                 b = objects[j]
+                if a.lost or b.lost:
+                    continue  # a lost object is where it stopped: what passes over it is not it
                 bx0, by0, bx1, by1 = b.bounds
                 x0, y0, x1, y1 = max(ax0, bx0), max(ay0, by0), min(ax1, bx1), min(ay1, by1)
                 if x1 <= x0 or y1 <= y0:
@@ -272,7 +278,10 @@ def same_motion(now: np.ndarray, shift: np.ndarray, objects: list[FollowedObject
     whose motion agrees with the region's: they differ by less than AGREE_FRACTION of the
     larger of their motions against the background (``predicted``, the background's flow),
     plus the flow's noise ``sigma`` (the paper's motion segmentation: regions whose warps agree
-    and touch are one object; a mover beside it with its own motion is another)."""
+    and touch are one object; a mover beside it with its own motion is another). Nearness,
+    not touching: on 8 dev-set videos (boat, motocross-bumps, bmx-bumps, dog-agility,
+    breakdance-flare, train, hike, kite-walk) "within TOUCH 8 px of its mask" left 58 false
+    alarms and 13.2 others per video, "within its size" 30 and 7.2."""
     ys, xs = np.nonzero(now)
     own = float(np.linalg.norm(shift - np.median(predicted[ys, xs], axis=0)))
     h, w = now.shape
