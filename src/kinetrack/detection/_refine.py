@@ -74,14 +74,39 @@ def refine_with_colour(colour: np.ndarray, seed: np.ndarray, band: int = 0) -> n
     ndarray, shape (H, W), bool, or None
     """
     h, w = seed.shape
+    window, hull_points = _window(seed, band)
+    rx0, ry0, rx1, ry1 = window
+    labels = _initial_labels(window, hull_points - [rx0, ry0], (h, w))
+    if labels is None:
+        return None
+    hull = labels == cv2.GC_PR_FGD
+    image = np.ascontiguousarray(colour[ry0:ry1, rx0:rx1])
+    inside = _grabcut(image, labels, hull)
+    if inside is None:
+        return None
+    lo, hi = REFINE_AREA
+    if not lo * hull.sum() <= inside.sum() <= hi * hull.sum():
+        return None
+    if _colour_overlap(image, inside) > REFINE_MAX_OVERLAP:
+        return None  # the object's colours do not tell it from its surroundings
+    out = np.zeros_like(seed)
+    out[ry0:ry1, rx0:rx1] = inside
+    return out
+
+
+def _window(seed: np.ndarray, band: int) -> tuple[tuple[int, int, int, int], np.ndarray]:
+    """The window ``x0, y0, x1, y1`` that GrabCut looks at (the seed's box grown by
+    REFINE_MARGIN of its size, at least REFINE_MIN_PX) and the points (N, 2) whose convex hull
+    is the probable object: the seed's pixels and, where the seed reaches the border band, the
+    image's edge (an object entering the view: its residual is not trusted in the band, its
+    colour is)."""
+    h, w = seed.shape
     ys, xs = np.nonzero(seed)
     x0, x1, y0, y1 = int(xs.min()), int(xs.max()) + 1, int(ys.min()), int(ys.max()) + 1
     px = max(int(REFINE_MARGIN * (x1 - x0)), REFINE_MIN_PX)
     py = max(int(REFINE_MARGIN * (y1 - y0)), REFINE_MIN_PX)
     rx0, ry0, rx1, ry1 = max(x0 - px, 0), max(y0 - py, 0), min(x1 + px, w), min(y1 + py, h)
     points = np.stack([xs, ys], axis=1)
-    # a seed that reaches the band along the border goes on to the image's edge (an object
-    # entering the view: its residual is not trusted in the band, its colour is)
     ex, ey, ew, eh = (int(v) for v in extend_to_border(np.array([x0, y0, x1 - x0, y1 - y0], float), (w, h), band))
     ex1, ey1 = ex + ew, ey + eh
     corners = []
@@ -95,15 +120,19 @@ def refine_with_colour(colour: np.ndarray, seed: np.ndarray, band: int = 0) -> n
         corners += [(ex, h - 1), (ex1 - 1, h - 1)]
     if corners:
         points = np.concatenate([points, np.array(corners)])
-    rx0, ry0 = min(rx0, ex), min(ry0, ey)
-    rx1, ry1 = max(rx1, ex1), max(ry1, ey1)
-    points = (points - [rx0, ry0]).astype(np.int32)
+    return (min(rx0, ex), min(ry0, ey), max(rx1, ex1), max(ry1, ey1)), points
+
+
+def _initial_labels(window: tuple[int, int, int, int], hull_points: np.ndarray, size: tuple[int, int]) -> np.ndarray | None:
+    """GrabCut's starting labels over the window: the points' convex hull probable object,
+    the rest probable background, the window's edges inside the image certain background (at
+    the image's edge the object may go on). None when the hull fills the window."""
+    rx0, ry0, rx1, ry1 = window
+    h, w = size
     labels = np.full((ry1 - ry0, rx1 - rx0), cv2.GC_PR_BGD, np.uint8)
-    cv2.fillConvexPoly(labels, cv2.convexHull(points), cv2.GC_PR_FGD)
-    hull = labels == cv2.GC_PR_FGD
-    if hull.all():
+    cv2.fillConvexPoly(labels, cv2.convexHull(hull_points.astype(np.int32)), cv2.GC_PR_FGD)
+    if (labels == cv2.GC_PR_FGD).all():
         return None
-    # the window's edges inside the image are background; at the image's edge the object may go on
     if ry0 > 0:
         labels[0] = cv2.GC_BGD
     if ry1 < h:
@@ -112,23 +141,21 @@ def refine_with_colour(colour: np.ndarray, seed: np.ndarray, band: int = 0) -> n
         labels[:, 0] = cv2.GC_BGD
     if rx1 < w:
         labels[:, -1] = cv2.GC_BGD
-    window = np.ascontiguousarray(colour[ry0:ry1, rx0:rx1])
-    pixels = window.reshape(-1, 3).astype(np.float64)
+    return labels
+
+
+def _grabcut(image: np.ndarray, labels: np.ndarray, hull: np.ndarray) -> np.ndarray | None:
+    """GrabCut's object from the starting ``labels`` (mixtures started deterministically,
+    :func:`_colour_mixture`): the connected piece of it that holds most of the ``hull``; None
+    when it finds no object."""
+    pixels = image.reshape(-1, 3).astype(np.float64)
     background = _colour_mixture(pixels[labels.ravel() != cv2.GC_PR_FGD])
     foreground = _colour_mixture(pixels[hull.ravel()])
-    cv2.grabCut(window, labels, None, background, foreground, REFINE_ITERATIONS, cv2.GC_EVAL)
+    cv2.grabCut(image, labels, None, background, foreground, REFINE_ITERATIONS, cv2.GC_EVAL)
     inside = (labels == cv2.GC_FGD) | (labels == cv2.GC_PR_FGD)
     count, components = cv2.connectedComponents(inside.astype(np.uint8), connectivity=8)
     if count < 2:
         return None
     overlap = np.bincount(components[hull], minlength=count)
     overlap[0] = 0
-    inside = components == int(np.argmax(overlap))
-    lo, hi = REFINE_AREA
-    if not lo * hull.sum() <= inside.sum() <= hi * hull.sum():
-        return None
-    if _colour_overlap(window, inside) > REFINE_MAX_OVERLAP:
-        return None  # the object's colours do not tell it from its surroundings
-    out = np.zeros_like(seed)
-    out[ry0:ry1, rx0:rx1] = inside
-    return out
+    return components == int(np.argmax(overlap))
