@@ -138,7 +138,10 @@ class DetectorConfig:
         with it (:func:`same_motion`) is a part of that object: the object grows, nothing is
         declared. On the dev set with the objects kept while lost (LOST_FRAMES), false alarms
         went from 178 to 60 and others from 22.6 to 4.9 per video; on the synthetic suite's
-        realistic half the false-alarm rate from 0.46 to 0.38 at the same detection rate.
+        realistic half the false-alarm rate from 0.46 to 0.38 at the same detection rate. Its
+        cost, measured after: on CDnet highway a car that follows another in its lane, within
+        its size and with its motion, is taken for a part of it (recall 23/49 -> 12/49;
+        precision 0.72 -> 0.67). The nearness rule needs a better test of "one object".
     motion_segmentation : bool
         Cut a declared region down to the pixels its own motion explains better than the
         background does (:func:`segment_by_motion`), colour refinement starting from all of it.
