@@ -74,8 +74,23 @@ def background_field(vectors: np.ndarray, exclude: np.ndarray, cells: int, shrin
     grid of cells (``cells`` along the longer side), then the median over each 3 x 3 block of
     cells, interpolated bilinearly. A compact mover covering less than half of a block is an
     outlier to both medians; what spans the view (water the camera moves past, the parallax of
-    a ground plane) is background. ``exclude`` (followed objects) is left out. None when
-    ``cells`` is 0."""
+    a ground plane) is background. ``exclude`` (followed objects) is left out. The field is
+    shrunk towards 0 by ``shrink`` px (soft threshold of each cell's vector: below the flow's
+    accuracy it is noise, which would only blur a slow object's brightness residual). None
+    when ``cells`` is 0 or nothing is left.
+
+    Parameters
+    ----------
+    vectors : ndarray, shape (H, W, 2)
+        The flow's residual after the homography.
+    exclude : ndarray, shape (H, W), bool
+    cells : int
+    shrink : float
+
+    Returns
+    -------
+    ndarray, shape (H, W, 2), float32, or None
+    """
     if not cells:
         return None
     h, w = vectors.shape[:2]

@@ -8,7 +8,12 @@ scene point keeps its own evidence and the run's start estimates its change time
 regions as connected components of positive evidence; a region's log-likelihood ratio is the
 sum of its pixels' evidence; an object is declared when it reaches the threshold b and its own
 motion explains the frame's brightness better than the background does. Declared objects are
-followed (their masks carried by the warps) so they are declared once.
+followed (their masks carried by the flow, kept a while when no residual marks them) so they
+are declared once, and a region that moves with a followed object next to it is its part.
+
+The steps live in rooms of their own: ``_evidence`` (per-pixel log-likelihood ratios),
+``_regions`` (candidate regions and followed objects, shared with the baselines), ``_refine``
+(colour) and ``_background`` (the camera's motion).
 """
 
 from __future__ import annotations

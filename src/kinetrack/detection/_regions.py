@@ -232,8 +232,8 @@ def segment_by_motion(now: np.ndarray, flow: np.ndarray, predicted: np.ndarray, 
     by PART_MARGIN) whose flow v explains better than the background's ``predicted`` flow and
     that move, in the connected pieces that meet the region. The evidence of a region also
     holds the uncovered background behind a moving object and a blur of flow errors around it:
-    on DAVIS-train the first boxes of 8 of the 10 missed objects were too large (IoU 0.2-0.48
-    with the annotation). Returns ``now`` and its median flow where too few pixels move.
+    on DAVIS-train the first boxes of motorbike, tennis, soccerball and stroller were too large
+    (IoU 0.18-0.48 with the annotation). Returns ``now`` and its median flow where too few pixels move.
 
     Parameters
     ----------
