@@ -239,7 +239,8 @@ class DetectorState:
         Boxes ``(x, y, w, h)`` (full resolution) of the declared objects the detector still
         follows in this frame by their residual, those declared now included: the
         measurements a tracker associates to its tracks. Those declared in this frame come
-        last, in the order of ``declarations``.
+        last, in the order of ``declarations``. Objects kept while no residual marks them
+        (``_regions.LOST_FRAMES``) are not listed: no box stays on empty background.
     unexplained : float
         Fraction of the view (the pixels also seen in the previous frame) whose per-pixel
         log-likelihood ratio is above 0: what the background model does not explain.
