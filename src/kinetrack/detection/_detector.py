@@ -141,9 +141,11 @@ class DetectorConfig:
     merge_parts : bool
         A region reaching the threshold next to a followed object (within its size) that moves
         with it (:func:`same_motion`) is a part of that object: the object grows, nothing is
-        declared. On the dev set with the objects kept while lost (LOST_FRAMES), false alarms
-        went from 178 to 60 and others from 22.6 to 4.9 per video; on the synthetic suite's
-        realistic half the false-alarm rate from 0.46 to 0.38 at the same detection rate. Its
+        declared. On the dev set, with the objects kept while lost (LOST_FRAMES) and the
+        background field on, false alarms went from 178 to 78 and others from 22.6 to 7.2 per
+        video; with this rule, the lost objects and the frame-calibrated photometric variance
+        together, the synthetic suite's realistic half went from a false-alarm rate of 0.46
+        to 0.38 at the same detection rate. Its
         cost, measured after: on CDnet highway a car that follows another in its lane, within
         its size and with its motion, is taken for a part of it (recall 23/49 -> 12/49;
         precision 0.72 -> 0.67). The nearness rule needs a better test of "one object".
