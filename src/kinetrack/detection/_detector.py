@@ -145,10 +145,10 @@ class DetectorConfig:
         background field on, false alarms went from 178 to 78 and others from 22.6 to 7.2 per
         video; with this rule, the lost objects and the frame-calibrated photometric variance
         together, the synthetic suite's realistic half went from a false-alarm rate of 0.46
-        to 0.38 at the same detection rate. Its
-        cost, measured after: on CDnet highway a car that follows another in its lane, within
-        its size and with its motion, is taken for a part of it (recall 23/49 -> 12/49;
-        precision 0.72 -> 0.67). The nearness rule needs a better test of "one object".
+        to 0.38 at the same detection rate. Its cost, measured after: on CDnet highway a car
+        that follows another in its lane, within its size and with its motion, is taken for a
+        part of it (recall 23/49 -> 12/49; precision 0.72 -> 0.67). The nearness rule needs a
+        better test of "one object".
     motion_segmentation : bool
         Cut a declared region down to the pixels its own motion explains better than the
         background does (:func:`segment_by_motion`), colour refinement starting from all of it.
@@ -389,7 +389,7 @@ class MinimumDelayDetector:
         xs, ys = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
         points = np.stack([xs, ys], axis=-1).reshape(-1, 1, 2)
         predicted = cv2.perspectiveTransform(points, background.H).reshape(h, w, 2) - np.stack([xs, ys], axis=-1)
-        field = background_field(flow - predicted, self._declared, config.background_cells, config.min_sigma)
+        field = background_field(flow - predicted, self._declared, config.background_cells, config.min_sigma) if config.background_cells else None
         if field is not None:
             predicted = predicted + field
         residual = np.linalg.norm(flow - predicted, axis=2)
