@@ -11,7 +11,8 @@ import pytest
 
 from kinetrack.detection import DetectorConfig, MinimumDelayDetector
 from kinetrack.detection._background import background_field
-from kinetrack.detection._regions import FollowedObject, same_motion, segment_by_motion
+from kinetrack.detection._evidence import PreChangeStatistics
+from kinetrack.detection._regions import FollowedObject, joined, same_motion, segment_by_motion
 from kinetrack.evaluation import detection_metrics, iou_matrix
 from kinetrack.synth import SceneConfig, render
 
@@ -127,14 +128,71 @@ def test_static_structure_in_parallax_is_never_declared():
 def test_a_part_that_moves_with_a_followed_object_is_that_object():
     h, w = 100, 200
     predicted = np.zeros((h, w, 2), np.float32)
+    flow = predicted.copy()
+    flow[40:60, 50:80] = (3.0, 0.0)
     followed = FollowedObject(np.ones((20, 20), bool), 50, 40, shift=np.array([3.0, 0.0]))
     near = np.zeros((h, w), bool)
     near[40:60, 72:80] = True  # just right of it
-    assert same_motion(near, np.array([2.8, 0.2]), [followed], predicted, 0.3) == 0
-    assert same_motion(near, np.array([-3.0, 0.0]), [followed], predicted, 0.3) is None  # the other way: another mover
+    assert same_motion(near, np.array([2.8, 0.2]), [followed], flow, predicted, 0.3) == 0
+    assert same_motion(near, np.array([-3.0, 0.0]), [followed], flow, predicted, 0.3) is None  # the other way: another mover
     far = np.zeros((h, w), bool)
     far[40:60, 150:160] = True
-    assert same_motion(far, np.array([3.0, 0.0]), [followed], predicted, 0.3) is None  # same motion, far away
+    assert same_motion(far, np.array([3.0, 0.0]), [followed], flow, predicted, 0.3) is None  # same motion, far away
+
+
+def test_a_mover_behind_a_gap_of_background_is_not_a_part():
+    """A car following another in its lane (CDnet highway): the same motion and near, but the
+    road between them moves like the background; where the gap moves with them (a flat part of
+    one object whose residual broke), the two are one."""
+    h, w = 100, 200
+    predicted = np.zeros((h, w, 2), np.float32)
+    flow = predicted.copy()
+    flow[40:60, 50:70] = (3.0, 0.0)  # the followed object
+    flow[40:60, 84:100] = (3.0, 0.0)  # the region, 14 px behind a gap of road
+    followed = FollowedObject(np.ones((20, 20), bool), 50, 40, shift=np.array([3.0, 0.0]))
+    region = np.zeros((h, w), bool)
+    region[40:60, 84:100] = True
+    assert joined(region, followed, np.array([3.0, 0.0]), flow, predicted, 0.3) is False
+    assert same_motion(region, np.array([3.0, 0.0]), [followed], flow, predicted, 0.3) is None
+    flow[40:60, 70:84] = (2.9, 0.1)  # the gap moves with them: one object
+    assert joined(region, followed, np.array([3.0, 0.0]), flow, predicted, 0.3) is True
+    assert same_motion(region, np.array([3.0, 0.0]), [followed], flow, predicted, 0.3) == 0
+    flow[40:60, 50:100] = (0.1, 0.0)  # motion within the flow's noise: the flow cannot tell, nearness decides
+    assert joined(region, followed, np.array([0.1, 0.0]), flow, predicted, 0.3) is True
+
+
+def test_prechange_statistics_learn_a_restless_point_and_keep_a_still_one():
+    """A point whose residual is persistently 5x the model's (water) learns it and stops
+    gaining evidence; a still point keeps the model's variance; a mover crossing a point for
+    three frames moves its mean by about a factor 2 (CLIP); a followed object's points learn
+    nothing; carrying moves the statistics with the view."""
+    rng = np.random.default_rng(0)
+    stats = PreChangeStatistics((20, 20), expected=3.0, frames=20)
+    y = rng.chisquare(3, (20, 20)).astype(np.float32)
+    restless = np.zeros((20, 20), bool)
+    restless[:, :10] = True
+    for _ in range(60):
+        y = rng.chisquare(3, (20, 20)).astype(np.float32)
+        y[restless] *= 5
+        stats.learn(y, np.zeros((20, 20), bool))
+    assert 3.5 < np.median(stats.mean[restless]) / 3.0 < 6.5
+    assert np.median(stats.mean[~restless]) < 3.6
+    y = np.full((20, 20), 15.0, np.float32)
+    assert np.median(stats.normalise(y)[restless]) < 5  # below the drift of 6: no evidence
+    assert np.median(stats.normalise(y)[~restless]) > 14
+    crossed = PreChangeStatistics((4, 4), expected=3.0, frames=20)
+    for _ in range(3):
+        crossed.learn(np.full((4, 4), 100.0, np.float32), np.zeros((4, 4), bool))
+    assert (crossed.mean < 7.0).all()  # x2.14: (1 + 2/6)(1 + 2/7)(1 + 2/8)
+    covered = PreChangeStatistics((4, 4), expected=3.0, frames=20)
+    covered.learn(np.full((4, 4), 100.0, np.float32), np.ones((4, 4), bool))
+    assert (covered.mean == 3.0).all()
+    shift = np.array([[1, 0, 5], [0, 1, 0], [0, 0, 1]], np.float64)  # the view moves 5 px right
+    seen = np.ones((20, 20), bool)
+    seen[:, :5] = False
+    stats.carry(shift, seen)
+    assert np.median(stats.mean[:, 6:14]) > 10 and np.median(stats.mean[:, 16:]) < 3.6
+    assert (stats.mean[:, :5] == 3.0).all()
 
 
 def test_the_background_field_takes_a_smooth_flow_and_leaves_a_compact_mover():

@@ -27,6 +27,7 @@ import numpy as np
 
 from kinetrack.detection._background import BackgroundMotion, background_field, estimate_background
 from kinetrack.detection._evidence import (
+    PreChangeStatistics,
     brightness_difference,
     motion_support,
     photometric_residual,
@@ -147,8 +148,12 @@ class DetectorConfig:
         together, the synthetic suite's realistic half went from a false-alarm rate of 0.46
         to 0.38 at the same detection rate. Its cost, measured after: on CDnet highway a car
         that follows another in its lane, within its size and with its motion, is taken for a
-        part of it (recall 23/49 -> 12/49; precision 0.72 -> 0.67). The nearness rule needs a
-        better test of "one object".
+        part of it (recall 23/49 -> 12/49; precision 0.72 -> 0.67). Now the two must also be
+        joined by pixels moving with them (:func:`joined`: the road between two cars moves
+        like the background): CDnet highway recall 17/49, precision 0.71; dev set 22/30
+        declared, delay 22.3, FA 73, 6.5 others per video, against 20/30, 24.1, 58, 4.9 by
+        nearness alone (2026-12-16; mallard-water's ripples beside the duck are no longer its
+        parts, 21 -> 51 others, and paragliding's pilot is declared apart from his wing).
     motion_segmentation : bool
         Cut a declared region down to the pixels its own motion explains better than the
         background does (:func:`segment_by_motion`), colour refinement starting from all of it.
@@ -156,6 +161,18 @@ class DetectorConfig:
         but cut train, kite-walk and swing (parts that move apart): 20/30 declared, delay 26.7,
         FA 52 against 20/30, 24.1, 60 without; and on the synthetic suite's plane half it took
         the false-alarm rate from 0.04 to 0.06 and the delay from 4.5 to 5.8. Off by default.
+    prechange_frames : int
+        0 (the default): every scene point's residual has the variance the frame's noise scales
+        give. n > 0: each scene point learns its own (:class:`PreChangeStatistics`, a memory of
+        n frames), so that water, foliage and flicker stop accumulating evidence. Off, as
+        measured (2026-12-16, n = 20): on the dev set 19/30 declared, delay 26.6, 78 false
+        alarms, 8.1 others per video, against 22/30, 22.3, 73, 6.5 without (mallard-water's
+        others went up, 51 -> 81: the water's evidence, lowered, broke into more regions; a
+        mover crossing a point for 3 frames doubles its learned variance); on the synthetic
+        water scenes (still and shaking camera, 3 seeds, 49 frames) 6 declarations against 5.
+        Every DAVIS object moves from the first frame, before anything is learned, and water
+        declared at frame 2 cannot be learned away: what a point's own history can tell is
+        not there yet.
     """
 
     threshold: float = 2500.0
@@ -175,6 +192,7 @@ class DetectorConfig:
     background_cells: int = 0
     merge_parts: bool = True
     motion_segmentation: bool = False
+    prechange_frames: int = 0
     colour_refinement: bool = True
 
     def __post_init__(self) -> None:
@@ -191,6 +209,8 @@ class DetectorConfig:
             raise ValueError(f"min_area must be a positive int; got {self.min_area!r}")
         if not (isinstance(self.background_cells, int) and self.background_cells >= 0):
             raise ValueError(f"background_cells must be an int >= 0 (0: the homography alone); got {self.background_cells!r}")
+        if not (isinstance(self.prechange_frames, int) and (self.prechange_frames == 0 or self.prechange_frames > PreChangeStatistics.PRIOR_FRAMES)):
+            raise ValueError(f"prechange_frames must be 0 (off) or an int > {PreChangeStatistics.PRIOR_FRAMES}; got {self.prechange_frames!r}")
         if not (isinstance(self.downscale, int) and self.downscale >= 1):
             raise ValueError(f"downscale must be a positive int; got {self.downscale!r}")
 
@@ -303,6 +323,7 @@ class MinimumDelayDetector:
         self._full_size: tuple[int, int] | None = None
         self._noise: deque[float] = deque(maxlen=NOISE_HISTORY)  # σ_n of the last frames of this scene
         self._settling = 0  # frames left after a scene change in which no evidence is kept
+        self._prechange: PreChangeStatistics | None = None
         self.timings: dict[str, float] = {"flow": 0.0, "background": 0.0, "evidence": 0.0}
         """Seconds spent so far in each step of :meth:`update`."""
 
@@ -346,6 +367,9 @@ class MinimumDelayDetector:
             self._evidence = np.zeros(gray.shape, np.float32)
             self._start = np.zeros(gray.shape, np.int32)
             self._declared = np.zeros(gray.shape, bool)
+            if self.config.prechange_frames:
+                expected = 2.0 + (1.0 if self.config.photometric else 0.0)  # chi-square means: flow 2, brightness 1
+                self._prechange = PreChangeStatistics(gray.shape, expected, self.config.prechange_frames)
             return DetectorState(frame=self._frame, background=None, candidates=0, max_log_likelihood_ratio=0.0)
         motion = self._measure_motion(gray)
         t0 = time.perf_counter()
@@ -417,10 +441,20 @@ class MinimumDelayDetector:
         normalised_t = cv2.warpPerspective(normalised.astype(np.float32), H, (w, h), flags=cv2.INTER_LINEAR, borderValue=0)
         seen = cv2.warpPerspective(np.ones((h, w), np.uint8), H, (w, h), flags=cv2.INTER_NEAREST, borderValue=0)
         seen = cv2.erode(seen, np.ones((2 * b + 1, 2 * b + 1), np.uint8)).astype(bool)
-        llr = normalised_t - config.drift
+        photometric = 0.0
         if config.photometric:
             warp_variance = m.sigma * m.sigma * warp_variance_scale(m.difference, m.gradient2, m.sigma_n, m.sigma)
-            llr += photometric_residual(m.difference, m.gradient2, m.sigma_n, warp_variance, config.saturation, b) - config.photometric_drift
+            photometric = photometric_residual(m.difference, m.gradient2, m.sigma_n, warp_variance, config.saturation, b)
+        if self._prechange is None:
+            llr = normalised_t - config.drift
+            if config.photometric:
+                llr += photometric - config.photometric_drift
+            return llr, seen
+        # each scene point's own pre-change variance: y (before the drifts) scaled by it
+        y = normalised_t + photometric
+        self._prechange.carry(H, seen)
+        llr = self._prechange.normalise(y) - (config.drift + (config.photometric_drift if config.photometric else 0.0))
+        self._prechange.learn(y, self._declared)
         return llr, seen
 
     def _accumulate(self, m: _Motion, llr: np.ndarray, seen: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -466,6 +500,8 @@ class MinimumDelayDetector:
         self._evidence = np.zeros(shape, np.float32)
         self._start = np.full(shape, self._frame, np.int32)
         self._objects, self._declared = [], np.zeros(shape, bool)
+        if self._prechange is not None:  # nothing learned of the last scene holds in this one
+            self._prechange = PreChangeStatistics(shape, self._prechange.expected, self._prechange.frames)
         return changed, True
 
     def _declare(self, frame: np.ndarray, m: _Motion, found: list, evidence: np.ndarray, start: np.ndarray, strong: np.ndarray) -> list[Declaration]:
@@ -498,7 +534,7 @@ class MinimumDelayDetector:
                 continue  # a flow error, not a moving object: its evidence is spent all the same
             if leaving_view(now, shift, BORDER_MARGIN_PX // d):
                 continue  # on its way out of the view at the band: there is nothing left to follow
-            part = same_motion(now, shift, self._objects, m.predicted, m.sigma) if config.merge_parts else None
+            part = same_motion(now, shift, self._objects, m.flow, m.predicted, m.sigma) if config.merge_parts else None
             if part is not None:  # a part of a followed object that its mask did not hold: it grows
                 self._objects[part] = union(self._objects[part], FollowedObject.tight(now, 0, 0))
                 self._objects[part].lost = 0

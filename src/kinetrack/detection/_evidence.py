@@ -11,7 +11,7 @@ import numpy as np
 
 from kinetrack.image import sample_bilinear
 
-__all__ = ["brightness_difference", "exposure_gain", "motion_support", "photometric_residual", "warp_variance_scale"]
+__all__ = ["PreChangeStatistics", "brightness_difference", "exposure_gain", "motion_support", "photometric_residual", "warp_variance_scale"]
 
 GAIN_RANGE = (0.2, 5.0)  # the frame-to-frame exposure gain fitted to the brightness (a fade, an exposure jump)
 SATURATED = (2 / 255, 253 / 255)  # intensities at or beyond these are clipped by the sensor
@@ -115,3 +115,63 @@ def motion_support(now: np.ndarray, shift: np.ndarray, gray: np.ndarray, previou
     e_v = gray[ys, xs] - moved
     e_w = difference[ys, xs]
     return float(np.mean(e_w * e_w - e_v * e_v)) / (sigma_n * sigma_n)
+
+
+class PreChangeStatistics:
+    """The pre-change density of every scene point, learned online (REFERENCE.md sec. 5: the
+    quickest-change test's density before the change): the mean ``m`` of the point's normalised
+    squared residual ``y`` (flow and brightness terms together, before the drift), carried
+    along the background's warps like the evidence, so that water, foliage and flicker get their
+    own residual variance and a static point keeps the model's.
+
+    Under the background model a point's ``y`` is a sum of chi-squares with mean ``expected``
+    (2 for the flow term, 1 for the brightness term); a point whose learned mean is larger
+    has its ``y`` divided by ``m / expected`` (:meth:`normalise`): the log-likelihood ratio
+    under a chi-square scaled by the point's own variance.
+
+    Learning is slow and robust, so that a mover crossing a point does not become its
+    background: each frame moves ``m`` towards ``min(y, CLIP * m)`` with weight ``1 / (n + 1)``,
+    ``n`` the frames learned so far (at most ``frames``), starting from ``PRIOR_FRAMES`` frames'
+    worth of the model's mean. A point stays unlearned while a followed object covers it.
+
+    Parameters
+    ----------
+    shape : tuple of int
+        ``(H, W)``, the working resolution.
+    expected : float
+        Mean of ``y`` under the background model.
+    frames : int
+        The memory: frames over which the mean is averaged once learned.
+    """
+
+    PRIOR_FRAMES = 5  # pseudo-frames of the model's mean that a point's learning starts from
+    CLIP = 3.0  # a frame's y counts at most this many times the point's mean so far
+
+    def __init__(self, shape: tuple[int, int], expected: float, frames: int) -> None:
+        if not (isinstance(frames, int) and frames > self.PRIOR_FRAMES):
+            raise ValueError(f"frames must be an int > {self.PRIOR_FRAMES}; got {frames!r}")
+        self.expected, self.frames = float(expected), frames
+        self.mean = np.full(shape, self.expected, np.float32)
+        self.count = np.full(shape, self.PRIOR_FRAMES, np.float32)
+
+    def carry(self, H: np.ndarray, seen: np.ndarray) -> None:
+        """Carry the statistics into the next frame along the background's homography ``H``
+        (frame t-1 to frame t); points new to the view (not ``seen``) start from the prior."""
+        h, w = self.mean.shape
+        self.mean = cv2.warpPerspective(self.mean, H, (w, h), flags=cv2.INTER_LINEAR, borderValue=self.expected)
+        self.count = cv2.warpPerspective(self.count, H, (w, h), flags=cv2.INTER_NEAREST, borderValue=self.PRIOR_FRAMES)
+        self.mean[~seen] = self.expected
+        self.count[~seen] = self.PRIOR_FRAMES
+
+    def normalise(self, y: np.ndarray) -> np.ndarray:
+        """``y`` divided by each point's variance relative to the model's (never below 1)."""
+        return y / np.maximum(self.mean / np.float32(self.expected), np.float32(1.0))
+
+    def learn(self, y: np.ndarray, exclude: np.ndarray) -> None:
+        """One frame's ``y`` into the statistics, except at ``exclude`` (followed objects)."""
+        weight = 1.0 / (self.count + 1.0)
+        target = np.minimum(y, np.float32(self.CLIP) * np.maximum(self.mean, np.float32(self.expected)))
+        update = self.mean + weight * (target - self.mean)
+        keep = ~exclude
+        self.mean[keep] = update[keep]
+        self.count[keep] = np.minimum(self.count[keep] + 1.0, self.frames)

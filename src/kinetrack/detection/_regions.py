@@ -16,6 +16,7 @@ __all__ = [
     "extend_to_border",
     "follow_objects",
     "group_parts",
+    "joined",
     "leaving_view",
     "reported_boxes",
     "same_motion",
@@ -28,6 +29,7 @@ BORDER_MARGIN_PX = 8  # full-resolution px along the border where residuals are 
 FOLLOW_GROWTH_PX = 3  # a followed object's mask may grow this much per frame
 NEAR_MARGIN = 1.0  # a region this close to a followed object (fraction of its size), moving with it, is its part
 AGREE_FRACTION = 0.5  # two motions agree when they differ by less than this fraction of the larger (against the background)
+JOIN_FRACTION = 0.5  # a region and an object are one when this much of the gap between them moves with them
 REVIVE_FRACTION = 0.5  # a lost object is taken up again when residual marks this much of its mask
 LOST_FRAMES = 25  # frames a followed object without residual is kept (carried by its flow) before it is forgotten
 ADJACENT_FRACTION = 0.5  # a region more than this much touching a declared object is its fringe
@@ -272,16 +274,21 @@ def segment_by_motion(now: np.ndarray, flow: np.ndarray, predicted: np.ndarray, 
     return mask, np.median(f[keep], axis=0)
 
 
-def same_motion(now: np.ndarray, shift: np.ndarray, objects: list[FollowedObject], predicted: np.ndarray, sigma: float) -> int | None:
+def same_motion(now: np.ndarray, shift: np.ndarray, objects: list[FollowedObject], flow: np.ndarray, predicted: np.ndarray, sigma: float) -> int | None:
     """The followed object that a region ``now`` moving by ``shift`` (its median flow) is a part
-    of, if any: one whose box, grown by NEAR_MARGIN of its size, holds most of the region, and
-    whose motion agrees with the region's: they differ by less than AGREE_FRACTION of the
-    larger of their motions against the background (``predicted``, the background's flow),
-    plus the flow's noise ``sigma`` (the paper's motion segmentation: regions whose warps agree
-    and touch are one object; a mover beside it with its own motion is another). Nearness,
-    not touching: on 8 dev-set videos (boat, motocross-bumps, bmx-bumps, dog-agility,
-    breakdance-flare, train, hike, kite-walk) "within TOUCH 8 px of its mask" left 58 false
-    alarms and 13.2 others per video, "within its size" 30 and 7.2."""
+    of, if any: one whose box, grown by NEAR_MARGIN of its size, holds most of the region, whose
+    motion agrees with the region's (they differ by less than AGREE_FRACTION of the larger of
+    their motions against the background, ``predicted``, plus the flow's noise ``sigma``), and
+    that the region is joined to through pixels moving with them (:func:`joined`). The paper's
+    motion segmentation: regions whose warps agree and touch are one object (a rider and his
+    bike, a swan's neck and body, whose residual broke where the texture is flat: the flat
+    pixels still move with the object); a mover beside it with its own motion is another, and
+    so is one with the same motion behind a gap of background (a car following another in its
+    lane). Nearness alone, without the join: CDnet highway recall 23/49 -> 12/49 (17/49 with
+    it); touching
+    alone ("within 8 px of its mask"): on 8 dev-set videos (boat, motocross-bumps, bmx-bumps,
+    dog-agility, breakdance-flare, train, hike, kite-walk) 58 false alarms and 13.2 others per
+    video, against 30 and 7.2 within its size."""
     ys, xs = np.nonzero(now)
     own = float(np.linalg.norm(shift - np.median(predicted[ys, xs], axis=0)))
     h, w = now.shape
@@ -293,9 +300,41 @@ def same_motion(now: np.ndarray, shift: np.ndarray, objects: list[FollowedObject
         oy, ox = np.nonzero(o.mask)
         oy, ox = np.clip(oy + y0, 0, h - 1), np.clip(ox + x0, 0, w - 1)
         theirs = float(np.linalg.norm(o.shift - np.median(predicted[oy, ox], axis=0)))
-        if float(np.linalg.norm(shift - o.shift)) <= AGREE_FRACTION * max(own, theirs) + sigma:
+        if float(np.linalg.norm(shift - o.shift)) > AGREE_FRACTION * max(own, theirs) + sigma:
+            continue
+        if joined(now, o, 0.5 * (shift + o.shift), flow, predicted, sigma):
             return i
     return None
+
+
+def joined(now: np.ndarray, obj: FollowedObject, shift: np.ndarray, flow: np.ndarray, predicted: np.ndarray, sigma: float) -> bool:
+    """Whether region ``now`` and a followed object are joined by pixels moving with them: the
+    bridge between them (the convex hull of both, less both grown by FOLLOW_GROWTH_PX) is
+    empty (they touch), or most of its pixels have a flow nearer ``shift`` (their motion) than
+    the background's ``predicted`` one (JOIN_FRACTION; one object whose residual broke where it is flat), not
+    the background's (two objects with a gap between them). Where their motion differs from the
+    background's by no more than the flow's noise ``sigma`` the flow cannot tell, and nearness
+    decides (True): dense flow underestimates slow objects, whose residual is mostly
+    photometric."""
+    h, w = now.shape
+    ys, xs = np.nonzero(now)
+    ox0, oy0, ox1, oy1 = obj.bounds
+    x0, y0 = max(min(int(xs.min()), ox0), 0), max(min(int(ys.min()), oy0), 0)
+    x1, y1 = min(max(int(xs.max()) + 1, ox1), w), min(max(int(ys.max()) + 1, oy1), h)
+    both = now[y0:y1, x0:x1].copy()
+    both[max(oy0, 0) - y0 : min(oy1, h) - y0, max(ox0, 0) - x0 : min(ox1, w) - x0] |= obj.mask[max(-oy0, 0) : min(oy1, h) - oy0, max(-ox0, 0) : min(ox1, w) - ox0]
+    points = cv2.findNonZero(both.astype(np.uint8))
+    hull = np.zeros(both.shape, np.uint8)
+    cv2.fillConvexPoly(hull, cv2.convexHull(points), 1)
+    g = FOLLOW_GROWTH_PX
+    grown = cv2.dilate(both.astype(np.uint8), np.ones((2 * g + 1, 2 * g + 1), np.uint8))
+    bridge = (hull > 0) & (grown == 0)
+    if bridge.sum() < FOLLOW_GROWTH_PX * FOLLOW_GROWTH_PX:
+        return True  # they touch
+    f, p = flow[y0:y1, x0:x1][bridge], predicted[y0:y1, x0:x1][bridge]
+    if float(np.linalg.norm(shift - np.median(p, axis=0))) <= sigma:
+        return True
+    return bool((np.linalg.norm(f - shift, axis=1) < np.linalg.norm(f - p, axis=1)).mean() > JOIN_FRACTION)
 
 
 def group_parts(regions: list, shape: tuple[int, int]) -> list[list]:
