@@ -9,8 +9,10 @@ FAR = #FA / (#correct + #FA); delay = declaration frame - onset, a miss costing 
 visible frames. Each detector's knob is swept (b for ours and the single-frame baseline,
 persistence k for frame differencing and MOG2): the delay-FAR curve, the best delay at
 FAR <= 0.1 and <= 0.3, and frames/s. The curves are drawn in ``detection_delay_far.png``.
-(b) Real video, one threshold for every video: the 30 DAVIS 2016 train videos (the dev set,
-moving cameras: water, parallax, crowds, fast pans) under the DAVIS protocol, and CDnet highway
+(b) Real video, one knob for every video: the 30 DAVIS 2016 train videos (the dev set,
+moving cameras: water, parallax, crowds, fast pans) under the DAVIS protocol, every detector's
+knob swept (``detection_delay_far_davis.png``; every "other" of ours at the default listed in
+``detection_others_davis.md``), and CDnet highway
 frames 470-1700 (fixed camera, every mover labelled), with a contact sheet of our declarations
 per video under ``results/detection/``. ``python -m benchmarks.detection real`` runs (b) alone.
 
@@ -287,43 +289,87 @@ def _sheet(name: str, frames, fs, boxes, masks, kinds) -> Path | None:
     return write_image(RESULTS_DIR / f"{name}.png", sheet)
 
 
+DAVIS_B_SWEEP = (1000.0, 2500.0, 10000.0, 40000.0)  # the dev set's sweep, shorter than the synthetic one: each knob is a pass over 2200 frames
+DAVIS_K_SWEEP = (1, 3, 8)
+DAVIS_PLOT = Path(__file__).with_name("detection_delay_far_davis.png")
+OTHERS = Path(__file__).with_name("detection_others_davis.md")
+
+
 def davis_dev(videos: list[str] | None = None) -> tuple[str, str]:
-    """The DAVIS protocol over the dev set (``evaluation.annotated_object_metrics``), every
-    detector at its default knob (one threshold for every video): per video and in total."""
+    """The DAVIS protocol over the dev set (``evaluation.annotated_object_metrics``): every
+    detector over its knob's sweep (one knob for every video; flow and background computed
+    once per video), the delay-FAR curve drawn in ``detection_delay_far_davis.png``, the
+    tables at the default knobs, and every "other" of ours listed in
+    ``detection_others_davis.md``."""
     from kinetrack.evaluation import annotated_object_metrics
 
     root = data_root() / "change" / DEV_SET
     names = videos or sorted(p.name for p in root.iterdir() if (p / "masks").is_dir())
     per_video: list = []
+    others: list = []
     totals: dict = {}
     with threads(1), _cached_motion() as clear:
         for name in names:
             sequence = read_davis(root / name)
             frames = [sequence.frames[t] for t in range(len(sequence.frames))]
             masks = [sequence.labels[t] for t in range(len(frames))]
-            for detector_name, _, _, make in _detectors():
-                fs, boxes, dmasks, fps = _declarations(make(_default(detector_name)), frames)
-                m = annotated_object_metrics(np.array(fs), np.array(boxes).reshape(-1, 4), masks)
-                entry = totals.setdefault(detector_name, {"declared": 0, "delays": [], "fa": 0, "others": 0, "fps": [], "frames": 0})
-                entry["declared"] += m.declared
-                entry["delays"].append(m.delay)
-                entry["fa"] += m.false_alarms
-                entry["others"] += m.others
-                entry["fps"].append(fps)
-                entry["frames"] += len(frames)
-                if detector_name.endswith("(ours)"):
-                    _sheet(f"davis-{name}", frames, fs, boxes, dmasks, m.kinds)
-                    per_video.append([name, len(frames), "yes" if m.declared else "no", f"{m.delay:.0f}", m.false_alarms, m.others, f"{fps:.1f}"])
+            for detector_name, label, _, make in _detectors():
+                default = _default(detector_name)
+                for knob in (default, *(k for k in (DAVIS_B_SWEEP if label == "b" else DAVIS_K_SWEEP) if k != default)):
+                    fs, boxes, dmasks, fps = _declarations(make(knob), frames)
+                    m = annotated_object_metrics(np.array(fs), np.array(boxes).reshape(-1, 4), masks)
+                    entry = totals.setdefault((detector_name, knob), {"declared": 0, "delays": [], "fa": 0, "others": 0, "fps": [], "frames": 0})
+                    entry["declared"] += m.declared
+                    entry["delays"].append(m.delay)
+                    entry["fa"] += m.false_alarms
+                    entry["others"] += m.others
+                    entry["fps"].append(fps)
+                    entry["frames"] += len(frames)
+                    if detector_name.endswith("(ours)") and knob == default:
+                        _sheet(f"davis-{name}", frames, fs, boxes, dmasks, m.kinds)
+                        per_video.append([name, len(frames), "yes" if m.declared else "no", f"{m.delay:.0f}", m.false_alarms, m.others, f"{fps:.1f}"])
+                        others += [[name, t, " ".join(f"{v:.0f}" for v in box)] for t, box, kind in zip(fs, boxes, m.kinds) if kind == "other"]
             clear()
             print(f"  {name}: {per_video[-1]}", flush=True)
+    points = {key: (e["fa"] / max(e["declared"] + e["fa"], 1), e["declared"] / len(e["delays"]), float(np.mean(e["delays"])), e["others"] / len(e["delays"])) for key, e in totals.items()}
+    _plot_davis(points)
+    OTHERS.write_text(
+        "# Every \"other\" of ours on the DAVIS dev set at the default b\n\n"
+        "Written by `python -m benchmarks detection`: declarations disjoint from the annotated object (an unannotated mover "
+        "or a false alarm; the contact sheets `results/detection/davis-<video>.png` show each). Box: x y w h, full "
+        f"resolution.\n\n{markdown_table(['video', 'frame', 'box'], others)}\n"
+    )
     rows = []
-    for detector_name, e in totals.items():
+    for (detector_name, knob), e in totals.items():
+        if knob != _default(detector_name):
+            continue
         n = len(e["delays"])
         far = e["fa"] / max(e["declared"] + e["fa"], 1)
         rows.append([detector_name, f"{e['declared']}/{n}", f"{np.mean(e['delays']):.1f}", e["fa"], f"{far:.2f}", f"{e['others'] / n:.1f}", f"{np.median(e['fps']):.1f}"])
     total = markdown_table(["detector (default knob)", "declared", "mean delay (frames)", "false alarms", "FAR", "others per video", "frames/s (median; the others reuse ours' flow)"], rows)
+    sweep_rows = [[name, f"{'b' if name.endswith(('(ours)', 'residual')) else 'k'} = {knob:g}", f"{v[1] * len(names):.0f}/{len(names)}", f"{v[2]:.1f}", f"{v[0]:.2f}", f"{v[3]:.1f}"] for (name, knob), v in sorted(points.items(), key=lambda kv: (kv[0][0], kv[0][1]))]
+    sweep = markdown_table(["detector", "knob", "declared", "mean delay (frames)", "FAR", "others per video"], sweep_rows)
     videos_table = markdown_table(["video (ours)", "frames", "declared", "delay", "false alarms", "others", "frames/s"], per_video)
-    return total, videos_table
+    return f"{total}\n\nThe knobs swept (delay against FAR: `{DAVIS_PLOT.name}`):\n\n{sweep}\n\n![dev set: delay against FAR]({DAVIS_PLOT.name})", videos_table
+
+
+def _plot_davis(points) -> None:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    figure = Figure(figsize=(7, 4.5), dpi=100)
+    FigureCanvasAgg(figure)
+    axes = figure.add_subplot(1, 1, 1)
+    for name in dict.fromkeys(n for n, _ in points):
+        knobs = sorted(k for n, k in points if n == name)
+        axes.plot([points[(name, k)][0] for k in knobs], [points[(name, k)][2] for k in knobs], "o-", label=name)
+    axes.set_xlabel("FAR = #FA / (#correct + #FA)")
+    axes.set_ylabel("mean delay (frames; a miss costs the rest of its video)")
+    axes.set_title("DAVIS 2016 train (dev set, 30 videos): delay against false-alarm rate")
+    axes.legend(fontsize=8)
+    axes.grid(alpha=0.3)
+    figure.tight_layout()
+    figure.savefig(DAVIS_PLOT, format="png")
 
 
 def cdnet_highway() -> str:
@@ -360,7 +406,8 @@ def real() -> str:
         "was not declared before; one that holds annotated pixels but is not correct (a part, a merge, a repeat) is a "
         "false alarm; one disjoint from the mask is an other (an unannotated mover or a false alarm). Delay: "
         "declaration frame - first frame with the object; a miss costs the rest of the video. FAR = FA / (correct + FA). "
-        f"Contact sheets of our declarations: `results/detection/davis-<video>.png` (not in git).\n\n{total}\n\n{per_video}\n\n"
+        f"Contact sheets of our declarations: `results/detection/davis-<video>.png` (not in git); every \"other\" of ours, "
+        f"with frame and box: `{OTHERS.name}`.\n\n{total}\n\n{per_video}\n\n"
         f"#### CDnet 2014 highway, frames {CDNET_FRAMES[0] + 1}-{CDNET_FRAMES[1] + 1} (320x240, fixed camera)\n\n"
         "A declaration is right when >= 30 % of its box is ground-truth motion (label 255 dilated 3 px); objects are the "
         "connected components of label 255 linked over frames (IoU >= 0.3) that enter during the frames; one is recalled "

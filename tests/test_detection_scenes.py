@@ -12,7 +12,14 @@ import pytest
 from kinetrack.detection import DetectorConfig, MinimumDelayDetector
 from kinetrack.detection._background import background_field
 from kinetrack.detection._evidence import PreChangeStatistics
-from kinetrack.detection._regions import FollowedObject, joined, same_motion, segment_by_motion
+from kinetrack.detection._regions import (
+    FollowedObject,
+    joined,
+    merge_overlapping,
+    same_motion,
+    segment_by_motion,
+    split_movers,
+)
 from kinetrack.evaluation import detection_metrics, iou_matrix
 from kinetrack.synth import SceneConfig, render
 
@@ -159,6 +166,41 @@ def test_a_mover_behind_a_gap_of_background_is_not_a_part():
     assert same_motion(region, np.array([3.0, 0.0]), [followed], flow, predicted, 0.3) == 0
     flow[40:60, 50:100] = (0.1, 0.0)  # motion within the flow's noise: the flow cannot tell, nearness decides
     assert joined(region, followed, np.array([0.1, 0.0]), flow, predicted, 0.3) is True
+
+
+def test_followed_objects_that_cross_stay_two():
+    """Two followed masks that overlap (one mover passing in front of another) are merged only
+    when they move alike."""
+    predicted = np.zeros((100, 100, 2), np.float32)
+    a = FollowedObject(np.ones((20, 20), bool), 40, 40, shift=np.array([3.0, 0.0]))
+    b = FollowedObject(np.ones((20, 20), bool), 45, 42, shift=np.array([-3.0, 0.0]))
+    assert len(merge_overlapping([a, b], predicted)) == 2
+    assert len(merge_overlapping([a, b])) == 1  # by overlap alone (the baselines, without flow)
+    c = FollowedObject(np.ones((20, 20), bool), 45, 42, shift=np.array([2.6, 0.3]))
+    assert len(merge_overlapping([a, c], predicted)) == 1
+
+
+def test_one_region_holding_two_walkers_is_two_movers():
+    """Two walkers whose evidence trails joined into one region: pieces with different motions,
+    or the same motion behind a gap of background, are two movers; pieces of one object (the
+    gap between them moving with them) are one; specks go with the nearest."""
+    h, w = 100, 200
+    predicted = np.zeros((h, w, 2), np.float32)
+    flow = predicted.copy()
+    now = np.zeros((h, w), bool)
+    now[30:70, 40:60] = True
+    now[30:70, 100:120] = True
+    now[50:52, 64:66] = True  # a speck beside the first
+    flow[30:70, 40:60] = (2.0, 0.0)
+    flow[30:70, 100:120] = (-2.0, 0.0)  # the other way
+    movers = split_movers(now, flow, predicted, 0.3, 30)
+    assert len(movers) == 2 and sum(m.sum() for m in movers) == now.sum()
+    assert any(m[50, 64] and m[50, 45] for m in movers)
+    flow[30:70, 100:120] = (2.0, 0.0)  # the same way, road between them
+    assert len(split_movers(now, flow, predicted, 0.3, 30)) == 2
+    flow[30:70, 40:120] = (2.0, 0.0)  # what lies between moves with them: one object
+    (one,) = split_movers(now, flow, predicted, 0.3, 30)
+    assert (one == now).all()
 
 
 def test_prechange_statistics_learn_a_restless_point_and_keep_a_still_one():

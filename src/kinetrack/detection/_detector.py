@@ -18,6 +18,7 @@ The steps live in rooms of their own: ``_evidence`` (per-pixel log-likelihood ra
 
 from __future__ import annotations
 
+import functools
 import time
 from collections import deque
 from dataclasses import dataclass, field
@@ -46,6 +47,7 @@ from kinetrack.detection._regions import (
     same_motion,
     segment_by_motion,
     shifted,
+    split_movers,
     union,
 )
 from kinetrack.flow import dense
@@ -154,6 +156,11 @@ class DetectorConfig:
         declared, delay 22.3, FA 73, 6.5 others per video, against 20/30, 24.1, 58, 4.9 by
         nearness alone (2026-12-16; mallard-water's ripples beside the duck are no longer its
         parts, 21 -> 51 others, and paragliding's pilot is declared apart from his wing).
+        With followed objects that overlap merged only when they move alike (two movers
+        crossing stay two): 21/30, 22.9, 77, 6.7; CDnet the same. Growing a followed mask
+        only over pixels that move with it was measured too and left out: 20/30, delay 25.7,
+        FA 76, 6.6 others, CDnet 18/49, and vtest.avi's boxes no smaller (its walkers move at
+        0.5-1.5 px/frame, within the flow's noise of each other).
     motion_segmentation : bool
         Cut a declared region down to the pixels its own motion explains better than the
         background does (:func:`segment_by_motion`), colour refinement starting from all of it.
@@ -161,6 +168,14 @@ class DetectorConfig:
         but cut train, kite-walk and swing (parts that move apart): 20/30 declared, delay 26.7,
         FA 52 against 20/30, 24.1, 60 without; and on the synthetic suite's plane half it took
         the false-alarm rate from 0.04 to 0.06 and the delay from 4.5 to 5.8. Off by default.
+    split_movers : bool
+        Declare apart the movers of one region that reaches the threshold
+        (:func:`split_movers`: its pieces whose motions differ, or that a gap of background
+        separates); the trails of movers passing each other join their evidence into one
+        region. Off, as measured on the dev set (2026-12-16): 20/30 declared, delay 22.6, FA
+        85, 7.8 others per video on, against 20/30, 25.7, 76, 6.6 off (stroller and
+        dog-agility declared right at their first frame, motorbike missed, more pieces of
+        water and crowds declared); CDnet highway recall 18/49 either way.
     prechange_frames : int
         0 (the default): every scene point's residual has the variance the frame's noise scales
         give. n > 0: each scene point learns its own (:class:`PreChangeStatistics`, a memory of
@@ -193,6 +208,7 @@ class DetectorConfig:
     merge_parts: bool = True
     motion_segmentation: bool = False
     prechange_frames: int = 0
+    split_movers: bool = False
     colour_refinement: bool = True
 
     def __post_init__(self) -> None:
@@ -386,7 +402,7 @@ class MinimumDelayDetector:
         # follow each declared object by its own flow; its evidence is not a new candidate (an
         # object next to it still is). Objects live in their bounding boxes, so following costs
         # their area, not the frame's.
-        self._objects, declared, inside = follow_objects(self._objects, motion.flow, strong, self.config.min_area)
+        self._objects, declared, inside = follow_objects(self._objects, motion.flow, strong, self.config.min_area, motion.predicted)
         self._declared = declared
         evidence[declared] = 0.0  # a declared object's pixels are explained: no new evidence
         self._previous = gray
@@ -511,9 +527,9 @@ class MinimumDelayDetector:
         object next to them (its part: it grows). Each declared object's mask is refined with
         colour and followed from now on; the evidence of every group is spent."""
         config = self.config
-        d = config.downscale
         h, w = m.gray.shape
-        declarations, colour = [], None
+        declarations = []
+        colour = functools.cache(lambda: self._colour(frame, (h, w)))  # at the working resolution, once per frame
         for group in group_parts(sorted((f for f in found if f[0] >= config.threshold), key=lambda f: -f[0]), (h, w)):
             # the evidence regions also hold the trail of scene points the object crossed;
             # where it is now is where the residual of this frame is high
@@ -524,40 +540,51 @@ class MinimumDelayDetector:
                 now[y0:y1, x0:x1] |= current if current.sum() >= config.min_area else region
                 trail[y0:y1, x0:x1] |= region
                 evidence[y0:y1, x0:x1][region] = 0.0  # the evidence is spent on this declaration, trail included
-            seed = now  # what the evidence marks: the seed of colour refinement
-            if config.motion_segmentation:
-                now, shift = segment_by_motion(now, m.flow, m.predicted, m.sigma, config.min_area)
-            else:
-                shift = np.median(m.flow[now], axis=0)
-            support = motion_support(now, shift, m.gray, m.previous, m.difference, m.sigma_n)
-            if support < config.min_motion_support:
-                continue  # a flow error, not a moving object: its evidence is spent all the same
-            if leaving_view(now, shift, BORDER_MARGIN_PX // d):
-                continue  # on its way out of the view at the band: there is nothing left to follow
-            part = same_motion(now, shift, self._objects, m.flow, m.predicted, m.sigma) if config.merge_parts else None
-            if part is not None:  # a part of a followed object that its mask did not hold: it grows
-                self._objects[part] = union(self._objects[part], FollowedObject.tight(now, 0, 0))
-                self._objects[part].lost = 0
-                self._objects[part].paste(self._declared)
-                continue
-            here = shifted(now, shift)
-            if config.colour_refinement and here.any():
-                # the residual of flow t-1 -> t marks where the object was in t-1: its own
-                # median flow carries the mask into frame t, where colour refines it. Colour
-                # starts from all the evidence marks (motion segmentation cuts a flat-coloured
-                # object down to its edges, where its flow is); where colour does not separate
-                # the object, the motion's segmentation stands
-                if colour is None:
-                    colour = self._colour(frame, (h, w))
-                refined = refine_with_colour(colour, shifted(seed, shift), BORDER_MARGIN_PX // d)
-                if refined is not None and shifted(refined, -shift).any():
-                    now, here = shifted(refined, -shift), refined
-            obj = FollowedObject.tight(now, 0, 0)
-            obj.shift = shift
-            full = cv2.resize(here.astype(np.uint8), self._full_size, interpolation=cv2.INTER_NEAREST).astype(bool)
-            change = int(np.median(start[trail]))
             score = float(sum(f[0] for f in group))
-            declarations.append(Declaration(frame=self._frame, change_frame=change, box=extend_to_border(obj.box(d), self._full_size), mask=full, log_likelihood_ratio=score))
-            self._objects.append(obj)
-            obj.paste(self._declared)
+            movers = split_movers(now, m.flow, m.predicted, m.sigma, config.min_area) if config.split_movers else [now]
+            for mover in movers:
+                declaration = self._declare_one(colour, m, mover, trail, start, score)
+                if declaration is not None:
+                    declarations.append(declaration)
         return declarations
+
+    def _declare_one(self, colour, m: _Motion, now: np.ndarray, trail: np.ndarray, start: np.ndarray, score: float) -> Declaration | None:
+        """Declare one mover (its mask ``now`` in the evidence's frame; ``colour()`` gives the
+        frame in colour), unless its own motion does not explain the brightness, it is leaving
+        the view, or it is a part of a followed object; refine its mask with colour and follow
+        it from now on."""
+        config = self.config
+        d = config.downscale
+        seed = now  # what the evidence marks: the seed of colour refinement
+        if config.motion_segmentation:
+            now, shift = segment_by_motion(now, m.flow, m.predicted, m.sigma, config.min_area)
+        else:
+            shift = np.median(m.flow[now], axis=0)
+        support = motion_support(now, shift, m.gray, m.previous, m.difference, m.sigma_n)
+        if support < config.min_motion_support:
+            return None  # a flow error, not a moving object: its evidence is spent all the same
+        if leaving_view(now, shift, BORDER_MARGIN_PX // d):
+            return None  # on its way out of the view at the band: there is nothing left to follow
+        part = same_motion(now, shift, self._objects, m.flow, m.predicted, m.sigma) if config.merge_parts else None
+        if part is not None:  # a part of a followed object that its mask did not hold: it grows
+            self._objects[part] = union(self._objects[part], FollowedObject.tight(now, 0, 0))
+            self._objects[part].lost = 0
+            self._objects[part].paste(self._declared)
+            return None
+        here = shifted(now, shift)
+        if config.colour_refinement and here.any():
+            # the residual of flow t-1 -> t marks where the object was in t-1: its own
+            # median flow carries the mask into frame t, where colour refines it. Colour
+            # starts from all the evidence marks (motion segmentation cuts a flat-coloured
+            # object down to its edges, where its flow is); where colour does not separate
+            # the object, the motion's segmentation stands
+            refined = refine_with_colour(colour(), shifted(seed, shift), BORDER_MARGIN_PX // d)
+            if refined is not None and shifted(refined, -shift).any():
+                now, here = shifted(refined, -shift), refined
+        obj = FollowedObject.tight(now, 0, 0)
+        obj.shift = shift
+        full = cv2.resize(here.astype(np.uint8), self._full_size, interpolation=cv2.INTER_NEAREST).astype(bool)
+        change = int(np.median(start[trail]))
+        self._objects.append(obj)
+        obj.paste(self._declared)
+        return Declaration(frame=self._frame, change_frame=change, box=extend_to_border(obj.box(d), self._full_size), mask=full, log_likelihood_ratio=score)

@@ -22,6 +22,7 @@ __all__ = [
     "same_motion",
     "segment_by_motion",
     "shifted",
+    "split_movers",
     "union",
 ]
 
@@ -33,6 +34,7 @@ JOIN_FRACTION = 0.5  # a region and an object are one when this much of the gap 
 REVIVE_FRACTION = 0.5  # a lost object is taken up again when residual marks this much of its mask
 LOST_FRAMES = 25  # frames a followed object without residual is kept (carried by its flow) before it is forgotten
 ADJACENT_FRACTION = 0.5  # a region more than this much touching a declared object is its fringe
+MERGE_SLACK_PX = 1.0  # followed objects' motions agree within this much beyond AGREE_FRACTION (px/frame; the flow's accuracy)
 MERGE_OVERLAP = 0.5  # followed objects sharing this much of the smaller one's mask are one object
 LEAVING_PX = 1.0  # a new region at the border moving out faster than this (px/frame) is leaving the view
 LEAVING_FRAMES = 3  # if it will be wholly in the border band within this many frames
@@ -85,11 +87,13 @@ def extend_to_border(box: np.ndarray, size: tuple[int, int], band: int = BORDER_
     return np.array([x0, y0, x1 - x0, y1 - y0])
 
 
-def follow_objects(objects: list[FollowedObject], flow: np.ndarray, strong: np.ndarray, min_area: int) -> tuple[list[FollowedObject], np.ndarray, np.ndarray]:
+def follow_objects(objects: list[FollowedObject], flow: np.ndarray, strong: np.ndarray, min_area: int, predicted: np.ndarray | None = None) -> tuple[list[FollowedObject], np.ndarray, np.ndarray]:
     """Follow every declared object into this frame and merge those that became one; returns
-    the objects, the union of their masks, and where their boxes are (:func:`inside_objects`)."""
+    the objects, the union of their masks, and where their boxes are (:func:`inside_objects`).
+    With ``predicted`` (the background's flow, H x W x 2), overlapping objects merge only if
+    they move alike (:func:`merge_overlapping`)."""
     dense = cv2.boxFilter(strong.astype(np.float32), -1, (DENSITY_WINDOW, DENSITY_WINDOW)) > 0.5
-    followed = merge_overlapping([o for o in (_follow(o, flow, strong, dense, min_area) for o in objects) if o is not None])
+    followed = merge_overlapping([o for o in (_follow(o, flow, strong, dense, min_area) for o in objects) if o is not None], predicted)
     declared = np.zeros(strong.shape, bool)
     for o in followed:
         o.paste(declared)
@@ -186,9 +190,12 @@ def _follow(obj: FollowedObject, flow: np.ndarray, strong: np.ndarray, dense: np
     return followed
 
 
-def merge_overlapping(objects: list[FollowedObject]) -> list[FollowedObject]:
+def merge_overlapping(objects: list[FollowedObject], predicted: np.ndarray | None = None) -> list[FollowedObject]:
     """Objects whose masks overlap by more than MERGE_OVERLAP of the smaller one have become
-    one (their followed masks grew into each other): keep their union, once."""
+    one (their followed masks grew into each other): keep their union, once. With
+    ``predicted`` (the background's flow), only if their motions also agree
+    (:func:`agree`): two movers crossing are two, before, while and after one hides the
+    other."""
     merged = True
     while merged:
         merged = False
@@ -206,6 +213,8 @@ def merge_overlapping(objects: list[FollowedObject]) -> list[FollowedObject]:
                 inter = (a.mask[y0 - ay0 : y1 - ay0, x0 - ax0 : x1 - ax0] & b.mask[y0 - by0 : y1 - by0, x0 - bx0 : x1 - bx0]).sum()
                 if inter <= MERGE_OVERLAP * min(a.mask.sum(), b.mask.sum()):
                     continue
+                if predicted is not None and not agree(a.shift, _background_at(a, predicted), b.shift, _background_at(b, predicted), MERGE_SLACK_PX):
+                    continue
                 objects[i] = union(a, b)
                 del objects[j]
                 merged = True
@@ -213,6 +222,20 @@ def merge_overlapping(objects: list[FollowedObject]) -> list[FollowedObject]:
             if merged:
                 break
     return objects
+
+
+def _background_at(obj: FollowedObject, predicted: np.ndarray) -> np.ndarray:
+    """The background's motion (median of ``predicted``) under an object's mask."""
+    h, w = predicted.shape[:2]
+    ys, xs = np.nonzero(obj.mask)
+    return np.median(predicted[np.clip(ys + obj.y0, 0, h - 1), np.clip(xs + obj.x0, 0, w - 1)], axis=0)
+
+
+def agree(v: np.ndarray, p: np.ndarray, u: np.ndarray, q: np.ndarray, sigma: float) -> bool:
+    """Whether motions ``v`` and ``u`` (px/frame; the background's there: ``p`` and ``q``) are
+    one object's: they differ by less than AGREE_FRACTION of the larger of the two against the
+    background, plus the flow's noise ``sigma``."""
+    return float(np.linalg.norm(v - u)) <= AGREE_FRACTION * max(float(np.linalg.norm(v - p)), float(np.linalg.norm(u - q))) + sigma
 
 
 def union(a: FollowedObject, b: FollowedObject) -> FollowedObject:
@@ -290,17 +313,13 @@ def same_motion(now: np.ndarray, shift: np.ndarray, objects: list[FollowedObject
     dog-agility, breakdance-flare, train, hike, kite-walk) 58 false alarms and 13.2 others per
     video, against 30 and 7.2 within its size."""
     ys, xs = np.nonzero(now)
-    own = float(np.linalg.norm(shift - np.median(predicted[ys, xs], axis=0)))
-    h, w = now.shape
+    own = np.median(predicted[ys, xs], axis=0)  # the background's motion under the region
     for i, o in enumerate(objects):
         x0, y0, x1, y1 = o.bounds
         mx, my = int(NEAR_MARGIN * (x1 - x0)) + FOLLOW_GROWTH_PX, int(NEAR_MARGIN * (y1 - y0)) + FOLLOW_GROWTH_PX
         if ((xs >= x0 - mx) & (xs < x1 + mx) & (ys >= y0 - my) & (ys < y1 + my)).mean() <= ADJACENT_FRACTION:
             continue
-        oy, ox = np.nonzero(o.mask)
-        oy, ox = np.clip(oy + y0, 0, h - 1), np.clip(ox + x0, 0, w - 1)
-        theirs = float(np.linalg.norm(o.shift - np.median(predicted[oy, ox], axis=0)))
-        if float(np.linalg.norm(shift - o.shift)) > AGREE_FRACTION * max(own, theirs) + sigma:
+        if not agree(shift, own, o.shift, _background_at(o, predicted), sigma):
             continue
         if joined(now, o, 0.5 * (shift + o.shift), flow, predicted, sigma):
             return i
@@ -335,6 +354,46 @@ def joined(now: np.ndarray, obj: FollowedObject, shift: np.ndarray, flow: np.nda
     if float(np.linalg.norm(shift - np.median(p, axis=0))) <= sigma:
         return True
     return bool((np.linalg.norm(f - shift, axis=1) < np.linalg.norm(f - p, axis=1)).mean() > JOIN_FRACTION)
+
+
+def split_movers(now: np.ndarray, flow: np.ndarray, predicted: np.ndarray, sigma: float, min_area: int) -> list[np.ndarray]:
+    """The movers in a declared region's mask ``now``: its connected pieces (of ``min_area``
+    px or more) grouped into objects, two pieces being one object when their motions agree
+    (:func:`agree`) and they are joined by pixels moving with them (:func:`joined`). Smaller
+    pieces go with the object whose piece is nearest. An evidence region also holds the
+    trails of the scene points its movers crossed, and the trails of movers passing each other
+    join into one region: on vtest.avi one declaration took four walkers crossing the square,
+    and its box half the view. One mask (``now``) when there is one object."""
+    count, labels, stats, centroids = cv2.connectedComponentsWithStats(now.astype(np.uint8), connectivity=8)
+    big = [k for k in range(1, count) if stats[k, cv2.CC_STAT_AREA] >= min_area]
+    if len(big) < 2:
+        return [now]
+    pieces = {k: labels == k for k in big}
+    motion = {k: (np.median(flow[pieces[k]], axis=0), np.median(predicted[pieces[k]], axis=0)) for k in big}
+    owner = {k: k for k in big}
+
+    def root(k: int) -> int:
+        while owner[k] != k:
+            k = owner[k]
+        return k
+
+    for i, a in enumerate(big):
+        for b in big[i + 1 :]:
+            if root(a) == root(b) or not agree(*motion[a], *motion[b], sigma):
+                continue
+            if joined(pieces[a], FollowedObject.tight(pieces[b], 0, 0), 0.5 * (motion[a][0] + motion[b][0]), flow, predicted, sigma):
+                owner[root(b)] = root(a)
+    roots = sorted({root(k) for k in big})
+    if len(roots) == 1:
+        return [now]
+    masks = {r: np.zeros_like(now) for r in roots}
+    for k in big:
+        masks[root(k)] |= pieces[k]
+    for k in range(1, count):
+        if k not in owner:  # a small piece: with the object of the nearest big one
+            nearest = min(big, key=lambda j: float(np.hypot(*(centroids[j] - centroids[k]))))
+            masks[root(nearest)] |= labels == k
+    return [masks[r] for r in roots]
 
 
 def group_parts(regions: list, shape: tuple[int, int]) -> list[list]:
