@@ -308,10 +308,9 @@ def same_motion(now: np.ndarray, shift: np.ndarray, objects: list[FollowedObject
     pixels still move with the object); a mover beside it with its own motion is another, and
     so is one with the same motion behind a gap of background (a car following another in its
     lane). Nearness alone, without the join: CDnet highway recall 23/49 -> 12/49 (17/49 with
-    it); touching
-    alone ("within 8 px of its mask"): on 8 dev-set videos (boat, motocross-bumps, bmx-bumps,
-    dog-agility, breakdance-flare, train, hike, kite-walk) 58 false alarms and 13.2 others per
-    video, against 30 and 7.2 within its size."""
+    it); touching alone ("within 8 px of its mask"): on 8 dev-set videos (boat,
+    motocross-bumps, bmx-bumps, dog-agility, breakdance-flare, train, hike, kite-walk) 58 false
+    alarms and 13.2 others per video, against 30 and 7.2 within its size."""
     ys, xs = np.nonzero(now)
     own = np.median(predicted[ys, xs], axis=0)  # the background's motion under the region
     for i, o in enumerate(objects):
@@ -329,12 +328,30 @@ def same_motion(now: np.ndarray, shift: np.ndarray, objects: list[FollowedObject
 def joined(now: np.ndarray, obj: FollowedObject, shift: np.ndarray, flow: np.ndarray, predicted: np.ndarray, sigma: float) -> bool:
     """Whether region ``now`` and a followed object are joined by pixels moving with them: the
     bridge between them (the convex hull of both, less both grown by FOLLOW_GROWTH_PX) is
-    empty (they touch), or most of its pixels have a flow nearer ``shift`` (their motion) than
-    the background's ``predicted`` one (JOIN_FRACTION; one object whose residual broke where it is flat), not
-    the background's (two objects with a gap between them). Where their motion differs from the
-    background's by no more than the flow's noise ``sigma`` the flow cannot tell, and nearness
-    decides (True): dense flow underestimates slow objects, whose residual is mostly
-    photometric."""
+    empty (they touch), or more than JOIN_FRACTION of its pixels have a flow nearer ``shift``
+    (their motion) than the background's ``predicted`` one (one object whose residual broke
+    where it is flat), not the background's (two objects with a gap of background between
+    them). Where their motion differs from the background's by no more than the flow's noise
+    ``sigma`` the flow cannot tell, and nearness decides (True): dense flow underestimates slow
+    objects, whose residual is mostly photometric (and vtest.avi's walkers, at 0.5-1.5
+    px/frame, are merged so).
+
+    Parameters
+    ----------
+    now : ndarray, shape (H, W), bool
+        The region (working resolution).
+    obj : FollowedObject
+    shift : ndarray, shape (2,)
+        Their motion, px/frame.
+    flow, predicted : ndarray, shape (H, W, 2)
+        The flow and the background's flow.
+    sigma : float
+        The flow residual's noise scale, px.
+
+    Returns
+    -------
+    bool
+    """
     h, w = now.shape
     ys, xs = np.nonzero(now)
     ox0, oy0, ox1, oy1 = obj.bounds
@@ -363,7 +380,24 @@ def split_movers(now: np.ndarray, flow: np.ndarray, predicted: np.ndarray, sigma
     pieces go with the object whose piece is nearest. An evidence region also holds the
     trails of the scene points its movers crossed, and the trails of movers passing each other
     join into one region: on vtest.avi one declaration took four walkers crossing the square,
-    and its box half the view. One mask (``now``) when there is one object."""
+    and its box half the view. One mask (``now``) when there is one object.
+
+    Parameters
+    ----------
+    now : ndarray, shape (H, W), bool
+        The declared region's mask (working resolution).
+    flow, predicted : ndarray, shape (H, W, 2)
+        The flow and the background's flow.
+    sigma : float
+        The flow residual's noise scale, px.
+    min_area : int
+        Pieces smaller than this (px) are specks.
+
+    Returns
+    -------
+    list of ndarray, shape (H, W), bool
+        One mask per mover; together they are ``now``.
+    """
     count, labels, stats, centroids = cv2.connectedComponentsWithStats(now.astype(np.uint8), connectivity=8)
     big = [k for k in range(1, count) if stats[k, cv2.CC_STAT_AREA] >= min_area]
     if len(big) < 2:
