@@ -444,8 +444,9 @@ class MinimumDelayDetector:
 
     def _pixel_evidence(self, m: _Motion) -> tuple[np.ndarray, np.ndarray]:
         """The per-pixel log-likelihood ratio of "moving" against "background" in frame t's
-        pixels (the flow residual's plus the brightness residual's), and where frame t-1 also
-        saw the scene, well inside its view."""
+        pixels (the flow residual's plus the brightness residual's, each scene point's own
+        pre-change variance dividing them when ``prechange_frames`` is on), and where frame t-1
+        also saw the scene, well inside its view."""
         config = self.config
         h, w = m.gray.shape
         b = BORDER_MARGIN_PX // config.downscale
