@@ -221,25 +221,25 @@ def _best(points, name, far):
     return knob, v
 
 
-def _plot(points) -> None:
+def _plot(points, path: Path, title: str, miss: str) -> None:
+    """Each detector's delay against FAR over its knob's sweep (``points[(name, knob)]`` =
+    (FAR, rate, delay, ...)), written as a PNG to ``path``."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     figure = Figure(figsize=(7, 4.5), dpi=100)
     FigureCanvasAgg(figure)
     axes = figure.add_subplot(1, 1, 1)
-    for name, _, knobs, _ in _detectors():
-        xs = [points[(name, k)][0] for k in knobs]
-        ys = [points[(name, k)][2] for k in knobs]
-        axes.plot(xs, ys, "o-", label=name)
+    for name in dict.fromkeys(n for n, _ in points):
+        knobs = sorted(k for n, k in points if n == name)
+        axes.plot([points[(name, k)][0] for k in knobs], [points[(name, k)][2] for k in knobs], "o-", label=name)
     axes.set_xlabel("FAR = #FA / (#correct + #FA)")
-    axes.set_ylabel("mean delay (frames; a miss costs its remaining frames)")
-    axes.set_title("synthetic suite, 48 videos: delay against false-alarm rate")
+    axes.set_ylabel(f"mean delay (frames; a miss costs {miss})")
+    axes.set_title(title)
     axes.legend(fontsize=8)
     axes.grid(alpha=0.3)
     figure.tight_layout()
-    figure.savefig(PLOT, format="png")
-
+    figure.savefig(path, format="png")
 
 DEV_SET = "davis2016-train"  # 30 videos, one annotated object each
 CDNET_FRAMES = (469, 1699)  # 0-based, CDnet highway's temporal ROI (470-1700)
@@ -332,7 +332,7 @@ def davis_dev(videos: list[str] | None = None) -> tuple[str, str]:
             clear()
             print(f"  {name}: {per_video[-1]}", flush=True)
     points = {key: (e["fa"] / max(e["declared"] + e["fa"], 1), e["declared"] / len(e["delays"]), float(np.mean(e["delays"])), e["others"] / len(e["delays"])) for key, e in totals.items()}
-    _plot_davis(points)
+    _plot(points, DAVIS_PLOT, "DAVIS 2016 train (dev set, 30 videos): delay against false-alarm rate", "the rest of its video")
     OTHERS.write_text(
         "# Every \"other\" of ours on the DAVIS dev set at the default b\n\n"
         "Written by `python -m benchmarks detection`: declarations disjoint from the annotated object (an unannotated mover "
@@ -351,25 +351,6 @@ def davis_dev(videos: list[str] | None = None) -> tuple[str, str]:
     sweep = markdown_table(["detector", "knob", "declared", "mean delay (frames)", "FAR", "others per video"], sweep_rows)
     videos_table = markdown_table(["video (ours)", "frames", "declared", "delay", "false alarms", "others", "frames/s"], per_video)
     return f"{total}\n\nThe knobs swept (delay against FAR: `{DAVIS_PLOT.name}`):\n\n{sweep}\n\n![dev set: delay against FAR]({DAVIS_PLOT.name})", videos_table
-
-
-def _plot_davis(points) -> None:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    figure = Figure(figsize=(7, 4.5), dpi=100)
-    FigureCanvasAgg(figure)
-    axes = figure.add_subplot(1, 1, 1)
-    for name in dict.fromkeys(n for n, _ in points):
-        knobs = sorted(k for n, k in points if n == name)
-        axes.plot([points[(name, k)][0] for k in knobs], [points[(name, k)][2] for k in knobs], "o-", label=name)
-    axes.set_xlabel("FAR = #FA / (#correct + #FA)")
-    axes.set_ylabel("mean delay (frames; a miss costs the rest of its video)")
-    axes.set_title("DAVIS 2016 train (dev set, 30 videos): delay against false-alarm rate")
-    axes.legend(fontsize=8)
-    axes.grid(alpha=0.3)
-    figure.tight_layout()
-    figure.savefig(DAVIS_PLOT, format="png")
 
 
 def cdnet_highway() -> str:
@@ -429,7 +410,7 @@ def run() -> str:
 
 
 def _report(never, points, halves, real_section: str) -> str:
-    _plot(points)
+    _plot(points, PLOT, "synthetic suite, 48 videos: delay against false-alarm rate", "its remaining frames")
     rows = [[name, f"{label} = {knob:g}", f"{points[(name, knob)][0]:.2f}", f"{points[(name, knob)][1]:.2f}", f"{points[(name, knob)][2]:.1f}"] for name, label, knobs, _ in _detectors() for knob in knobs]
     curve = markdown_table(["detector", "knob", "FAR", "detection rate", "mean delay (frames)"], rows)
     best_rows = []
