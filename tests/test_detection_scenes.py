@@ -67,6 +67,22 @@ def test_movers_side_by_side_with_different_motions_are_two():
     assert set(overlaps.argmax(axis=1)) == {0, 1}  # and one on each
 
 
+def test_the_first_box_is_the_object_not_the_flows_halo():
+    """A patch moving 8 px/frame: dense flow blurs its motion into a halo around it; the
+    brightness of its own warp does not (``brightness_refinement``), so the box it is declared
+    with is its own, and it is followed from there, not declared again."""
+    frames, boxes = _patches([lambda t: (100.0 + 8.0 * max(t - 5, 0), 100.0)], 30)
+
+    def overlap(d):
+        return float(iou_matrix(d.box[None], boxes[d.frame])[0, 0])
+
+    sharp = _declarations(frames)
+    blurred = _declarations(frames, DetectorConfig(brightness_refinement=False))
+    assert len(sharp) == 1
+    assert overlap(sharp[0]) >= 0.7
+    assert overlap(blurred[0]) < overlap(sharp[0]) - 0.1
+
+
 def _stop_and_go(t: int) -> tuple[float, float]:
     if t < 5:
         return 60.0, 100.0

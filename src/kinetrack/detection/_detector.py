@@ -34,7 +34,7 @@ from kinetrack.detection._evidence import (
     photometric_residual,
     warp_variance_scale,
 )
-from kinetrack.detection._refine import refine_with_colour
+from kinetrack.detection._refine import refine_with_brightness, refine_with_colour
 from kinetrack.detection._regions import (
     BORDER_MARGIN_PX,
     FollowedObject,
@@ -126,6 +126,16 @@ class DetectorConfig:
         pixel exceeds 0 with probability about 0.1 (noise); on 4 DAVIS-train videos probed
         (bear, dog-agility, drift-turn, mallard-water) the fraction was 0.09-0.13 in the
         median frame and 0.19 at most.
+    brightness_refinement : bool
+        Cut a declared object's mask down to the pixels that its own motion explains better
+        than the background's warp by brightness (:func:`refine_with_brightness`): dense flow
+        blurs an object's motion into a halo two to three times its width. On the dev set
+        (30 DAVIS-train videos, 2026-12-17) the first box of the annotated object had IoU
+        >= 0.5 with its mask's box for 22 videos against 15 without (mean IoU 0.65 against
+        0.54); before the border-band rule of :func:`refine_with_brightness`, 25/30 declared,
+        delay 15.3, FA 71, 6.3 others per video against 21/30, 22.9, 74, 6.7; CDnet highway
+        recall 18/49, precision 0.70 against 17/49, 0.71 (``benchmarks/RESULTS.md`` has the
+        numbers of the default).
     colour_refinement : bool
         Refine a declared object's mask with colour (:func:`refine_with_colour`, GrabCut),
         where the object's colours tell it from its surroundings. The residual of a
@@ -209,6 +219,7 @@ class DetectorConfig:
     motion_segmentation: bool = False
     prechange_frames: int = 0
     split_movers: bool = False
+    brightness_refinement: bool = True
     colour_refinement: bool = True
 
     def __post_init__(self) -> None:
@@ -315,6 +326,7 @@ class _Motion:
     difference: np.ndarray
     gradient2: np.ndarray
     sigma_n: float
+    warp_variance: float
 
 
 class MinimumDelayDetector:
@@ -439,8 +451,9 @@ class MinimumDelayDetector:
         q50, q90 = np.quantile(residual, (0.5, 0.9))
         sigma = max(float(q50) / 1.1774, float(q90) / 2.146, config.min_sigma)
         difference, gradient2, sigma_n = brightness_difference(gray, previous, background.H, config.min_intensity_sigma, field)
+        warp_variance = sigma * sigma * warp_variance_scale(difference, gradient2, sigma_n, sigma)
         self.timings["background"] += time.perf_counter() - t2
-        return _Motion(gray=gray, previous=previous, flow=flow, background=background, predicted=predicted, residual=residual, sigma=sigma, difference=difference, gradient2=gradient2, sigma_n=sigma_n)
+        return _Motion(gray=gray, previous=previous, flow=flow, background=background, predicted=predicted, residual=residual, sigma=sigma, difference=difference, gradient2=gradient2, sigma_n=sigma_n, warp_variance=warp_variance)
 
     def _pixel_evidence(self, m: _Motion) -> tuple[np.ndarray, np.ndarray]:
         """The per-pixel log-likelihood ratio of "moving" against "background" in frame t's
@@ -460,8 +473,7 @@ class MinimumDelayDetector:
         seen = cv2.erode(seen, np.ones((2 * b + 1, 2 * b + 1), np.uint8)).astype(bool)
         photometric = 0.0
         if config.photometric:
-            warp_variance = m.sigma * m.sigma * warp_variance_scale(m.difference, m.gradient2, m.sigma_n, m.sigma)
-            photometric = photometric_residual(m.difference, m.gradient2, m.sigma_n, warp_variance, config.saturation, b)
+            photometric = photometric_residual(m.difference, m.gradient2, m.sigma_n, m.warp_variance, config.saturation, b)
         if self._prechange is None:
             llr = normalised_t - config.drift
             if config.photometric:
@@ -573,6 +585,11 @@ class MinimumDelayDetector:
             self._objects[part].paste(self._declared)
             return None
         here = shifted(now, shift)
+        if config.brightness_refinement:
+            sharp = refine_with_brightness(now, shift, m.gray, m.previous, m.difference, m.gradient2, m.sigma_n, m.warp_variance, config.min_area, BORDER_MARGIN_PX // d)
+            if sharp is not None:  # where the object is in frame t, without the flow's halo
+                here = sharp
+                now = seed = shifted(sharp, -shift)
         if config.colour_refinement and here.any():
             # the residual of flow t-1 -> t marks where the object was in t-1: its own
             # median flow carries the mask into frame t, where colour refines it. Colour

@@ -1,6 +1,8 @@
-"""Colour refinement of a declared object's mask (REFERENCE.md sec. 5: where the motion is
-ambiguous, colour and a boundary prior decide): GrabCut started from the residual's seed,
-kept only where the object's colours tell it from its surroundings."""
+"""Refinement of a declared object's mask (REFERENCE.md sec. 5): by brightness, the pixels
+that the object's own warp explains better than the background's (the paper's segmentation
+data term, sharper than dense flow, which blurs an object's motion into a halo around it); and
+by colour, where the motion is ambiguous, colour and a boundary prior decide: GrabCut started
+from the seed, kept only where the object's colours tell it from its surroundings."""
 
 from __future__ import annotations
 
@@ -8,9 +10,14 @@ import cv2
 import numpy as np
 
 from kinetrack.density import bhattacharyya
-from kinetrack.detection._regions import extend_to_border
+from kinetrack.detection._regions import FOLLOW_GROWTH_PX, PART_MARGIN, extend_to_border, shifted
+from kinetrack.image import sample_bilinear
 
-__all__ = ["refine_with_colour"]
+__all__ = ["refine_with_brightness", "refine_with_colour"]
+
+BRIGHTNESS_WINDOW_PX = 7  # the window (working px, about one DIS patch) over which the two warps' brightness errors are compared
+BRIGHTNESS_MARGIN = 1.0  # a pixel is the object's where its warp beats the background's by this much (mean normalised squared error)
+PIECE_FRACTION = 0.05  # pieces smaller than this fraction of the largest are left out (glints on water, reflections in a window)
 
 REFINE_MARGIN = 0.5  # colour refinement looks this far around a declared region (fraction of its size)
 REFINE_MIN_PX = 8  # and at least this far (working px)
@@ -20,6 +27,118 @@ COLOUR_VARIANCE_FLOOR = 1.0  # added to a mixture component's covariance (uint8 
 REFINE_AREA = (0.5, 2.0)  # a refined mask is kept if its area is within these factors of the seed's hull
 REFINE_MAX_OVERLAP = 0.3  # colour is believed only where object and surroundings overlap less (Bhattacharyya)
 COLOUR_BINS = 8  # per channel, for the overlap
+
+
+def refine_with_brightness(
+    seed: np.ndarray,
+    shift: np.ndarray,
+    gray: np.ndarray,
+    previous: np.ndarray,
+    difference: np.ndarray,
+    gradient2: np.ndarray,
+    sigma_n: float,
+    warp_variance: float,
+    min_area: int,
+    band: int = 0,
+) -> np.ndarray | None:
+    """The object's mask in frame t: the pixels around a declared region that its own motion
+    explains better than the background's warp does, by brightness (REFERENCE.md sec. 5, the
+    segmentation's data term). Dense flow spreads an object's motion over a halo around it
+    (DIS's patches and smoothing: on DAVIS-train the residual's first boxes had IoU 0.24-0.48
+    with the annotation for rollerblade, tennis, motocross, motorbike, soccerball, the halo
+    two to three times the object's width); the brightness does not blur.
+
+    For x in a window around the region and its image moved by ``shift``, with the object's
+    error ``e_v = I_t(x) − I_{t-1}(x − v)`` and the background's ``e_w`` (``difference``), both
+    normalised by the variance the detector gives the brightness residual,
+    ``σ²(x) = σ_n² + |∇I(x)|² σ_w²``, the log-likelihood ratio ``(e_w² − e_v²) / σ²(x)`` is
+    averaged over BRIGHTNESS_WINDOW_PX windows (block matching of the two warps); the object
+    is where it exceeds BRIGHTNESS_MARGIN, in the connected pieces that meet the region or its
+    moved image and are at least PIECE_FRACTION of the largest of them (glints on water,
+    reflections in a shop window and the objects' shadows pass the test in small pieces
+    around an object: on DAVIS-train's first boxes, IoU >= 0.5 for 17 of 30 videos with all
+    pieces, 22 with this cut), less their pixels whose own 3 x 3 neighbourhood the object's
+    warp does not explain better (the fringe of half a window that the average spreads
+    outside the object). Flat pixels, which neither warp explains better, are left out:
+    colour refinement (:func:`refine_with_colour`) fills them.
+
+    Parameters
+    ----------
+    seed : ndarray, shape (H, W), bool
+        The region's pixels as the residual marks them (where the object was in frame t-1,
+        in frame t's coordinates). Not empty.
+    shift : ndarray, shape (2,)
+        The region's own motion v (px per frame).
+    gray, previous : ndarray, shape (H, W), float32
+        Frames t and t-1 in [0, 1].
+    difference, gradient2 : ndarray, shape (H, W)
+        The background warp's brightness residual and the squared gradient of frame t
+        (:func:`~kinetrack.detection._evidence.brightness_difference`).
+    sigma_n : float
+        The brightness noise scale.
+    warp_variance : float
+        σ_w² (px²), the warp's variance.
+    min_area : int
+    band : int
+        Width (px) of the border band where residuals are not trusted.
+
+    Returns
+    -------
+    ndarray, shape (H, W), bool, or None
+        None when fewer than ``min_area`` pixels are the object's, or when they reach the
+        border band (an object entering or leaving the view: part of
+        it is not in the other frame, whose brightness the test needs; a plate sliding over
+        the lens at 80 px/frame was declared twice, its sharp first mask too small to be
+        followed).
+
+    Examples
+    --------
+    A textured square (x 33-52, y 20-39 in frame t) moving 3 px right over a still textured
+    background, and the halo that a blurred flow would mark around it (x 20-59, y 10-49):
+
+    >>> rng = np.random.default_rng(0)
+    >>> previous = cv2.GaussianBlur(rng.random((60, 80)).astype(np.float32), (0, 0), 1.0)
+    >>> gray = previous.copy()
+    >>> gray[20:40, 33:53] = previous[20:40, 30:50]
+    >>> g = cv2.Sobel(gray, cv2.CV_32F, 1, 0, ksize=3, scale=1 / 8) ** 2 + cv2.Sobel(gray, cv2.CV_32F, 0, 1, ksize=3, scale=1 / 8) ** 2
+    >>> halo = np.zeros((60, 80), bool); halo[10:50, 20:60] = True
+    >>> mask = refine_with_brightness(halo, np.array([3.0, 0.0]), gray, previous, gray - previous, g, 0.01, 0.1, 30)
+    >>> ys, xs = np.nonzero(mask)
+    >>> int(xs.min()), int(xs.max()), int(ys.min()), int(ys.max())
+    (33, 52, 19, 40)
+    """
+    h, w = seed.shape
+    either = seed | shifted(seed, shift)
+    ys, xs = np.nonzero(either)
+    x0, y0, x1, y1 = int(xs.min()), int(ys.min()), int(xs.max()) + 1, int(ys.max()) + 1
+    gx = FOLLOW_GROWTH_PX + int(PART_MARGIN * (x1 - x0))
+    gy = FOLLOW_GROWTH_PX + int(PART_MARGIN * (y1 - y0))
+    x0, y0, x1, y1 = max(x0 - gx, 0), max(y0 - gy, 0), min(x1 + gx, w), min(y1 + gy, h)
+    py, px = np.mgrid[y0:y1, x0:x1].astype(np.float32)
+    moved = sample_bilinear(previous, np.clip(px - shift[0], 0, w - 1).ravel(), np.clip(py - shift[1], 0, h - 1).ravel()).reshape(px.shape)
+    e_v = gray[y0:y1, x0:x1] - moved
+    e_w = difference[y0:y1, x0:x1]
+    variance = sigma_n * sigma_n + gradient2[y0:y1, x0:x1] * np.float32(warp_variance)
+    ratio = ((e_w * e_w - e_v * e_v) / variance).astype(np.float32)
+    k = BRIGHTNESS_WINDOW_PX
+    own = cv2.boxFilter(ratio, -1, (k, k)) > BRIGHTNESS_MARGIN
+    _, labels, stats, _ = cv2.connectedComponentsWithStats(own.astype(np.uint8), connectivity=8)
+    hit = np.unique(labels[own & either[y0:y1, x0:x1]])
+    hit = hit[hit > 0]
+    if len(hit) == 0:
+        return None
+    areas = stats[hit, cv2.CC_STAT_AREA]
+    keep = np.isin(labels, hit[areas >= PIECE_FRACTION * areas.max()])
+    keep &= cv2.boxFilter(ratio, -1, (3, 3)) > 0  # not the window's fringe outside the object
+    if keep.sum() < min_area:
+        return None
+    out = np.zeros_like(seed)
+    out[y0:y1, x0:x1] = keep
+    ys, xs = np.nonzero(out)
+    reach = band + FOLLOW_GROWTH_PX
+    if xs.min() <= reach or ys.min() <= reach or xs.max() >= w - 1 - reach or ys.max() >= h - 1 - reach:
+        return None  # entering or leaving the view: part of it has no brightness in the other frame
+    return out
 
 
 def _colour_mixture(pixels: np.ndarray) -> np.ndarray:
