@@ -83,6 +83,21 @@ def test_the_first_box_is_the_object_not_the_flows_halo():
     assert overlap(blurred[0]) < overlap(sharp[0]) - 0.1
 
 
+def test_followed_by_brightness_a_box_stays_on_its_object():
+    """Followed by its residual, an object's mask keeps the trail behind it and its box slides
+    off it; cut by its own warp's brightness every frame (``follow_by_brightness``) it stays."""
+    frames, boxes = _patches([lambda t: (60.0 + 6.0 * max(t - 5, 0), 100.0)], 36)
+
+    def overlaps(config):
+        detector = MinimumDelayDetector(config)
+        states = [detector.update(frame) for frame in frames]
+        return np.array([iou_matrix(s.objects[:1], boxes[t])[0, 0] for t, s in enumerate(states) if len(s.objects)])
+
+    sharp, trailing = overlaps(DetectorConfig(follow_by_brightness=True)), overlaps(DetectorConfig())
+    assert len(sharp) >= 28 and sharp.min() >= 0.7
+    assert trailing.min() < 0.5  # what it fixes
+
+
 def _stop_and_go(t: int) -> tuple[float, float]:
     if t < 5:
         return 60.0, 100.0

@@ -143,16 +143,27 @@ def test_change_datasets_are_read(data_root):
 
 
 @pytest.mark.real_data
-def test_every_dev_set_video_runs_through_the_detector_on_its_largest_object(data_root):
+def test_every_dev_set_video_runs_through_the_detector_on_its_largest_object(data_root, monkeypatch):
     """Regression (DAVIS-train bear): a region of more than 32767 pixels crashed the detector
-    in cv2.remap. Bear's first 12 frames hold such a region."""
+    in cv2.remap (sampling the previous frame under a region's motion). Bear's first 12 frames
+    hold such a region; its declared mask is smaller since the brightness refinement."""
     from kinetrack.datasets import read_davis
+    from kinetrack.detection import _detector
 
     train = read_davis(data_root / "change" / "davis2016-train" / "bear")
     assert (train.labels[10] > 0).sum() > 32767
+    sampled = []
+    motion_support = _detector.motion_support
+
+    def spy(now, *args):
+        sampled.append(int(now.sum()))
+        return motion_support(now, *args)
+
+    monkeypatch.setattr(_detector, "motion_support", spy)
     detector = MinimumDelayDetector()
     declared = [d for t in range(12) for d in detector.update(train.frames[t]).declarations]
-    assert any(d.mask.sum() > 32767 for d in declared)
+    assert max(sampled) > 32767
+    assert declared
 
 
 def test_a_box_reaching_the_border_band_goes_on_to_the_edge():

@@ -42,6 +42,7 @@ from kinetrack.detection._regions import (
     extend_to_border,
     follow_objects,
     group_parts,
+    inside_objects,
     leaving_view,
     reported_boxes,
     same_motion,
@@ -136,6 +137,19 @@ class DetectorConfig:
         delay 15.3, FA 71, 6.3 others per video against 21/30, 22.9, 74, 6.7; CDnet highway
         recall 18/49, precision 0.70 against 17/49, 0.71 (``benchmarks/RESULTS.md`` has the
         numbers of the default).
+    follow_by_brightness : bool
+        Also cut each followed object's mask, every frame, to the pixels its own warp
+        explains by brightness, so that its trail does not drag its motion towards the
+        background's (:meth:`MinimumDelayDetector._sharpen_followed`). The followed boxes
+        stay on their objects (a patch moving 6 px/frame: IoU 0.74-0.83 with its box for 30
+        frames, against 0.37-0.80 off; on vtest.avi's walkers the median box area went from
+        11 494 to 4 064 px, the largest from 202 509 to 77 197). Off, as measured
+        (2026-12-17): on the dev set 24/30 declared, delay 15.8, FA 54, 7.4 others per video
+        against 25/30, 13.0, 72, 6.7 off (the repeats of motorbike, rollerblade, scooter-gray
+        and drift-turn are gone, but so is the second, right declaration of mallard-fly, whose
+        first box held part of the bird, and swing's comes 43 frames later); and on vtest.avi
+        149 declarations against 43: slow walkers (0.5-1.5 px/frame), whose brightness barely
+        changes, lose their masks and are declared again.
     colour_refinement : bool
         Refine a declared object's mask with colour (:func:`refine_with_colour`, GrabCut),
         where the object's colours tell it from its surroundings. The residual of a
@@ -220,6 +234,7 @@ class DetectorConfig:
     prechange_frames: int = 0
     split_movers: bool = False
     brightness_refinement: bool = True
+    follow_by_brightness: bool = False
     colour_refinement: bool = True
 
     def __post_init__(self) -> None:
@@ -415,6 +430,8 @@ class MinimumDelayDetector:
         # object next to it still is). Objects live in their bounding boxes, so following costs
         # their area, not the frame's.
         self._objects, declared, inside = follow_objects(self._objects, motion.flow, strong, self.config.min_area, motion.predicted)
+        if self.config.follow_by_brightness and self._objects:
+            declared, inside = self._sharpen_followed(motion)
         self._declared = declared
         evidence[declared] = 0.0  # a declared object's pixels are explained: no new evidence
         self._previous = gray
@@ -424,6 +441,34 @@ class MinimumDelayDetector:
         self.timings["evidence"] += time.perf_counter() - t0
         best = max((f[0] for f in found), default=0.0)
         return DetectorState(frame=self._frame, background=motion.background, candidates=len(found), max_log_likelihood_ratio=best, declarations=declarations, objects=objects, unexplained=unexplained)
+
+    def _sharpen_followed(self, m: _Motion) -> tuple[np.ndarray, np.ndarray]:
+        """Cut each followed object's mask, as its residual carried it into this frame, down to
+        the pixels its own warp explains by brightness (:func:`refine_with_brightness`): the
+        trail and the flow's halo that its residual also marks would otherwise stay in its mask,
+        and drag its median flow, its motion, towards the background's. Returns the union of
+        the masks and where the objects' boxes are (:func:`inside_objects`)."""
+        config = self.config
+        shape = m.gray.shape
+        band = BORDER_MARGIN_PX // config.downscale
+        for k, obj in enumerate(self._objects):
+            if obj.lost:
+                continue
+            seed = np.zeros(shape, bool)
+            obj.paste(seed)
+            sharp = refine_with_brightness(seed, obj.shift, m.gray, m.previous, m.difference, m.gradient2, m.sigma_n, m.warp_variance, config.min_area, band)
+            if sharp is None:
+                continue
+            now = shifted(sharp, -obj.shift)
+            if now.sum() < config.min_area:
+                continue
+            sharpened = FollowedObject.tight(now, 0, 0)
+            sharpened.shift = obj.shift
+            self._objects[k] = sharpened
+        declared = np.zeros(shape, bool)
+        for obj in self._objects:
+            obj.paste(declared)
+        return declared, inside_objects(self._objects, shape)
 
     def _measure_motion(self, gray: np.ndarray) -> _Motion:
         """Flow from the previous frame, the background's homography and the flow it predicts
