@@ -133,10 +133,11 @@ class DetectorConfig:
         blurs an object's motion into a halo two to three times its width. On the dev set
         (30 DAVIS-train videos, 2026-12-17) the first box of the annotated object had IoU
         >= 0.5 with its mask's box for 22 videos against 15 without (mean IoU 0.65 against
-        0.54); before the border-band rule of :func:`refine_with_brightness`, 25/30 declared,
-        delay 15.3, FA 71, 6.3 others per video against 21/30, 22.9, 74, 6.7; CDnet highway
-        recall 18/49, precision 0.70 against 17/49, 0.71 (``benchmarks/RESULTS.md`` has the
-        numbers of the default).
+        0.54), and the benchmark's dev-set numbers went from 21/30 declared, delay 22.9, FA
+        77, 6.7 others per video to 25/30, 13.0, 72, 6.7; CDnet highway recall 17/49 -> 18/49,
+        precision 0.71 -> 0.67; the synthetic suite's realistic half FAR 0.38 -> 0.33, detection
+        rate 0.67 -> 0.71, delay 14.9 -> 13.1, its plane half 0.04 -> 0.06, 0.96 -> 0.94,
+        4.5 -> 5.2.
     follow_by_brightness : bool
         Also cut each followed object's mask, every frame, to the pixels its own warp
         explains by brightness, so that its trail does not drag its motion towards the
