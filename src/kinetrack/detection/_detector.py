@@ -330,7 +330,8 @@ class _Motion:
     """What one frame's motion step measured (working resolution): flow t-1 -> t, the
     background's homography and flow (``predicted``, H x W x 2), the flow residual's magnitude
     and noise scale ``sigma`` (px), the brightness residual of the background's warp, its squared
-    gradient and its noise scale ``sigma_n``."""
+    gradient and its noise scale ``sigma_n``, and the warp's variance ``warp_variance`` (px²,
+    :func:`warp_variance_scale`)."""
 
     gray: np.ndarray
     previous: np.ndarray
@@ -630,19 +631,19 @@ class MinimumDelayDetector:
             self._objects[part].lost = 0
             self._objects[part].paste(self._declared)
             return None
-        here = shifted(now, shift)
+        here, seed = shifted(now, shift), shifted(seed, shift)  # in frame t
         if config.brightness_refinement:
             sharp = refine_with_brightness(now, shift, m.gray, m.previous, m.difference, m.gradient2, m.sigma_n, m.warp_variance, config.min_area, BORDER_MARGIN_PX // d)
             if sharp is not None:  # where the object is in frame t, without the flow's halo
-                here = sharp
-                now = seed = shifted(sharp, -shift)
+                here = seed = sharp
+                now = shifted(sharp, -shift)
         if config.colour_refinement and here.any():
             # the residual of flow t-1 -> t marks where the object was in t-1: its own
             # median flow carries the mask into frame t, where colour refines it. Colour
             # starts from all the evidence marks (motion segmentation cuts a flat-coloured
             # object down to its edges, where its flow is); where colour does not separate
             # the object, the motion's segmentation stands
-            refined = refine_with_colour(colour(), shifted(seed, shift), BORDER_MARGIN_PX // d)
+            refined = refine_with_colour(colour(), seed, BORDER_MARGIN_PX // d)
             if refined is not None and shifted(refined, -shift).any():
                 now, here = shifted(refined, -shift), refined
         obj = FollowedObject.tight(now, 0, 0)

@@ -86,10 +86,9 @@ def refine_with_brightness(
     -------
     ndarray, shape (H, W), bool, or None
         None when fewer than ``min_area`` pixels are the object's, or when they reach the
-        border band (an object entering or leaving the view: part of
-        it is not in the other frame, whose brightness the test needs; a plate sliding over
-        the lens at 80 px/frame was declared twice, its sharp first mask too small to be
-        followed).
+        border band (an object entering or leaving the view: part of it is not in the other
+        frame, whose brightness the test needs; a plate sliding over the lens at 80 px/frame
+        was declared twice, its sharp first mask too small to be followed).
 
     Examples
     --------
