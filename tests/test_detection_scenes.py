@@ -93,9 +93,57 @@ def test_followed_by_brightness_a_box_stays_on_its_object():
         states = [detector.update(frame) for frame in frames]
         return np.array([iou_matrix(s.objects[:1], boxes[t])[0, 0] for t, s in enumerate(states) if len(s.objects)])
 
-    sharp, trailing = overlaps(DetectorConfig(follow_by_brightness=True)), overlaps(DetectorConfig())
+    sharp, trailing = overlaps(DetectorConfig(follow_by_brightness=True, follow_by_match=False)), overlaps(DetectorConfig(follow_by_match=False))
     assert len(sharp) >= 28 and sharp.min() >= 0.7
     assert trailing.min() < 0.5  # what it fixes
+
+
+def _followed_overlaps(frames, boxes, config: DetectorConfig) -> tuple[np.ndarray, int]:
+    """The IoU of the first followed object's box with the first patch's, in each frame where
+    one is followed, and how many declarations there were."""
+    detector = MinimumDelayDetector(config)
+    states = [detector.update(frame) for frame in frames]
+    ious = np.array([iou_matrix(s.objects[:1], boxes[t, :1])[0, 0] for t, s in enumerate(states) if len(s.objects)])
+    return ious, sum(len(s.declarations) for s in states)
+
+
+def test_followed_by_its_brightness_match_a_box_keeps_up_with_its_object():
+    """Moved by the median flow of its mask, which also holds the trail the residual marks, a
+    followed object falls behind its patch (10 px/frame) and the patch is declared again;
+    moved by the shift its brightness matches (``follow_by_match``) it keeps up, and is
+    declared once."""
+    frames, boxes = _patches([lambda t: (40.0 + 10.0 * max(t - 5, 0), 100.0)], 30)
+    matched, declared = _followed_overlaps(frames, boxes, DetectorConfig(follow_by_match=True))
+    lagging, declared_lagging = _followed_overlaps(frames, boxes, DetectorConfig(follow_by_match=False))
+    assert declared == 1
+    assert len(matched) >= 22 and matched.min() >= 0.4
+    assert declared_lagging > 1 and lagging.min() < 0.2  # what it fixes
+
+
+def test_a_shaking_followed_object_moves_by_its_own_last_motion():
+    """A patch that jerks (8 px/frame every other frame, still in between; a shaking camera's
+    objects do): its mask is moved by the motion it made into the frame its mask is in, which
+    its brightness confirms, not by the flow of the next frame (one frame off, 8 px wrong
+    each time)."""
+    frames, boxes = _patches([lambda t: (60.0 + 8.0 * (max(t - 5, 0) // 2) + 8.0 * (max(t - 5, 0) % 2), 100.0)], 30)
+    matched, declared = _followed_overlaps(frames, boxes, DetectorConfig(follow_by_match=True))
+    drifting, _ = _followed_overlaps(frames, boxes, DetectorConfig(follow_by_match=False))
+    assert declared == 1
+    assert len(matched) >= 10 and matched.min() >= 0.45  # reported in the frames it moves into
+    assert drifting.min() < 0.2  # what it fixes: by the next frame's flow, its box slides off it
+
+
+def test_a_flat_object_keeps_its_flow_where_brightness_cannot_tell():
+    """Over a flat template every shift matches alike: the first guess (its flow) stands."""
+    from kinetrack.detection._regions import matched_shift
+
+    rng = np.random.default_rng(1)
+    previous = _texture(rng, (80, 100))
+    previous[20:50, 30:60] = 0.5
+    gray = previous.copy()
+    obj = FollowedObject(np.zeros((30, 30), bool), 30, 20)
+    obj.mask[8:22, 8:22] = True  # well inside the flat square
+    assert matched_shift(obj, (np.array([2.0, -1.0]), np.array([0.0, 0.0])), previous, gray, 0.01).tolist() == [2.0, -1.0]
 
 
 def _stop_and_go(t: int) -> tuple[float, float]:

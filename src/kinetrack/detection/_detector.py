@@ -151,6 +151,19 @@ class DetectorConfig:
         first box held part of the bird, and swing's comes 43 frames later); and on vtest.avi
         149 declarations against 43: slow walkers (0.5-1.5 px/frame), whose brightness barely
         changes, lose their masks and are declared again.
+    follow_by_match : bool
+        Move each followed object by its own motion into the frame (the median flow of its
+        pixels then), confirmed or corrected by the shift that best explains its pixels'
+        brightness (:func:`matched_shift`), instead of by the median flow of the next frame
+        under its mask. The flow under a mask that also holds its object's trail and the flow's
+        halo moves with the background; the mask falls behind and the object is declared again
+        (DAVIS paragliding's pilot, 6 times); and on a shaking camera the next frame's flow is
+        the wrong frame's motion. On the dev set (2026-12-17) 27/30 declared, delay 11.4, FA 58,
+        7.4 others per video against 25/30, 13.0, 72, 6.7 off (breakdance-flare and dog-agility
+        declared, paragliding's repeats 8 -> 2); CDnet highway recall 14/49, precision 0.66
+        against 18/49, 0.67 (declarations a few frames apart match other cars); the synthetic
+        suite's plane half FAR 0.06 -> 0.04, the rest unchanged. Matching a new declaration's
+        shift too was measured and left out: 26/30, 11.2, 61, 9.0 others per video.
     colour_refinement : bool
         Refine a declared object's mask with colour (:func:`refine_with_colour`, GrabCut),
         where the object's colours tell it from its surroundings. The residual of a
@@ -236,6 +249,7 @@ class DetectorConfig:
     split_movers: bool = False
     brightness_refinement: bool = True
     follow_by_brightness: bool = False
+    follow_by_match: bool = True
     colour_refinement: bool = True
 
     def __post_init__(self) -> None:
@@ -361,6 +375,7 @@ class MinimumDelayDetector:
         self.config = DetectorConfig() if config is None else config
         self._frame = -1
         self._previous: np.ndarray | None = None
+        self._before: np.ndarray | None = None  # the frame before the previous one: where the followed masks are
         self._evidence: np.ndarray | None = None
         self._start: np.ndarray | None = None
         self._declared: np.ndarray | None = None  # union of the declared objects' masks
@@ -424,19 +439,19 @@ class MinimumDelayDetector:
         unexplained = float(strong[seen].mean()) if seen.any() else 1.0
         changed, reset = self._scene_change(motion.sigma_n, unexplained)
         if reset:
-            self._previous = gray
+            self._before, self._previous = self._previous, gray
             self.timings["evidence"] += time.perf_counter() - t0
             return DetectorState(frame=self._frame, background=motion.background, candidates=0, max_log_likelihood_ratio=0.0, unexplained=unexplained, scene_change=changed)
         self._noise.append(motion.sigma_n)
         # follow each declared object by its own flow; its evidence is not a new candidate (an
         # object next to it still is). Objects live in their bounding boxes, so following costs
         # their area, not the frame's.
-        self._objects, declared, inside = follow_objects(self._objects, motion.flow, strong, self.config.min_area, motion.predicted)
+        self._objects, declared, inside = follow_objects(self._objects, motion.flow, strong, self.config.min_area, motion.predicted, (self._before, motion.previous, motion.sigma_n) if self.config.follow_by_match and self._before is not None else None)
         if self.config.follow_by_brightness and self._objects:
             declared, inside = self._sharpen_followed(motion)
         self._declared = declared
         evidence[declared] = 0.0  # a declared object's pixels are explained: no new evidence
-        self._previous = gray
+        self._before, self._previous = self._previous, gray
         found = [(float(evidence[y0:y1, x0:x1][region].sum()), x0, y0, x1, y1, region) for x0, y0, x1, y1, region in candidate_regions(evidence > 0, declared, inside, self.config.min_area, evidence)]
         declarations = self._declare(frame, motion, found, evidence, start, strong)
         objects = reported_boxes(self._objects, self.config.downscale, self._full_size)

@@ -18,6 +18,7 @@ __all__ = [
     "group_parts",
     "joined",
     "leaving_view",
+    "matched_shift",
     "reported_boxes",
     "same_motion",
     "segment_by_motion",
@@ -40,6 +41,9 @@ LEAVING_PX = 1.0  # a new region at the border moving out faster than this (px/f
 LEAVING_FRAMES = 3  # if it will be wholly in the border band within this many frames
 DENSITY_WINDOW = 5  # px: a followed object grows only where most of this window has strong residual
 PART_MARGIN = 0.25  # evidence this close to a followed object (fraction of its size) is a part of it
+MATCH_MARGIN_PX = 4  # the brightness search of a followed object's shift reaches this far beyond its guesses
+MATCH_GAIN = 1.0  # the matched shift replaces the median flow when it explains the brightness this much better (per pixel, / sigma_n^2)
+MATCH_SLACK_PX = 2.0  # ... and is this far from it (nearer, the two agree within the flow's accuracy)
 
 
 class FollowedObject:
@@ -87,13 +91,17 @@ def extend_to_border(box: np.ndarray, size: tuple[int, int], band: int = BORDER_
     return np.array([x0, y0, x1 - x0, y1 - y0])
 
 
-def follow_objects(objects: list[FollowedObject], flow: np.ndarray, strong: np.ndarray, min_area: int, predicted: np.ndarray | None = None) -> tuple[list[FollowedObject], np.ndarray, np.ndarray]:
+def follow_objects(
+    objects: list[FollowedObject], flow: np.ndarray, strong: np.ndarray, min_area: int, predicted: np.ndarray | None = None, brightness: tuple[np.ndarray, np.ndarray, float] | None = None
+) -> tuple[list[FollowedObject], np.ndarray, np.ndarray]:
     """Follow every declared object into this frame and merge those that became one; returns
     the objects, the union of their masks, and where their boxes are (:func:`inside_objects`).
     With ``predicted`` (the background's flow, H x W x 2), overlapping objects merge only if
-    they move alike (:func:`merge_overlapping`)."""
+    they move alike (:func:`merge_overlapping`). With ``brightness`` (the previous frame, this
+    one and the brightness noise scale σ_n), each object moves by the shift that explains its
+    pixels' brightness best (:func:`matched_shift`), not by their median flow alone."""
     dense = cv2.boxFilter(strong.astype(np.float32), -1, (DENSITY_WINDOW, DENSITY_WINDOW)) > 0.5
-    followed = merge_overlapping([o for o in (_follow(o, flow, strong, dense, min_area) for o in objects) if o is not None], predicted)
+    followed = merge_overlapping([o for o in (_follow(o, flow, strong, dense, min_area, brightness) for o in objects) if o is not None], predicted)
     declared = np.zeros(strong.shape, bool)
     for o in followed:
         o.paste(declared)
@@ -147,17 +155,24 @@ def part_zone(bounds) -> tuple[int, int, int, int]:
     return x0 - gx, y0 - gy, x1 + gx, y1 + gy
 
 
-def _follow(obj: FollowedObject, flow: np.ndarray, strong: np.ndarray, dense: np.ndarray, min_area: int) -> FollowedObject | None:
-    """Move an object by the median flow of its pixels and keep the pixels whose residual is
-    still ``strong``; it may grow by FOLLOW_GROWTH_PX, over pixels where the strong residual is
-    also ``dense`` (most of a DENSITY_WINDOW around). Strong residual alone holds at some 10 %
-    of the background's pixels (noise), through which a mask grown unchecked spreads without
-    bound: on CDnet highway one took the whole road within 100 frames, and every car after it
-    counted as its part. None when too little is left."""
+def _follow(obj: FollowedObject, flow: np.ndarray, strong: np.ndarray, dense: np.ndarray, min_area: int, brightness: tuple[np.ndarray, np.ndarray, float] | None = None) -> FollowedObject | None:
+    """Move an object by the median flow of its pixels (or, with ``brightness``, by the shift
+    that explains their brightness best, :func:`matched_shift`) and keep the pixels whose
+    residual is still ``strong``; it may grow by FOLLOW_GROWTH_PX, over pixels where the strong
+    residual is also ``dense`` (most of a DENSITY_WINDOW around). Strong residual alone holds
+    at some 10 % of the background's pixels (noise), through which a mask grown unchecked
+    spreads without bound: on CDnet highway one took the whole road within 100 frames, and
+    every car after it counted as its part. None when too little is left."""
     h, w = strong.shape
     ys, xs = np.nonzero(obj.mask)
     ys, xs = ys + obj.y0, xs + obj.x0
     shift = np.median(flow[ys, xs], axis=0)
+    if brightness is not None:
+        # the mask is where the object was in the frame before the flow's first one: it moves
+        # by the object's motion from there (``obj.shift``, its flow then), which its
+        # brightness confirms or corrects, not by the flow of the frame after
+        before, previous, sigma_n = brightness
+        shift = matched_shift(obj, (obj.shift, shift), before, previous, sigma_n)
     nx = np.clip(np.rint(xs + shift[0]).astype(np.int64), 0, w - 1)
     ny = np.clip(np.rint(ys + shift[1]).astype(np.int64), 0, h - 1)
     g = FOLLOW_GROWTH_PX
@@ -184,10 +199,79 @@ def _follow(obj: FollowedObject, flow: np.ndarray, strong: np.ndarray, dense: np
         mask = obj.mask[cy0 - by0 - dy : cy1 - by0 - dy, cx0 - bx0 - dx : cx1 - bx0 - dx]
         if not mask.any():
             return None
-        return FollowedObject(mask, cx0, cy0, shift, obj.lost + 1)
+        carried = FollowedObject(mask, cx0, cy0, shift, obj.lost + 1)
+        if brightness is not None:
+            carried.shift = _flow_under(carried, flow)
+        return carried
     followed = FollowedObject.tight(moved, x0, y0)
-    followed.shift = shift
+    followed.shift = shift if brightness is None else _flow_under(followed, flow)
     return followed
+
+
+def _flow_under(obj: FollowedObject, flow: np.ndarray) -> np.ndarray:
+    """The median ``flow`` under an object's mask: its motion into the next frame."""
+    h, w = flow.shape[:2]
+    ys, xs = np.nonzero(obj.mask)
+    return np.median(flow[np.clip(ys + obj.y0, 0, h - 1), np.clip(xs + obj.x0, 0, w - 1)], axis=0)
+
+
+def matched_shift(obj: FollowedObject, guesses: tuple[np.ndarray, ...], previous: np.ndarray, gray: np.ndarray, sigma_n: float) -> np.ndarray:
+    """The object's own motion by brightness: the whole-pixel shift ``s`` that minimises the
+    mean of ``(I_t(x + s) - I_{t-1}(x))^2`` over its mask (in frame t-1), searched over the
+    box of the ``guesses`` (the first is its flow) grown by MATCH_MARGIN_PX; the first
+    guess unless the best shift explains the brightness better by MATCH_GAIN sigma_n^2 per
+    pixel (a flat object matches anywhere). The REFERENCE.md sec. 5 warp of a region, for the
+    one thing that the median flow gets wrong: a mask that holds its object's trail or the
+    flow's halo around it moves with the background there (dense flow smooths a small
+    object's motion into its surroundings), falls behind its object, and the object is
+    declared again (DAVIS paragliding: the pilot under his wing, 6 times).
+
+    Parameters
+    ----------
+    obj : FollowedObject
+        Its mask, in frame t-1.
+    guesses : tuple of ndarray, shape (2,)
+        Candidate shifts ``(dx, dy)``, px; the first is returned when nothing does better.
+    previous, gray : ndarray, shape (H, W), float32
+        Frames t-1 and t.
+    sigma_n : float
+        Brightness noise scale.
+
+    Returns
+    -------
+    ndarray, shape (2,)
+        ``(dx, dy)``.
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> previous = rng.random((60, 80)).astype(np.float32)
+    >>> gray = np.roll(previous, (2, 5), axis=(0, 1))  # moved 5 px right, 2 down
+    >>> obj = FollowedObject(np.ones((10, 12), bool), 30, 20)
+    >>> matched_shift(obj, (np.array([1.0, 0.0]), np.array([3.0, 1.0])), previous, gray, 0.01).tolist()
+    [5.0, 2.0]
+    """
+    h, w = gray.shape
+    x0, y0, x1, y1 = obj.bounds
+    first = np.asarray(guesses[0], np.float64)
+    g = np.array(guesses, np.float64)
+    lo = np.floor(g.min(axis=0)).astype(int) - MATCH_MARGIN_PX
+    hi = np.ceil(g.max(axis=0)).astype(int) + MATCH_MARGIN_PX
+    # the search stays where the whole box lands in frame t
+    lo = np.maximum(lo, (-x0, -y0))
+    hi = np.minimum(hi, (w - x1, h - y1))
+    if (hi < lo).any() or obj.mask.sum() < 1:
+        return first
+    window = np.ascontiguousarray(gray[y0 + lo[1] : y1 + hi[1], x0 + lo[0] : x1 + hi[0]], np.float32)
+    template = np.ascontiguousarray(previous[y0:y1, x0:x1], np.float32)
+    cost = cv2.matchTemplate(window, template, cv2.TM_SQDIFF, mask=obj.mask.astype(np.float32)) / (obj.mask.sum() * sigma_n * sigma_n)
+    j, i = np.unravel_index(int(np.argmin(cost)), cost.shape)
+    fx, fy = (int(v) for v in np.rint(first) - lo)
+    at_first = cost[fy, fx] if 0 <= fy < cost.shape[0] and 0 <= fx < cost.shape[1] else np.inf
+    best = np.array([lo[0] + i, lo[1] + j], np.float64)
+    if at_first - cost[j, i] <= MATCH_GAIN or np.abs(best - first).max() < MATCH_SLACK_PX:
+        return first
+    return best
 
 
 def merge_overlapping(objects: list[FollowedObject], predicted: np.ndarray | None = None) -> list[FollowedObject]:
