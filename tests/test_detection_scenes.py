@@ -352,3 +352,25 @@ def test_motion_segmentation_cuts_the_uncovered_background_away():
 def test_the_new_options_are_checked():
     with pytest.raises(ValueError, match="background_cells"):
         DetectorConfig(background_cells=-1)
+
+
+def test_a_confirmed_declaration_comes_one_frame_later_on_its_object():
+    """With ``confirm``, an object is declared in the frame after the one its evidence reached
+    the threshold, if its residual still marks it there: a mover is declared as before, one
+    frame later, with its box carried on by its motion."""
+    frames, boxes = _patches([lambda t: (60.0 + 3.0 * max(t - 5, 0), 100.0)], 30)
+    now, confirmed = _declarations(frames), _declarations(frames, DetectorConfig(confirm=True))
+    assert len(now) == len(confirmed) == 1
+    assert confirmed[0].frame == now[0].frame + 1
+    assert iou_matrix(confirmed[0].box[None], boxes[confirmed[0].frame])[0, 0] >= 0.6
+    assert confirmed[0].mask.shape == frames[0].shape[:2]
+
+
+def test_what_its_residual_does_not_mark_the_next_frame_is_not_confirmed():
+    """A patch that stops in the frame after the one it would have been declared in (a
+    moment's motion, as water's flicker is): declared without ``confirm``, not with it."""
+    moving, _ = _patches([lambda t: (60.0 + 3.0 * max(t - 5, 0), 100.0)], 30)
+    k = _declarations(moving)[0].frame
+    frames, _ = _patches([lambda t: (60.0 + 3.0 * max(min(t, k) - 5, 0), 100.0)], 30)
+    assert [d.frame for d in _declarations(frames)] == [k]
+    assert _declarations(frames, DetectorConfig(confirm=True)) == []

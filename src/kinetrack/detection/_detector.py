@@ -164,6 +164,17 @@ class DetectorConfig:
         against 18/49, 0.67 (declarations a few frames apart match other cars); the synthetic
         suite's plane half FAR 0.06 -> 0.04, the rest unchanged. Matching a new declaration's
         shift too was measured and left out: 26/30, 11.2, 61, 9.0 others per video.
+    confirm : bool
+        Declare an object in the frame after its evidence reached the threshold, and only if
+        its residual still marks it there (its followed mask is not lost); its box and mask
+        are those it was found with, carried on by its motion. Correct declarations on 10
+        dev-set videos were all still followed 3 frames later, while 39 % of the "others" were
+        lost in the very next frame (water's flicker, grass). Off, as measured on the dev set
+        (2026-12-17): 25/30 declared, delay 13.6, FA 43, 5.2 others per video against 27/30,
+        11.4, 58, 7.4 off (mallard-water's others 54 -> 37, stroller's 17 -> 11; swing and
+        dog-agility missed: their right declarations came the frame before they were lost
+        for a while); a larger threshold trades alike (b = 10 000 before follow_by_match:
+        15.7 frames, 4.2 others).
     colour_refinement : bool
         Refine a declared object's mask with colour (:func:`refine_with_colour`, GrabCut),
         where the object's colours tell it from its surroundings. The residual of a
@@ -250,6 +261,7 @@ class DetectorConfig:
     brightness_refinement: bool = True
     follow_by_brightness: bool = False
     follow_by_match: bool = True
+    confirm: bool = False
     colour_refinement: bool = True
 
     def __post_init__(self) -> None:
@@ -449,15 +461,49 @@ class MinimumDelayDetector:
         self._objects, declared, inside = follow_objects(self._objects, motion.flow, strong, self.config.min_area, motion.predicted, (self._before, motion.previous, motion.sigma_n) if self.config.follow_by_match and self._before is not None else None)
         if self.config.follow_by_brightness and self._objects:
             declared, inside = self._sharpen_followed(motion)
+        confirmed = []
+        if self.config.confirm:
+            confirmed, declared, inside = self._confirm(declared, inside)
         self._declared = declared
         evidence[declared] = 0.0  # a declared object's pixels are explained: no new evidence
         self._before, self._previous = self._previous, gray
         found = [(float(evidence[y0:y1, x0:x1][region].sum()), x0, y0, x1, y1, region) for x0, y0, x1, y1, region in candidate_regions(evidence > 0, declared, inside, self.config.min_area, evidence)]
-        declarations = self._declare(frame, motion, found, evidence, start, strong)
+        declarations = confirmed + self._declare(frame, motion, found, evidence, start, strong)
         objects = reported_boxes(self._objects, self.config.downscale, self._full_size)
         self.timings["evidence"] += time.perf_counter() - t0
         best = max((f[0] for f in found), default=0.0)
         return DetectorState(frame=self._frame, background=motion.background, candidates=len(found), max_log_likelihood_ratio=best, declarations=declarations, objects=objects, unexplained=unexplained)
+
+    def _confirm(self, declared: np.ndarray, inside: np.ndarray) -> tuple[list[Declaration], np.ndarray, np.ndarray]:
+        """Declare the objects found in the previous frame that their residual still marks in
+        this one (``DetectorConfig.confirm``), moved to the end of the followed objects in
+        that order; drop those it does not (a moment's flicker of water, a flow error).
+        Returns the declarations, and the union of the followed masks and where their boxes
+        are, updated."""
+        d = self.config.downscale
+        shape = declared.shape
+        kept, confirmed, declarations = [], [], []
+        for obj in self._objects:
+            if obj.pending is None:
+                kept.append(obj)
+                continue
+            if obj.lost:
+                continue  # not seen again: a moment's flicker, dropped
+            found = obj.pending
+            obj.pending = None
+            # its refined mask as found, carried on by its motion since (the followed mask is
+            # its residual's, halo and all)
+            motion = obj.shift * d
+            box = found.box + np.array([motion[0], motion[1], 0.0, 0.0])
+            confirmed.append(obj)
+            declarations.append(Declaration(frame=self._frame, change_frame=found.change_frame, box=extend_to_border(box, self._full_size), mask=shifted(found.mask, motion), log_likelihood_ratio=found.log_likelihood_ratio))
+        if len(kept) + len(confirmed) < len(self._objects):  # some were dropped
+            declared = np.zeros(shape, bool)
+            for obj in kept + confirmed:
+                obj.paste(declared)
+            inside = inside_objects(kept + confirmed, shape)
+        self._objects = kept + confirmed
+        return declarations, declared, inside
 
     def _sharpen_followed(self, m: _Motion) -> tuple[np.ndarray, np.ndarray]:
         """Cut each followed object's mask, as its residual carried it into this frame, down to
@@ -480,7 +526,7 @@ class MinimumDelayDetector:
             if now.sum() < config.min_area:
                 continue
             sharpened = FollowedObject.tight(now, 0, 0)
-            sharpened.shift = obj.shift
+            sharpened.shift, sharpened.pending = obj.shift, obj.pending
             self._objects[k] = sharpened
         declared = np.zeros(shape, bool)
         for obj in self._objects:
@@ -667,4 +713,8 @@ class MinimumDelayDetector:
         change = int(np.median(start[trail]))
         self._objects.append(obj)
         obj.paste(self._declared)
-        return Declaration(frame=self._frame, change_frame=change, box=extend_to_border(obj.box(d), self._full_size), mask=full, log_likelihood_ratio=score)
+        declaration = Declaration(frame=self._frame, change_frame=change, box=extend_to_border(obj.box(d), self._full_size), mask=full, log_likelihood_ratio=score)
+        if config.confirm:  # declared next frame, if its residual still marks it
+            obj.pending = declaration
+            return None
+        return declaration

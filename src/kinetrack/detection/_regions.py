@@ -50,12 +50,13 @@ class FollowedObject:
     """A followed object: its mask in its bounding box at the working resolution, and the
     median flow of its pixels (where it was headed)."""
 
-    __slots__ = ("lost", "mask", "shift", "x0", "y0")
+    __slots__ = ("lost", "mask", "pending", "shift", "x0", "y0")
 
     def __init__(self, mask: np.ndarray, x0: int, y0: int, shift: np.ndarray | None = None, lost: int = 0) -> None:
         self.mask, self.x0, self.y0 = mask, x0, y0
         self.shift = np.zeros(2) if shift is None else shift
         self.lost = lost  # frames since its own residual last marked it
+        self.pending: tuple | None = None  # found but not yet declared: what its declaration will say
 
     @classmethod
     def tight(cls, mask: np.ndarray, x0: int, y0: int) -> FollowedObject:
@@ -200,11 +201,13 @@ def _follow(obj: FollowedObject, flow: np.ndarray, strong: np.ndarray, dense: np
         if not mask.any():
             return None
         carried = FollowedObject(mask, cx0, cy0, shift, obj.lost + 1)
+        carried.pending = obj.pending
         if brightness is not None:
             carried.shift = _flow_under(carried, flow)
         return carried
     followed = FollowedObject.tight(moved, x0, y0)
     followed.shift = shift if brightness is None else _flow_under(followed, flow)
+    followed.pending = obj.pending
     return followed
 
 
@@ -331,7 +334,10 @@ def union(a: FollowedObject, b: FollowedObject) -> FollowedObject:
     union[ay0 - uy0 : ay1 - uy0, ax0 - ux0 : ax1 - ux0] |= a.mask
     union[by0 - uy0 : by1 - uy0, bx0 - ux0 : bx1 - ux0] |= b.mask
     weight = a.mask.sum() / (a.mask.sum() + b.mask.sum())
-    return FollowedObject(union, ux0, uy0, weight * a.shift + (1 - weight) * b.shift, min(a.lost, b.lost))
+    joint = FollowedObject(union, ux0, uy0, weight * a.shift + (1 - weight) * b.shift, min(a.lost, b.lost))
+    # pending only if both are: a found object that merges with a declared one is its part
+    joint.pending = (a.pending or b.pending) if a.pending is not None and b.pending is not None else None
+    return joint
 
 
 def segment_by_motion(now: np.ndarray, flow: np.ndarray, predicted: np.ndarray, sigma: float, min_area: int) -> tuple[np.ndarray, np.ndarray]:
@@ -577,4 +583,4 @@ def reported_boxes(objects: list[FollowedObject], scale: int, size: tuple[int, i
     """``(K, 4)`` boxes ``(x, y, w, h)`` at full resolution (``size``: width, height) of the
     followed objects that their residual marks in this frame, in order; objects carried
     without residual (``lost``) are not reported, so that no box stays on empty background."""
-    return np.array([extend_to_border(o.box(scale), size) for o in objects if not o.lost]).reshape(-1, 4)
+    return np.array([extend_to_border(o.box(scale), size) for o in objects if not o.lost and o.pending is None]).reshape(-1, 4)
