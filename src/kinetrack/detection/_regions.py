@@ -56,7 +56,7 @@ class FollowedObject:
         self.mask, self.x0, self.y0 = mask, x0, y0
         self.shift = np.zeros(2) if shift is None else shift
         self.lost = lost  # frames since its own residual last marked it
-        self.pending: tuple | None = None  # found but not yet declared: what its declaration will say
+        self.pending = None  # found but not yet declared (DetectorConfig.confirm): the Declaration it will make
 
     @classmethod
     def tight(cls, mask: np.ndarray, x0: int, y0: int) -> FollowedObject:
