@@ -98,9 +98,10 @@ def follow_objects(
     """Follow every declared object into this frame and merge those that became one; returns
     the objects, the union of their masks, and where their boxes are (:func:`inside_objects`).
     With ``predicted`` (the background's flow, H x W x 2), overlapping objects merge only if
-    they move alike (:func:`merge_overlapping`). With ``brightness`` (the previous frame, this
-    one and the brightness noise scale σ_n), each object moves by the shift that explains its
-    pixels' brightness best (:func:`matched_shift`), not by their median flow alone."""
+    they move alike (:func:`merge_overlapping`). With ``brightness`` (the frame the masks are in,
+    the next one and the brightness noise scale σ_n), each object moves by its own last motion
+    as its pixels' brightness confirms or corrects it (:func:`matched_shift`), not by the median
+    flow of the frame after."""
     dense = cv2.boxFilter(strong.astype(np.float32), -1, (DENSITY_WINDOW, DENSITY_WINDOW)) > 0.5
     followed = merge_overlapping([o for o in (_follow(o, flow, strong, dense, min_area, brightness) for o in objects) if o is not None], predicted)
     declared = np.zeros(strong.shape, bool)
@@ -203,19 +204,12 @@ def _follow(obj: FollowedObject, flow: np.ndarray, strong: np.ndarray, dense: np
         carried = FollowedObject(mask, cx0, cy0, shift, obj.lost + 1)
         carried.pending = obj.pending
         if brightness is not None:
-            carried.shift = _flow_under(carried, flow)
+            carried.shift = _median_under(carried, flow)
         return carried
     followed = FollowedObject.tight(moved, x0, y0)
-    followed.shift = shift if brightness is None else _flow_under(followed, flow)
+    followed.shift = shift if brightness is None else _median_under(followed, flow)
     followed.pending = obj.pending
     return followed
-
-
-def _flow_under(obj: FollowedObject, flow: np.ndarray) -> np.ndarray:
-    """The median ``flow`` under an object's mask: its motion into the next frame."""
-    h, w = flow.shape[:2]
-    ys, xs = np.nonzero(obj.mask)
-    return np.median(flow[np.clip(ys + obj.y0, 0, h - 1), np.clip(xs + obj.x0, 0, w - 1)], axis=0)
 
 
 def matched_shift(obj: FollowedObject, guesses: tuple[np.ndarray, ...], previous: np.ndarray, gray: np.ndarray, sigma_n: float) -> np.ndarray:
@@ -300,7 +294,7 @@ def merge_overlapping(objects: list[FollowedObject], predicted: np.ndarray | Non
                 inter = (a.mask[y0 - ay0 : y1 - ay0, x0 - ax0 : x1 - ax0] & b.mask[y0 - by0 : y1 - by0, x0 - bx0 : x1 - bx0]).sum()
                 if inter <= MERGE_OVERLAP * min(a.mask.sum(), b.mask.sum()):
                     continue
-                if predicted is not None and not agree(a.shift, _background_at(a, predicted), b.shift, _background_at(b, predicted), MERGE_SLACK_PX):
+                if predicted is not None and not agree(a.shift, _median_under(a, predicted), b.shift, _median_under(b, predicted), MERGE_SLACK_PX):
                     continue
                 objects[i] = union(a, b)
                 del objects[j]
@@ -311,11 +305,12 @@ def merge_overlapping(objects: list[FollowedObject], predicted: np.ndarray | Non
     return objects
 
 
-def _background_at(obj: FollowedObject, predicted: np.ndarray) -> np.ndarray:
-    """The background's motion (median of ``predicted``) under an object's mask."""
-    h, w = predicted.shape[:2]
+def _median_under(obj: FollowedObject, field: np.ndarray) -> np.ndarray:
+    """The median of a motion ``field`` (H x W x 2) under an object's mask: with the flow, its
+    motion into the next frame; with the background's flow, the background's motion there."""
+    h, w = field.shape[:2]
     ys, xs = np.nonzero(obj.mask)
-    return np.median(predicted[np.clip(ys + obj.y0, 0, h - 1), np.clip(xs + obj.x0, 0, w - 1)], axis=0)
+    return np.median(field[np.clip(ys + obj.y0, 0, h - 1), np.clip(xs + obj.x0, 0, w - 1)], axis=0)
 
 
 def agree(v: np.ndarray, p: np.ndarray, u: np.ndarray, q: np.ndarray, sigma: float) -> bool:
@@ -336,7 +331,7 @@ def union(a: FollowedObject, b: FollowedObject) -> FollowedObject:
     weight = a.mask.sum() / (a.mask.sum() + b.mask.sum())
     joint = FollowedObject(union, ux0, uy0, weight * a.shift + (1 - weight) * b.shift, min(a.lost, b.lost))
     # pending only if both are: a found object that merges with a declared one is its part
-    joint.pending = (a.pending or b.pending) if a.pending is not None and b.pending is not None else None
+    joint.pending = a.pending if b.pending is not None else None
     return joint
 
 
@@ -408,7 +403,7 @@ def same_motion(now: np.ndarray, shift: np.ndarray, objects: list[FollowedObject
         mx, my = int(NEAR_MARGIN * (x1 - x0)) + FOLLOW_GROWTH_PX, int(NEAR_MARGIN * (y1 - y0)) + FOLLOW_GROWTH_PX
         if ((xs >= x0 - mx) & (xs < x1 + mx) & (ys >= y0 - my) & (ys < y1 + my)).mean() <= ADJACENT_FRACTION:
             continue
-        if not agree(shift, own, o.shift, _background_at(o, predicted), sigma):
+        if not agree(shift, own, o.shift, _median_under(o, predicted), sigma):
             continue
         if joined(now, o, 0.5 * (shift + o.shift), flow, predicted, sigma):
             return i
