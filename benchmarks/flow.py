@@ -13,7 +13,7 @@ import numpy as np
 
 from benchmarks._harness import markdown_table, measure, threads
 from kinetrack.datasets import data_root, read_middlebury, read_sintel
-from kinetrack.flow import dis, endpoint_error, lucas_kanade, track_points, tvl1
+from kinetrack.flow import dis, endpoint_error, lucas_kanade, opencv_dis, track_points, tvl1
 from kinetrack.synth import SceneConfig, render
 
 SLOW_REPEAT = 5  # scikit-image takes seconds per pair; the issue asks for >= 5 runs
@@ -38,7 +38,7 @@ def _pairs():
 def _methods():
     from skimage.registration import optical_flow_ilk, optical_flow_tvl1
 
-    def opencv_dis(preset):
+    def cv2_dis(preset):
         engine = cv2.DISOpticalFlow_create(preset)
         return lambda a, b: engine.calc(a, b, None)
 
@@ -52,9 +52,10 @@ def _methods():
         "kinetrack fast (DIS)": (lambda a, b: dis(a, b), 5),
         "kinetrack accurate (TV-L1)": (lambda a, b: tvl1(a, b), SLOW_REPEAT),
         "kinetrack lk": (lambda a, b: lucas_kanade(a, b), 5),
-        "cv2 DIS ULTRAFAST": (opencv_dis(cv2.DISOPTICAL_FLOW_PRESET_ULTRAFAST), 5),
-        "cv2 DIS FAST": (opencv_dis(cv2.DISOPTICAL_FLOW_PRESET_FAST), 5),
-        "cv2 DIS MEDIUM": (opencv_dis(cv2.DISOPTICAL_FLOW_PRESET_MEDIUM), 5),
+        "kinetrack opencv (cv2 DIS FAST behind the API)": (lambda a, b: opencv_dis(a, b), 5),
+        "cv2 DIS ULTRAFAST": (cv2_dis(cv2.DISOPTICAL_FLOW_PRESET_ULTRAFAST), 5),
+        "cv2 DIS FAST": (cv2_dis(cv2.DISOPTICAL_FLOW_PRESET_FAST), 5),
+        "cv2 DIS MEDIUM": (cv2_dis(cv2.DISOPTICAL_FLOW_PRESET_MEDIUM), 5),
         "cv2 Farneback": (lambda a, b: cv2.calcOpticalFlowFarneback(a, b, None, 0.5, 3, 15, 3, 5, 1.2, 0), 5),
         "skimage optical_flow_ilk": (skimage(optical_flow_ilk), SLOW_REPEAT),
         "skimage optical_flow_tvl1": (skimage(optical_flow_tvl1), SLOW_REPEAT),

@@ -46,6 +46,31 @@ def test_objects_are_declared_soon_after_they_start_and_still_ones_never():
     assert declared.mask.shape == (480, 640) and declared.mask.any()
 
 
+def test_a_working_width_reports_at_the_full_resolution():
+    """A 640x480 video worked at 480x360 (4/3 full-resolution px per working px): the object is declared at about the same frame as at
+    the full resolution, its box and mask are in full-resolution pixels on the object, and the
+    background's homography maps full-resolution pixels as the camera did."""
+    video = render(SceneConfig(camera="pan", n_frames=30, n_objects=1, start_frames=(10,), rng=2))
+    full, half = MinimumDelayDetector(), MinimumDelayDetector(DetectorConfig(working_width=480))
+    found = {"full": [], "half": []}
+    for t, frame in enumerate(video.frames):
+        for name, detector in (("full", full), ("half", half)):
+            state = detector.update(frame)
+            found[name] += state.declarations
+            if name == "half" and t == 20:  # the camera pans
+                truth = video.truth.homographies[20] @ np.linalg.inv(video.truth.homographies[19])
+                corners = np.array([[0, 0, 1], [639, 0, 1], [639, 479, 1], [0, 479, 1.0]]).T
+                a, b = state.background.H @ corners, truth @ corners
+                assert np.abs(a[:2] / a[2] - b[:2] / b[2]).max() < 1.0
+    assert len(found["half"]) == len(found["full"]) == 1
+    (declared,) = found["half"]
+    assert abs(declared.frame - found["full"][0].frame) <= 2
+    assert declared.mask.shape == (480, 640)
+    assert iou_matrix(declared.box[None], video.truth.boxes[declared.frame, :1])[0, 0] >= 0.5
+    with pytest.raises(ValueError, match="working_width must be None"):
+        DetectorConfig(working_width=8)
+
+
 def test_a_moving_camera_over_a_static_scene_declares_nothing():
     video = render(SceneConfig(camera="shake", n_frames=300, n_objects=3, start_frames=(299, 299, 299), rng=4))
     detector = MinimumDelayDetector()

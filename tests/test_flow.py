@@ -36,7 +36,7 @@ def _inner(flow: np.ndarray) -> np.ndarray:
     return flow[MARGIN:-MARGIN, MARGIN:-MARGIN]
 
 
-@pytest.mark.parametrize("method", ["fast", "accurate", "lk"])
+@pytest.mark.parametrize("method", ["fast", "opencv", "accurate", "lk"])
 def test_zero_motion_gives_zero_flow(method):
     image = _texture()
     flow = dense(image, image, method=method)
@@ -44,7 +44,7 @@ def test_zero_motion_gives_zero_flow(method):
     assert np.abs(flow).max() < 1e-3
 
 
-@pytest.mark.parametrize("method", ["fast", "accurate", "lk"])
+@pytest.mark.parametrize("method", ["fast", "opencv", "accurate", "lk"])
 @pytest.mark.parametrize(
     "H",
     [
@@ -81,6 +81,8 @@ def test_bad_input_names_the_argument():
         dense(image, bad)
     with pytest.raises(ValueError, match="method must be one of"):
         dense(image, image, method="horn")
+    with pytest.raises(ValueError, match="preset must be one of"):
+        dense(image, image, method="opencv", preset="slow")
     with pytest.raises(ValueError, match=r"points must be a finite array of shape \(N, 2\)"):
         track_points(image, image, np.zeros((3, 3)))
 
@@ -115,9 +117,18 @@ def test_metrics_and_colour_coding():
 
 
 @pytest.mark.real_data
-def test_grove3_epe_stays_below_its_recorded_bound(data_root):
+@pytest.mark.parametrize("method", ["fast", "opencv"])
+def test_grove3_epe_stays_below_its_recorded_bound(data_root, method):
     pair = read_middlebury(data_root / "flow" / "middlebury" / "Grove3")
-    assert endpoint_error(dense(pair.image0, pair.image1), pair.flow, mask=pair.valid) < 1.20  # recorded 2026-12: 1.15
+    assert endpoint_error(dense(pair.image0, pair.image1, method=method), pair.flow, mask=pair.valid) < 1.20  # recorded 2026-12: fast 1.15, opencv 1.12
+
+
+def test_the_two_dis_implementations_agree():
+    """Ours and OpenCV's dense inverse search are one method: on a known warp their flows
+    differ by less than either's error."""
+    image0, image1, _ = _warp_pair(np.array([[1.01, 0.005, -1.0], [0.004, 1.0, 0.5], [2e-5, 1e-5, 1.0]]))
+    ours, theirs = dense(image0, image1, method="fast"), dense(image0, image1, method="opencv")
+    assert endpoint_error(_inner(ours), _inner(theirs)) < 0.1
 
 
 @pytest.mark.real_data

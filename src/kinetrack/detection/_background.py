@@ -52,11 +52,10 @@ def estimate_background(gray: np.ndarray, flow: np.ndarray, *, rng: np.random.Ge
     gx = cv2.Sobel(gray, cv2.CV_32F, 1, 0, ksize=3)
     gy = cv2.Sobel(gray, cv2.CV_32F, 0, 1, ksize=3)
     size = (STRUCTURE_WINDOW, STRUCTURE_WINDOW)
-    a, b, c = (cv2.boxFilter(v, -1, size) for v in (gx * gx, gx * gy, gy * gy))
-    eigen = 0.5 * (a + c - np.sqrt((a - c) ** 2 + 4 * b * b))
     ys, xs = np.mgrid[GRID_STEP // 2 : h : GRID_STEP, GRID_STEP // 2 : w : GRID_STEP]
     ys, xs = ys.ravel(), xs.ravel()
-    strength = eigen[ys, xs]
+    a, b, c = (cv2.boxFilter(v, -1, size)[ys, xs] for v in (gx * gx, gx * gy, gy * gy))
+    strength = 0.5 * (a + c - np.sqrt((a - c) ** 2 + 4 * b * b))  # the smaller eigenvalue, at the samples only
     vectors = flow[ys, xs].astype(np.float64)
     keep = (strength >= np.quantile(strength, MIN_EIGEN_QUANTILE)) & np.isfinite(vectors).all(axis=1)
     src = np.column_stack([xs[keep], ys[keep]]).astype(np.float64)

@@ -80,8 +80,15 @@ class DetectorConfig:
         Regions smaller than this (px) are not candidates.
     flow_method : str
         Method of :func:`kinetrack.flow.dense`.
-    downscale : int
-        Work at 1/downscale of the resolution (flow, residuals, evidence).
+    working_width : int or None
+        Work (flow, residuals, evidence, regions) on frames resized to this width, the aspect
+        kept, when they are wider; declarations, masks, boxes and the background's homography
+        are reported at the full resolution. None: the full resolution. The default keeps the
+        DAVIS dev set (854 px wide), vtest.avi (768) and the synthetic suite (640) at their
+        own resolution; 1280x720 and 1920x1080 video runs at 960x540. ``threshold`` and
+        ``min_area`` keep their meaning in full-resolution pixels (a region's log Lambda is its
+        working pixels' sum times the area each stands for); ``min_sigma`` is in working pixels
+        (the flow's accuracy there).
     min_sigma : float
         Floor of the residual's noise scale, px at the working resolution: dense flow is not
         more accurate than this, so smaller residuals are noise however still the frame is.
@@ -244,7 +251,7 @@ class DetectorConfig:
     saturation: float = 50.0
     min_area: int = 30
     flow_method: str = "fast"
-    downscale: int = 1
+    working_width: int | None = 960
     min_sigma: float = 0.3
     accumulate: bool = True
     photometric: bool = True
@@ -280,8 +287,24 @@ class DetectorConfig:
             raise ValueError(f"background_cells must be an int >= 0 (0: the homography alone); got {self.background_cells!r}")
         if not (isinstance(self.prechange_frames, int) and (self.prechange_frames == 0 or self.prechange_frames > PreChangeStatistics.PRIOR_FRAMES)):
             raise ValueError(f"prechange_frames must be 0 (off) or an int > {PreChangeStatistics.PRIOR_FRAMES}; got {self.prechange_frames!r}")
-        if not (isinstance(self.downscale, int) and self.downscale >= 1):
-            raise ValueError(f"downscale must be a positive int; got {self.downscale!r}")
+        if not (self.working_width is None or (isinstance(self.working_width, int) and self.working_width >= 32)):
+            raise ValueError(f"working_width must be None (the full resolution) or an int >= 32 (px); got {self.working_width!r}")
+
+
+def working_size(size: tuple[int, int], width: int | None) -> tuple[int, int]:
+    """The ``(width, height)`` the detector works at for frames of ``size`` (width, height):
+    ``size`` itself when it is no wider than ``width`` (or ``width`` is None), else ``width``
+    wide with the aspect kept.
+
+    Examples
+    --------
+    >>> working_size((1920, 1080), 960), working_size((854, 480), 960), working_size((1280, 720), None)
+    ((960, 540), (854, 480), (1280, 720))
+    """
+    w, h = size
+    if width is None or w <= width:
+        return w, h
+    return width, max(round(h * width / w), 1)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -319,7 +342,8 @@ class DetectorState:
     frame : int
         Index of the frame just given.
     background : BackgroundMotion or None
-        From the previous frame to this one (None for the first frame).
+        From the previous frame to this one, in full-resolution pixels (None for the first
+        frame).
     candidates : int
         Candidate regions.
     max_log_likelihood_ratio : float
@@ -393,6 +417,12 @@ class MinimumDelayDetector:
         self._declared: np.ndarray | None = None  # union of the declared objects' masks
         self._objects: list[FollowedObject] = []  # each declared object, followed
         self._full_size: tuple[int, int] | None = None
+        self._working_size: tuple[int, int] | None = None  # (width, height) the detector works at
+        self._scale = 1.0  # full-resolution px per working px
+        self._band = BORDER_MARGIN_PX  # the border band, working px
+        self._area = 1.0  # full-resolution px per working px (area): log Lambda is a sum over full-resolution pixels
+        self._min_area = self.config.min_area  # working px
+        self._grid: np.ndarray | None = None  # each working pixel's (x, y)
         self._noise: deque[float] = deque(maxlen=NOISE_HISTORY)  # σ_n of the last frames of this scene
         self._settling = 0  # frames left after a scene change in which no evidence is kept
         self._prechange: PreChangeStatistics | None = None
@@ -403,12 +433,24 @@ class MinimumDelayDetector:
         gray = to_gray(check_image(frame, "frame"))
         if self._full_size is None:
             self._full_size = (gray.shape[1], gray.shape[0])
+            self._working_size = working_size(self._full_size, self.config.working_width)
+            self._scale = self._full_size[0] / self._working_size[0]
+            self._band = max(int(BORDER_MARGIN_PX / self._scale), 1)
+            self._area = self._scale * self._scale
+            self._min_area = max(round(self.config.min_area / self._area), 1)
         elif (gray.shape[1], gray.shape[0]) != self._full_size:
             raise ValueError(f"frame must be {self._full_size[0]}x{self._full_size[1]} like the first; got {gray.shape[1]}x{gray.shape[0]}")
-        d = self.config.downscale
-        if d > 1:
-            gray = cv2.resize(gray, (gray.shape[1] // d, gray.shape[0] // d), interpolation=cv2.INTER_AREA)
+        if self._working_size != self._full_size:
+            gray = cv2.resize(gray, self._working_size, interpolation=cv2.INTER_AREA)
         return gray
+
+    def _at_full_resolution(self, background: BackgroundMotion) -> BackgroundMotion:
+        """The background's homography from working to full-resolution pixels: S H S^-1."""
+        if self._scale == 1.0:
+            return background
+        S = np.diag([self._scale, self._scale, 1.0])
+        H = S @ background.H @ np.diag([1.0 / self._scale, 1.0 / self._scale, 1.0])
+        return BackgroundMotion(H=H / H[2, 2], inlier_ratio=background.inlier_ratio, ok=background.ok)
 
     def _colour(self, frame: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
         """``frame`` as uint8 RGB at the working resolution ``shape`` (gray is repeated)."""
@@ -453,12 +495,12 @@ class MinimumDelayDetector:
         if reset:
             self._before, self._previous = self._previous, gray
             self.timings["evidence"] += time.perf_counter() - t0
-            return DetectorState(frame=self._frame, background=motion.background, candidates=0, max_log_likelihood_ratio=0.0, unexplained=unexplained, scene_change=changed)
+            return DetectorState(frame=self._frame, background=self._at_full_resolution(motion.background), candidates=0, max_log_likelihood_ratio=0.0, unexplained=unexplained, scene_change=changed)
         self._noise.append(motion.sigma_n)
         # follow each declared object by its own flow; its evidence is not a new candidate (an
         # object next to it still is). Objects live in their bounding boxes, so following costs
         # their area, not the frame's.
-        self._objects, declared, inside = follow_objects(self._objects, motion.flow, strong, self.config.min_area, motion.predicted, (self._before, motion.previous, motion.sigma_n) if self.config.follow_by_match and self._before is not None else None)
+        self._objects, declared, inside = follow_objects(self._objects, motion.flow, strong, self._min_area, motion.predicted, (self._before, motion.previous, motion.sigma_n) if self.config.follow_by_match and self._before is not None else None)
         if self.config.follow_by_brightness and self._objects:
             declared, inside = self._sharpen_followed(motion)
         confirmed = []
@@ -467,12 +509,12 @@ class MinimumDelayDetector:
         self._declared = declared
         evidence[declared] = 0.0  # a declared object's pixels are explained: no new evidence
         self._before, self._previous = self._previous, gray
-        found = [(float(evidence[y0:y1, x0:x1][region].sum()), x0, y0, x1, y1, region) for x0, y0, x1, y1, region in candidate_regions(evidence > 0, declared, inside, self.config.min_area, evidence)]
+        found = [(self._area * float(evidence[y0:y1, x0:x1][region].sum()), x0, y0, x1, y1, region) for x0, y0, x1, y1, region in candidate_regions(evidence > 0, declared, inside, self._min_area, evidence)]
         declarations = confirmed + self._declare(frame, motion, found, evidence, start, strong)
-        objects = reported_boxes(self._objects, self.config.downscale, self._full_size)
+        objects = reported_boxes(self._objects, self._scale, self._full_size)
         self.timings["evidence"] += time.perf_counter() - t0
         best = max((f[0] for f in found), default=0.0)
-        return DetectorState(frame=self._frame, background=motion.background, candidates=len(found), max_log_likelihood_ratio=best, declarations=declarations, objects=objects, unexplained=unexplained)
+        return DetectorState(frame=self._frame, background=self._at_full_resolution(motion.background), candidates=len(found), max_log_likelihood_ratio=best, declarations=declarations, objects=objects, unexplained=unexplained)
 
     def _confirm(self, declared: np.ndarray, inside: np.ndarray) -> tuple[list[Declaration], np.ndarray, np.ndarray]:
         """Declare the objects found in the previous frame that their residual still marks in
@@ -480,7 +522,7 @@ class MinimumDelayDetector:
         that order; drop those it does not (a moment's flicker of water, a flow error).
         Returns the declarations, and the union of the followed masks and where their boxes
         are, updated."""
-        d = self.config.downscale
+        d = self._scale
         shape = declared.shape
         kept, confirmed, declarations = [], [], []
         for obj in self._objects:
@@ -511,19 +553,18 @@ class MinimumDelayDetector:
         trail and the flow's halo that its residual also marks would otherwise stay in its mask,
         and drag its median flow, its motion, towards the background's. Returns the union of
         the masks and where the objects' boxes are (:func:`inside_objects`)."""
-        config = self.config
         shape = m.gray.shape
-        band = BORDER_MARGIN_PX // config.downscale
+        band = self._band
         for k, obj in enumerate(self._objects):
             if obj.lost:
                 continue
             seed = np.zeros(shape, bool)
             obj.paste(seed)
-            sharp = refine_with_brightness(seed, obj.shift, m.gray, m.previous, m.difference, m.gradient2, m.sigma_n, m.warp_variance, config.min_area, band)
+            sharp = refine_with_brightness(seed, obj.shift, m.gray, m.previous, m.difference, m.gradient2, m.sigma_n, m.warp_variance, self._min_area, band)
             if sharp is None:
                 continue
             now = shifted(sharp, -obj.shift)
-            if now.sum() < config.min_area:
+            if now.sum() < self._min_area:
                 continue
             sharpened = FollowedObject.tight(now, 0, 0)
             sharpened.shift, sharpened.pending = obj.shift, obj.pending
@@ -532,6 +573,13 @@ class MinimumDelayDetector:
         for obj in self._objects:
             obj.paste(declared)
         return declared, inside_objects(self._objects, shape)
+
+    def _pixel_grid(self, h: int, w: int) -> np.ndarray:
+        """``(h, w, 2)`` float32: each pixel's ``(x, y)``, made once."""
+        if self._grid is None or self._grid.shape[:2] != (h, w):
+            xs, ys = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
+            self._grid = np.stack([xs, ys], axis=-1)
+        return self._grid
 
     def _measure_motion(self, gray: np.ndarray) -> _Motion:
         """Flow from the previous frame, the background's homography and the flow it predicts
@@ -546,13 +594,13 @@ class MinimumDelayDetector:
         self.timings["flow"] += t1 - t0
         self.timings["background"] += t2 - t1
         h, w = gray.shape
-        xs, ys = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
-        points = np.stack([xs, ys], axis=-1).reshape(-1, 1, 2)
-        predicted = cv2.perspectiveTransform(points, background.H).reshape(h, w, 2) - np.stack([xs, ys], axis=-1)
+        grid = self._pixel_grid(h, w)
+        predicted = cv2.perspectiveTransform(grid.reshape(-1, 1, 2), background.H).reshape(h, w, 2) - grid
         field = background_field(flow - predicted, self._declared, config.background_cells, config.min_sigma) if config.background_cells else None
         if field is not None:
             predicted = predicted + field
-        residual = np.linalg.norm(flow - predicted, axis=2)
+        against = flow - predicted
+        residual = np.sqrt(against[..., 0] * against[..., 0] + against[..., 1] * against[..., 1])  # |flow - predicted|, 6x faster than np.linalg.norm
         # noise scale of the background-only residual: a Rayleigh's median is 1.1774 sigma and
         # its 90 % quantile 2.146 sigma; the larger of the two, so that a background whose
         # residual has a heavy tail (parallax, flow errors at edges) is not scored as motion
@@ -570,7 +618,7 @@ class MinimumDelayDetector:
         also saw the scene, well inside its view."""
         config = self.config
         h, w = m.gray.shape
-        b = BORDER_MARGIN_PX // config.downscale
+        b = self._band
         normalised = np.minimum((m.residual / m.sigma) ** 2, config.saturation)
         # near the border, flow patches see past the image and points enter or leave the view
         normalised[:b], normalised[-b:], normalised[:, :b], normalised[:, -b:] = 0, 0, 0, 0
@@ -600,7 +648,7 @@ class MinimumDelayDetector:
         also kept in ``self``."""
         h, w = llr.shape
         H = m.background.H
-        b = BORDER_MARGIN_PX // self.config.downscale
+        b = self._band
         carried = cv2.warpPerspective(self._evidence, H, (w, h), flags=cv2.INTER_LINEAR)
         start = cv2.warpPerspective(self._start.astype(np.float32), H, (w, h), flags=cv2.INTER_NEAREST).astype(np.int32)
         if not self.config.accumulate:
@@ -658,11 +706,11 @@ class MinimumDelayDetector:
             trail = np.zeros((h, w), bool)
             for _, x0, y0, x1, y1, region in group:
                 current = region & strong[y0:y1, x0:x1]
-                now[y0:y1, x0:x1] |= current if current.sum() >= config.min_area else region
+                now[y0:y1, x0:x1] |= current if current.sum() >= self._min_area else region
                 trail[y0:y1, x0:x1] |= region
                 evidence[y0:y1, x0:x1][region] = 0.0  # the evidence is spent on this declaration, trail included
             score = float(sum(f[0] for f in group))
-            movers = split_movers(now, m.flow, m.predicted, m.sigma, config.min_area) if config.split_movers else [now]
+            movers = split_movers(now, m.flow, m.predicted, m.sigma, self._min_area) if config.split_movers else [now]
             for mover in movers:
                 declaration = self._declare_one(colour, m, mover, trail, start, score)
                 if declaration is not None:
@@ -675,16 +723,16 @@ class MinimumDelayDetector:
         the view, or it is a part of a followed object; refine its mask with colour and follow
         it from now on."""
         config = self.config
-        d = config.downscale
+        d, band = self._scale, self._band
         seed = now  # what the evidence marks: the seed of colour refinement
         if config.motion_segmentation:
-            now, shift = segment_by_motion(now, m.flow, m.predicted, m.sigma, config.min_area)
+            now, shift = segment_by_motion(now, m.flow, m.predicted, m.sigma, self._min_area)
         else:
             shift = np.median(m.flow[now], axis=0)
         support = motion_support(now, shift, m.gray, m.previous, m.difference, m.sigma_n)
         if support < config.min_motion_support:
             return None  # a flow error, not a moving object: its evidence is spent all the same
-        if leaving_view(now, shift, BORDER_MARGIN_PX // d):
+        if leaving_view(now, shift, band):
             return None  # on its way out of the view at the band: there is nothing left to follow
         part = same_motion(now, shift, self._objects, m.flow, m.predicted, m.sigma) if config.merge_parts else None
         if part is not None:  # a part of a followed object that its mask did not hold: it grows
@@ -694,7 +742,7 @@ class MinimumDelayDetector:
             return None
         here, seed = shifted(now, shift), shifted(seed, shift)  # in frame t
         if config.brightness_refinement:
-            sharp = refine_with_brightness(now, shift, m.gray, m.previous, m.difference, m.gradient2, m.sigma_n, m.warp_variance, config.min_area, BORDER_MARGIN_PX // d)
+            sharp = refine_with_brightness(now, shift, m.gray, m.previous, m.difference, m.gradient2, m.sigma_n, m.warp_variance, self._min_area, band)
             if sharp is not None:  # where the object is in frame t, without the flow's halo
                 here = seed = sharp
                 now = shifted(sharp, -shift)
@@ -704,7 +752,7 @@ class MinimumDelayDetector:
             # starts from all the evidence marks (motion segmentation cuts a flat-coloured
             # object down to its edges, where its flow is); where colour does not separate
             # the object, the motion's segmentation stands
-            refined = refine_with_colour(colour(), seed, BORDER_MARGIN_PX // d)
+            refined = refine_with_colour(colour(), seed, band)
             if refined is not None and shifted(refined, -shift).any():
                 now, here = shifted(refined, -shift), refined
         obj = FollowedObject.tight(now, 0, 0)

@@ -71,7 +71,7 @@ class FollowedObject:
         x0, y0, x1, y1 = self.bounds
         canvas[y0:y1, x0:x1] |= self.mask
 
-    def box(self, scale: int) -> np.ndarray:
+    def box(self, scale: float) -> np.ndarray:
         """``(x, y, w, h)`` at full resolution, carried into the current frame by its flow."""
         x0, y0, x1, y1 = self.bounds
         return np.array([x0 + self.shift[0], y0 + self.shift[1], x1 - x0, y1 - y0], np.float64) * scale
@@ -574,7 +574,7 @@ def shifted(mask: np.ndarray, shift: np.ndarray) -> np.ndarray:
     return out
 
 
-def reported_boxes(objects: list[FollowedObject], scale: int, size: tuple[int, int]) -> np.ndarray:
+def reported_boxes(objects: list[FollowedObject], scale: float, size: tuple[int, int]) -> np.ndarray:
     """``(K, 4)`` boxes ``(x, y, w, h)`` at full resolution (``size``: width, height) of the
     followed objects that their residual marks in this frame, in order; objects carried
     without residual (``lost``) are not reported, so that no box stays on empty background."""

@@ -1,11 +1,11 @@
-"""Optical flow: dense inverse search ("fast"), TV-L1 ("accurate"), dense Lucas-Kanade, sparse
+"""Optical flow: dense inverse search ("fast"; "opencv" by OpenCV), TV-L1 ("accurate"), dense Lucas-Kanade, sparse
 point tracking, and
 flow errors, consistency and colour coding (``docs/REFERENCE.md`` sec. 1).
 
 Flow is ``(H, W, 2)`` float32 with ``I1(x + flow(x)) ≈ I0(x)``; unknown flow is NaN.
 """
 
-from kinetrack.flow._api import METHODS, dense, dis, lucas_kanade, track_points, tvl1
+from kinetrack.flow._api import METHODS, dense, dis, lucas_kanade, opencv_dis, track_points, tvl1
 from kinetrack.flow._lk import TrackedPoints
 from kinetrack.flow._metrics import angular_error, endpoint_error, flow_to_color, forward_backward_error
 
@@ -19,6 +19,7 @@ __all__ = [
     "flow_to_color",
     "forward_backward_error",
     "lucas_kanade",
+    "opencv_dis",
     "track_points",
     "tvl1",
 ]

@@ -6,10 +6,11 @@ import numpy as np
 
 from kinetrack.flow._dis import dis_flow
 from kinetrack.flow._lk import TrackedPoints, lk_dense, lk_sparse
+from kinetrack.flow._opencv import PRESETS, opencv_dis_flow
 from kinetrack.flow._tvl1 import tvl1_flow
 from kinetrack.image import to_gray
 
-__all__ = ["METHODS", "dense", "dis", "lucas_kanade", "track_points", "tvl1"]
+__all__ = ["METHODS", "dense", "dis", "lucas_kanade", "opencv_dis", "track_points", "tvl1"]
 
 
 def _gray_pair(image0: np.ndarray, image1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -155,7 +156,42 @@ def tvl1(
     return tvl1_flow(g0 * scale, g1 * scale, attachment=attachment, tightness=tightness, warps=warps, iterations=iterations, median=median)
 
 
-METHODS = {"fast": dis, "accurate": tvl1, "lk": lucas_kanade}
+def opencv_dis(image0: np.ndarray, image1: np.ndarray, *, preset: str = "fast") -> np.ndarray:
+    """Dense inverse search optical flow (Kroeger et al., ECCV 2016) by OpenCV's
+    ``cv2.DISOpticalFlow``: the method of :func:`dis`, about twice as fast at the same
+    accuracy (``benchmarks/flow.py``: EPE 1.115 against 1.146 on Middlebury Grove3 with
+    the "fast" preset, in half the time). The images are rounded to 8 bits.
+
+    Parameters
+    ----------
+    image0, image1 : ndarray, shape (H, W) or (H, W, 3)
+        Gray or RGB, uint8 or float in [0, 1].
+    preset : {"ultrafast", "fast", "medium"}
+        OpenCV's presets ("fast": finest scale 2, patch 8, stride 4, 16 descent iterations,
+        5 variational refinement iterations).
+
+    Returns
+    -------
+    ndarray, shape (H, W, 2), float32
+        ``I1(x + flow(x)) ≈ I0(x)``.
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> import cv2
+    >>> image = cv2.GaussianBlur(rng.random((240, 320)).astype(np.float32), (0, 0), 2.0)
+    >>> moved = np.roll(image, 2, axis=1)  # everything moves 2 px to the right
+    >>> flow = opencv_dis(image, moved)
+    >>> bool(np.abs(np.median(flow.reshape(-1, 2), axis=0) - (2, 0)).max() < 0.1)
+    True
+    """
+    if preset not in PRESETS:
+        raise ValueError(f"preset must be one of {sorted(PRESETS)}; got {preset!r}")
+    g0, g1 = _gray_pair(image0, image1)
+    return opencv_dis_flow(g0, g1, preset)
+
+
+METHODS = {"fast": dis, "opencv": opencv_dis, "accurate": tvl1, "lk": lucas_kanade}
 
 
 def dense(image0: np.ndarray, image1: np.ndarray, *, method: str = "fast", **options: object) -> np.ndarray:
@@ -164,9 +200,9 @@ def dense(image0: np.ndarray, image1: np.ndarray, *, method: str = "fast", **opt
     Parameters
     ----------
     image0, image1 : ndarray, shape (H, W) or (H, W, 3)
-    method : {"fast", "accurate", "lk"}
-        "fast": :func:`dis` (dense inverse search, the detector's default); "accurate":
-        :func:`tvl1`; "lk": :func:`lucas_kanade`.
+    method : {"fast", "opencv", "accurate", "lk"}
+        "fast": :func:`dis` (dense inverse search); "opencv": :func:`opencv_dis` (the same
+        method by OpenCV, twice as fast); "accurate": :func:`tvl1`; "lk": :func:`lucas_kanade`.
     **options
         Keyword options of the chosen method.
 
