@@ -12,12 +12,16 @@ $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(PIP) install --quiet --upgrade pip
 
+# After installing, the numba kernels are compiled once (`kinetrack compile`), so that the first
+# run is as fast as the next.
 $(VENV)/.installed-base: pyproject.toml | $(BIN)/python
 	$(PIP) install --quiet -e .
+	$(BIN)/kinetrack --quiet compile
 	@touch $@
 
 $(VENV)/.installed-test: pyproject.toml | $(BIN)/python
 	$(PIP) install --quiet -e ".[test,distributed]"
+	$(BIN)/kinetrack --quiet compile
 	@touch $@
 
 # The report's browser test renders it with headless Chromium; Debian's package is installed
@@ -30,6 +34,7 @@ chromium:
 
 $(VENV)/.installed-bench: pyproject.toml | $(BIN)/python
 	$(PIP) install --quiet -e ".[test,bench,distributed]"
+	$(BIN)/kinetrack --quiet compile
 	@touch $@
 
 demo: $(VENV)/.installed-base

@@ -453,6 +453,31 @@ def demo_command(
     console.print(f"report: {result.files.get('report.html', '-')}; the scene and its ground truth: {scene}")
 
 
+@app.command("compile")
+@_friendly_errors
+def compile_command() -> None:
+    """Compile the numba kernels (optical flow, Kalman filters) for this machine, once: they
+    are cached next to the package, so that no run pays for it (a first run would spend some
+    4-12 s compiling). ``make demo`` and ``make test`` run it when they install the package."""
+    import time
+
+    from kinetrack.tracking import constant_velocity, kalman_predict, kalman_update
+
+    start = time.perf_counter()
+    rng = np.random.default_rng(0)
+    image = rng.random((64, 64)).astype(np.float32)
+    moved = np.roll(image, 1, axis=1)
+    flow.dis(image, moved)
+    flow.lucas_kanade(image, moved)
+    flow.tvl1(image, moved, warps=1, iterations=1)
+    flow.track_points(image, moved, np.array([[32.0, 32.0]]))
+    model = constant_velocity(2)
+    x, P = kalman_predict(np.zeros(4), np.eye(4), model)
+    kalman_update(x, P, np.zeros(2), model)
+    if not _state.quiet:
+        _console().print(f"numba kernels compiled and cached in {time.perf_counter() - start:.1f} s")
+
+
 FFMPEG_QUIET = "-8"  # AV_LOG_QUIET: the tool reports decoding failures itself, in one line
 
 
