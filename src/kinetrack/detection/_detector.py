@@ -79,13 +79,21 @@ class DetectorConfig:
     min_area : int
         Regions smaller than this (px) are not candidates.
     flow_method : str
-        Method of :func:`kinetrack.flow.dense`.
+        Method of :func:`kinetrack.flow.dense`. "opencv" (OpenCV's DIS, the same method at half
+        the time) was measured on the dev set (2026-12-18): 23/30 declared, delay 19.1, FA 66,
+        6.8 others per video against 27/30, 11.4, 58, 7.4 with "fast" (its first boxes at frame 1
+        are wider: flamingo IoU 0.43 against 0.52, stroller 0.19 against 0.69, its flow's halo
+        spreads further); CDnet highway precision 0.52, recall 13/49 against 0.66, 14/49. With its
+        variational refinement at 2 iterations, or without mean normalisation and spatial
+        propagation, 6 of those videos scored alike. The settings below were chosen with "fast".
     working_width : int or None
         Work (flow, residuals, evidence, regions) on frames resized to this width, the aspect
         kept, when they are wider; declarations, masks, boxes and the background's homography
         are reported at the full resolution. None: the full resolution. The default keeps the
         DAVIS dev set (854 px wide), vtest.avi (768) and the synthetic suite (640) at their
-        own resolution; 1280x720 and 1920x1080 video runs at 960x540. ``threshold`` and
+        own resolution; 1280x720 and 1920x1080 video runs at 960x540 (at 640 px the dev set
+        lost 3 of its 27 declarations, 2026-12-18: 24/30, delay 15.1, FA 68, 7.8 others per
+        video; breakdance-flare, dog-agility and swing missed). ``threshold`` and
         ``min_area`` keep their meaning in full-resolution pixels (a region's log Lambda is its
         working pixels' sum times the area each stands for); ``min_sigma`` is in working pixels
         (the flow's accuracy there).
