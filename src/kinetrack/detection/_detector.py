@@ -446,6 +446,9 @@ class MinimumDelayDetector:
             self._band = max(int(BORDER_MARGIN_PX / self._scale), 1)
             self._area = self._scale * self._scale
             self._min_area = max(round(self.config.min_area / self._area), 1)
+            w, h = self._working_size
+            xs, ys = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
+            self._grid = np.stack([xs, ys], axis=-1)
         elif (gray.shape[1], gray.shape[0]) != self._full_size:
             raise ValueError(f"frame must be {self._full_size[0]}x{self._full_size[1]} like the first; got {gray.shape[1]}x{gray.shape[0]}")
         if self._working_size != self._full_size:
@@ -482,7 +485,10 @@ class MinimumDelayDetector:
         -------
         DetectorState
         """
-        gray = self._prepare(frame)
+        return self._advance(frame, self._prepare(frame))
+
+    def _advance(self, frame: np.ndarray, gray: np.ndarray) -> DetectorState:
+        """:meth:`update` on a frame and its prepared gray (working resolution)."""
         self._frame += 1
         if self._previous is None:
             self._previous = gray
@@ -493,7 +499,7 @@ class MinimumDelayDetector:
                 expected = 2.0 + (1.0 if self.config.photometric else 0.0)  # chi-square means: flow 2, brightness 1
                 self._prechange = PreChangeStatistics(gray.shape, expected, self.config.prechange_frames)
             return DetectorState(frame=self._frame, background=None, candidates=0, max_log_likelihood_ratio=0.0)
-        motion = self._measure_motion(gray)
+        motion = self._measure_motion(self._previous, gray, self._declared)
         t0 = time.perf_counter()
         llr, seen = self._pixel_evidence(motion)
         evidence, start = self._accumulate(motion, llr, seen)
@@ -583,17 +589,20 @@ class MinimumDelayDetector:
         return declared, inside_objects(self._objects, shape)
 
     def _pixel_grid(self, h: int, w: int) -> np.ndarray:
-        """``(h, w, 2)`` float32: each pixel's ``(x, y)``, made once."""
-        if self._grid is None or self._grid.shape[:2] != (h, w):
+        """``(h, w, 2)`` float32: each pixel's ``(x, y)`` (made at the first frame)."""
+        if self._grid is None or self._grid.shape[:2] != (h, w):  # not the working size: made here, not kept
             xs, ys = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
-            self._grid = np.stack([xs, ys], axis=-1)
+            return np.stack([xs, ys], axis=-1)
         return self._grid
 
-    def _measure_motion(self, gray: np.ndarray) -> _Motion:
-        """Flow from the previous frame, the background's homography and the flow it predicts
-        (with the smooth field the homography leaves over), the flow residual's noise scale,
-        and the brightness residual of the background's warp."""
-        config, previous = self.config, self._previous
+    def _measure_motion(self, previous: np.ndarray, gray: np.ndarray, declared: np.ndarray) -> _Motion:
+        """Flow from the ``previous`` frame, the background's homography and the flow it
+        predicts (with the smooth field the homography leaves over, the ``declared`` objects
+        left out of it), the flow residual's noise scale, and the brightness residual of the
+        background's warp. Reads nothing else of the detector's state and writes only its
+        timings (a worker thread could run it ahead; measured 2026-12-18, it does not pay: the
+        homography's RANSAC holds the GIL, two threads of it take 2.1 times one)."""
+        config = self.config
         t0 = time.perf_counter()
         flow = dense(previous, gray, method=config.flow_method)
         t1 = time.perf_counter()
@@ -604,7 +613,7 @@ class MinimumDelayDetector:
         h, w = gray.shape
         grid = self._pixel_grid(h, w)
         predicted = cv2.perspectiveTransform(grid.reshape(-1, 1, 2), background.H).reshape(h, w, 2) - grid
-        field = background_field(flow - predicted, self._declared, config.background_cells, config.min_sigma) if config.background_cells else None
+        field = background_field(flow - predicted, declared, config.background_cells, config.min_sigma) if config.background_cells else None
         if field is not None:
             predicted = predicted + field
         against = flow - predicted

@@ -27,7 +27,7 @@ SMOOTH_EPS2 = 1e-3**2
 SOR_SWEEPS = 5
 
 
-@numba.njit(cache=True, fastmath=_FAST, inline="always")
+@numba.njit(cache=True, fastmath=_FAST, nogil=True, inline="always")
 def _sample(image, x, y):  # pragma: no cover - compiled
     """Bilinear sample with clamping at the border."""
     h, w = image.shape
@@ -44,7 +44,7 @@ def _sample(image, x, y):  # pragma: no cover - compiled
     return (1 - ay) * ((1 - ax) * image[y0, x0] + ax * image[y0, x0 + 1]) + ay * ((1 - ax) * image[y0 + 1, x0] + ax * image[y0 + 1, x0 + 1])
 
 
-@numba.njit(cache=True, fastmath=_FAST)
+@numba.njit(cache=True, fastmath=_FAST, nogil=True)
 def _patch_cost(I0, I1, px, py, size, u, v, mean0):  # pragma: no cover - compiled
     """Mean-normalised sum of squared differences of a patch under flow (u, v)."""
     mean1 = 0.0
@@ -60,7 +60,7 @@ def _patch_cost(I0, I1, px, py, size, u, v, mean0):  # pragma: no cover - compil
     return cost
 
 
-@numba.njit(cache=True, fastmath=_FAST)
+@numba.njit(cache=True, fastmath=_FAST, nogil=True)
 def _inverse_search(I0, I1, Ix, Iy, initial, size, stride, iterations, out):  # pragma: no cover - compiled
     """Align every patch of the grid; ``out[j, i]`` is the flow of patch (i, j)."""
     ny, nx = out.shape[0], out.shape[1]
@@ -135,7 +135,7 @@ def _inverse_search(I0, I1, Ix, Iy, initial, size, stride, iterations, out):  # 
                 out[j, i, 1] = v
 
 
-@numba.njit(cache=True, fastmath=_FAST)
+@numba.njit(cache=True, fastmath=_FAST, nogil=True)
 def _densify(I0, I1, patches, size, stride, out):  # pragma: no cover - compiled
     """Each pixel: the patches covering it, weighted by 1 / max(1, |I1(x + u_p) - I0(x)|)."""
     h, w = I0.shape
@@ -161,7 +161,7 @@ def _densify(I0, I1, patches, size, stride, out):  # pragma: no cover - compiled
                 out[y, x, 1] = acc[y, x, 1] / total[y, x]
 
 
-@numba.njit(cache=True, fastmath=_FAST)
+@numba.njit(cache=True, fastmath=_FAST, nogil=True)
 def _refine(I0, I1, flow, iterations, alpha, omega):  # pragma: no cover - compiled
     """Variational refinement (as OpenCV's, after Brox et al. 2004): minimise
     sum psi(delta (I1(x + w) - I0)^2 / (|grad I|^2 + zeta^2)) + alpha sum psi(|grad w|^2)
