@@ -1,5 +1,7 @@
-"""The whole pipeline end to end (issue: the pipeline): throughput at 640x480 with the time per
-stage, peak memory after 300 and after 3000 frames of one run, and the shared real videos.
+"""The whole pipeline end to end (issue: the pipeline; issue 19, real time): throughput at
+640x480 with the time per stage and the profile's top entries, throughput at the resolutions
+people film in (854x480, 1280x720, 1920x1080), peak memory after 300 and after 3000 frames of
+one run, and the shared real videos.
 
 The synthetic video is written to an MP4 first, so that the run decodes a file as a user's run
 does (rendering is not timed). Outputs (overlay.mp4, report, map) are written as by
@@ -9,6 +11,9 @@ with the default thread pools.
 
 from __future__ import annotations
 
+import cProfile
+import io
+import pstats
 import statistics
 import tempfile
 import time
@@ -24,6 +29,10 @@ THROUGHPUT_FRAMES = 300
 REPEAT = 5
 MEMORY_FRAMES = (300, 3000)
 STAGES = ("read", "flow", "background", "evidence", "tracking", "mapping", "outputs", "finish")
+RESOLUTIONS = ((640, 480), (854, 480), (1280, 720), (1920, 1080))
+RESOLUTION_FRAMES = 100
+RESOLUTION_REPEAT = 3
+PROFILE_ENTRIES = 15
 
 
 def _write(path: Path, config: SceneConfig) -> Path:
@@ -52,6 +61,32 @@ def _throughput(video: Path, folder: Path, count: int | None) -> tuple[list[floa
     return rates, {s: statistics.median(v) for s, v in stages.items()}
 
 
+def _profile(video: Path, folder: Path) -> str:
+    """The top entries by own time of one run on one thread (cProfile)."""
+    with threads(1):
+        profiler = cProfile.Profile()
+        profiler.enable()
+        Pipeline().run(video, folder / "profile", progress=False)
+        profiler.disable()
+    text = io.StringIO()
+    pstats.Stats(profiler, stream=text).sort_stats("tottime").print_stats(PROFILE_ENTRIES)
+    lines = [line.replace(str(Path.cwd()) + "/", "") for line in text.getvalue().splitlines() if line.strip()]
+    start = next(i for i, line in enumerate(lines) if line.lstrip().startswith("ncalls"))
+    return "```\n" + "\n".join([lines[0].strip()] + lines[start:]) + "\n```"
+
+
+def _resolutions(folder: Path) -> list[list]:
+    rows = []
+    for w, h in RESOLUTIONS:
+        video = _write(folder / f"scene_{w}x{h}.mp4", SceneConfig(size=(w, h), n_frames=RESOLUTION_FRAMES, camera="shake", n_objects=4, entering=1, rng=5))
+        with threads(1):
+            Pipeline().run(video, folder / f"warm_{w}", progress=False)
+            rates = [Pipeline().run(video, folder / f"res_{w}_{i}", progress=False).throughput for i in range(RESOLUTION_REPEAT)]
+        working = PipelineConfig().detector.working_width
+        rows.append([f"{w}x{h}", f"{min(w, working or w)} px wide", RESOLUTION_REPEAT, statistics.median(rates), min(rates), max(rates)])
+    return rows
+
+
 def run() -> str:
     out = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -67,6 +102,10 @@ def run() -> str:
         ))
         out.append("\nTime per stage (ms per frame, median over runs; `finish` is the map fit, plots and report at the end, spread over the frames):\n")
         out.append(markdown_table(["stage", "1 thread", "default threads"], [[s, stages_one[s], stages_default[s]] for s in STAGES]))
+        out.append(f"\nThe profile of one run (one thread, the {PROFILE_ENTRIES} entries with the most own time):\n")
+        out.append(_profile(video, folder))
+        out.append(f"\n### Throughput by resolution ({RESOLUTION_FRAMES} frames, camera shake, 4 objects, 1 entering; one thread, everything written)\n")
+        out.append(markdown_table(["size", "detector works at", "runs", "median frames/s", "min", "max"], _resolutions(folder)))
 
         long_scene = SceneConfig(n_frames=MEMORY_FRAMES[-1], camera="shake", n_objects=6, entering=3, start_range=(10, 2000), rng=2)
         long_video = _write(folder / "long.mp4", long_scene)

@@ -16,6 +16,7 @@ GRID_STEP = 8  # px between flow samples
 STRUCTURE_WINDOW = 7  # px, window of the structure tensor that rates a sample
 MIN_EIGEN_QUANTILE = 0.3  # samples whose smaller eigenvalue is below this quantile are dropped
 HOMOGRAPHY_SIGMA = 0.5  # px, noise of good flow vectors
+MAX_HYPOTHESES = 1000  # RANSAC's minimal samples at most: the adaptive stop asks 2 700 at the inlier ratio of water (0.22), at 0.14 s per frame
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -60,7 +61,7 @@ def estimate_background(gray: np.ndarray, flow: np.ndarray, *, rng: np.random.Ge
     keep = (strength >= np.quantile(strength, MIN_EIGEN_QUANTILE)) & np.isfinite(vectors).all(axis=1)
     src = np.column_stack([xs[keep], ys[keep]]).astype(np.float64)
     dst = src + vectors[keep]
-    result = find_homography(src, dst, sigma=HOMOGRAPHY_SIGMA, rng=rng)
+    result = find_homography(src, dst, sigma=HOMOGRAPHY_SIGMA, max_iterations=MAX_HYPOTHESES, rng=rng)
     if not result.ok:
         return BackgroundMotion(H=np.eye(3), inlier_ratio=0.0, ok=False)
     return BackgroundMotion(H=result.H, inlier_ratio=float(result.inliers.mean()), ok=True)
