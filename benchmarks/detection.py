@@ -243,6 +243,7 @@ def _plot(points, path: Path, title: str, miss: str) -> None:
 
 DEV_SET = "davis2016-train"  # 30 videos, one annotated object each
 CDNET_FRAMES = (469, 1699)  # 0-based, CDnet highway's temporal ROI (470-1700)
+CDNET_MIN_FRAMES = 10  # also scored: the objects in view this long (16 of the 49 last 3 frames or less: pieces of cars passing each other)
 RESULTS_DIR = Path(__file__).resolve().parents[1] / "results" / "detection"  # contact sheets (not in git)
 KIND_COLOURS = {"correct": (40, 200, 60), "false alarm": (230, 40, 40), "other": (240, 200, 0)}
 
@@ -366,13 +367,14 @@ def cdnet_highway() -> str:
         for detector_name, _, _, make in _detectors():
             fs, boxes, dmasks, fps = _declarations(make(_default(detector_name)), frames)
             m = motion_label_metrics(np.array(fs), np.array(boxes).reshape(-1, 4), labels)
+            lasting = motion_label_metrics(np.array(fs), np.array(boxes).reshape(-1, 4), labels, min_frames=CDNET_MIN_FRAMES)
             delay = np.nanmean(m.delays) if np.isfinite(m.delays).any() else float("nan")
-            rows.append([detector_name, len(fs), f"{m.precision:.2f}", f"{m.recalled}/{m.objects}", f"{m.recall:.2f}", f"{delay:.1f}", f"{fps:.1f}"])
+            rows.append([detector_name, len(fs), f"{m.precision:.2f}", f"{m.recalled}/{m.objects}", f"{m.recall:.2f}", f"{lasting.recalled}/{lasting.objects}", f"{delay:.1f}", f"{fps:.1f}"])
             if detector_name.endswith("(ours)"):
                 kinds = ["correct" if r else "false alarm" for r in m.right]
                 _sheet("cdnet-highway", frames, fs, boxes, dmasks, kinds)
         clear()
-    return markdown_table(["detector (default knob)", "declarations", "precision", "objects recalled", "recall", "mean delay of recalled (frames)", "frames/s (the others reuse ours' flow)"], rows)
+    return markdown_table(["detector (default knob)", "declarations", "precision", "objects recalled", "recall", f"recalled of those in view >= {CDNET_MIN_FRAMES} frames", "mean delay of recalled (frames)", "frames/s (the others reuse ours' flow)"], rows)
 
 
 def real() -> str:

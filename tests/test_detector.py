@@ -430,3 +430,22 @@ def test_a_scene_change_resets_the_evidence():
     assert MinimumDelayDetector(DetectorConfig(scene_change_ratio=float("inf"), scene_change_fraction=1.0)).config.scene_change_ratio == float("inf")
     with pytest.raises(ValueError, match="scene_change_ratio must be a number > 1"):
         DetectorConfig(scene_change_ratio=0.5)
+
+
+def test_motion_label_objects_that_last_a_moment_can_be_left_out():
+    """CDnet's protocol: an object is a moving-label component linked over frames; a piece that
+    lasts one frame (two cars' components splitting and merging) is an object unless
+    ``min_frames`` asks for more."""
+    from kinetrack.evaluation import motion_label_metrics
+
+    labels = [np.zeros((40, 60), np.uint8) for _ in range(8)]
+    for t in range(2, 8):
+        labels[t][10:20, 5 + 3 * t : 15 + 3 * t] = 255  # a car, 6 frames
+    labels[4][25:35, 40:50] = 255  # a piece, 1 frame
+    frames, boxes = np.array([3]), np.array([[14.0, 10, 10, 10]])
+    everything = motion_label_metrics(frames, boxes, labels)
+    lasting = motion_label_metrics(frames, boxes, labels, min_frames=3)
+    assert (everything.objects, everything.recalled) == (2, 1)
+    assert (lasting.objects, lasting.recalled) == (1, 1) and lasting.recall == 1.0
+    with pytest.raises(ValueError, match="min_frames must be a positive int"):
+        motion_label_metrics(frames, boxes, labels, min_frames=0)

@@ -168,6 +168,7 @@ def motion_label_metrics(
     dilate_px: int = 3,
     min_iou: float = 0.3,
     min_area: int = 30,
+    min_frames: int = 1,
 ) -> MotionLabelMetrics:
     """Score declarations against per-pixel motion labels.
 
@@ -187,6 +188,10 @@ def motion_label_metrics(
         A declaration matches an object's component at this overlap.
     min_area : int
         Components smaller than this (px) are not objects.
+    min_frames : int
+        Objects linked over fewer frames than this are not counted: on CDnet highway 16 of the
+        49 "objects" of frames 470-1700 last 3 frames or less (cars whose components split and
+        merge as they pass each other, each piece a new object by the linking).
 
     Returns
     -------
@@ -238,7 +243,9 @@ def motion_label_metrics(
                 tracks[track].append((t, box))
                 current.append((track, box))
         previous = current
-    entering = [track for track in tracks if track[0][0] > 0]
+    if not (isinstance(min_frames, int) and min_frames >= 1):
+        raise ValueError(f"min_frames must be a positive int; got {min_frames!r}")
+    entering = [track for track in tracks if track[0][0] > 0 and len(track) >= min_frames]
     delays = np.full(len(entering), np.nan)
     for k, track in enumerate(entering):
         for t, box in track:
