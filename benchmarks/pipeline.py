@@ -28,6 +28,7 @@ from kinetrack.video import VideoWriter
 THROUGHPUT_FRAMES = 300
 REPEAT = 5
 MEMORY_FRAMES = (300, 3000)
+MEMORY_SIZE = (1280, 720)
 STAGES = ("read", "flow", "background", "evidence", "tracking", "mapping", "outputs", "finish")
 RESOLUTIONS = ((640, 480), (854, 480), (1280, 720), (1920, 1080))
 RESOLUTION_FRAMES = 100
@@ -104,10 +105,8 @@ def run() -> str:
         out.append(markdown_table(["stage", "1 thread", "default threads"], [[s, stages_one[s], stages_default[s]] for s in STAGES]))
         out.append(f"\nThe profile of one run (one thread, the {PROFILE_ENTRIES} entries with the most own time):\n")
         out.append(_profile(video, folder))
-        out.append(f"\n### Throughput by resolution ({RESOLUTION_FRAMES} frames, camera shake, 4 objects, 1 entering; one thread, everything written)\n")
-        out.append(markdown_table(["size", "detector works at", "runs", "median frames/s", "min", "max"], _resolutions(folder)))
-
-        long_scene = SceneConfig(n_frames=MEMORY_FRAMES[-1], camera="shake", n_objects=6, entering=3, start_range=(10, 2000), rng=2)
+        # before the other sizes' runs: the peak (VmHWM) is the process's
+        long_scene = SceneConfig(size=MEMORY_SIZE, n_frames=MEMORY_FRAMES[-1], camera="shake", n_objects=6, entering=3, start_range=(10, 2000), rng=2)
         long_video = _write(folder / "long.mp4", long_scene)
         peaks: dict[int, float] = {}
 
@@ -120,11 +119,14 @@ def run() -> str:
             result = Pipeline().run(long_video, folder / "long", progress=progress)
             seconds = time.perf_counter() - started
         growth = peaks[MEMORY_FRAMES[1]] / peaks[MEMORY_FRAMES[0]] - 1
-        out.append(f"\n### Memory over one run of {MEMORY_FRAMES[-1]} frames (640x480, objects starting over 2000 frames)\n")
+        out.append(f"\n### Memory over one run of {MEMORY_FRAMES[-1]} frames ({MEMORY_SIZE[0]}x{MEMORY_SIZE[1]}, objects starting over 2000 frames)\n")
         out.append(markdown_table(
             ["peak RSS after 300 frames (MiB)", "after 3000 (MiB)", "growth", "declarations", "tracks", "run (s)"],
             [[peaks[300], peaks[3000], f"{100 * growth:+.1f} %", len(result.events), len(set(result.tracks.ids.tolist())), seconds]],
         ))
+
+        out.append(f"\n### Throughput by resolution ({RESOLUTION_FRAMES} frames, camera shake, 4 objects, 1 entering; one thread, everything written)\n")
+        out.append(markdown_table(["size", "detector works at", "runs", "median frames/s", "min", "max"], _resolutions(folder)))
 
         rows = []
         root = None
