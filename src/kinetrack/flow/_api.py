@@ -177,13 +177,13 @@ def opencv_dis(image0: np.ndarray, image1: np.ndarray, *, preset: str = "fast") 
 
     Examples
     --------
-    >>> rng = np.random.default_rng(0)
+    A texture shifted 2 px down, as :func:`dis` finds it:
+
     >>> import cv2
-    >>> image = cv2.GaussianBlur(rng.random((240, 320)).astype(np.float32), (0, 0), 2.0)
-    >>> moved = np.roll(image, 2, axis=1)  # everything moves 2 px to the right
-    >>> flow = opencv_dis(image, moved)
-    >>> bool(np.abs(np.median(flow.reshape(-1, 2), axis=0) - (2, 0)).max() < 0.1)
-    True
+    >>> texture = cv2.GaussianBlur(np.random.default_rng(1).random((240, 320)).astype(np.float32), (0, 0), 2.0)
+    >>> shifted = np.roll(texture, 2, axis=0)
+    >>> [(np.median(f.reshape(-1, 2), axis=0).round(1) + 0.0).tolist() for f in (opencv_dis(texture, shifted), dis(texture, shifted))]
+    [[0.0, 2.0], [0.0, 2.0]]
     """
     if preset not in PRESETS:
         raise ValueError(f"preset must be one of {sorted(PRESETS)}; got {preset!r}")
