@@ -485,10 +485,7 @@ class MinimumDelayDetector:
         -------
         DetectorState
         """
-        return self._advance(frame, self._prepare(frame))
-
-    def _advance(self, frame: np.ndarray, gray: np.ndarray) -> DetectorState:
-        """:meth:`update` on a frame and its prepared gray (working resolution)."""
+        gray = self._prepare(frame)
         self._frame += 1
         if self._previous is None:
             self._previous = gray

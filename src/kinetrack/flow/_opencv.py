@@ -1,6 +1,6 @@
 """OpenCV's dense inverse search (``cv2.DISOpticalFlow``) behind the package's flow
-conventions: the fast backend of the pipeline (issue 19), with :func:`kinetrack.flow.dis` as
-the reference implementation of the same method."""
+conventions: the method of :func:`kinetrack.flow.dis` at half its time. Not the detector's
+default: its flow changes the detector's declarations (``DetectorConfig.flow_method``)."""
 
 from __future__ import annotations
 
