@@ -585,19 +585,12 @@ class MinimumDelayDetector:
             obj.paste(declared)
         return declared, inside_objects(self._objects, shape)
 
-    def _pixel_grid(self, h: int, w: int) -> np.ndarray:
-        """``(h, w, 2)`` float32: each pixel's ``(x, y)`` (made at the first frame)."""
-        if self._grid is None or self._grid.shape[:2] != (h, w):  # not the working size: made here, not kept
-            xs, ys = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
-            return np.stack([xs, ys], axis=-1)
-        return self._grid
-
     def _measure_motion(self, previous: np.ndarray, gray: np.ndarray, declared: np.ndarray) -> _Motion:
         """Flow from the ``previous`` frame, the background's homography and the flow it
         predicts (with the smooth field the homography leaves over, the ``declared`` objects
         left out of it), the flow residual's noise scale, and the brightness residual of the
-        background's warp. Reads nothing else of the detector's state and writes only its
-        timings (a worker thread could run it ahead; measured 2026-12-18, it does not pay: the
+        background's warp. Reads nothing else of the detector's state but its pixel grid, and
+        writes only its timings (a worker thread could run it ahead; measured 2026-12-18, it does not pay: the
         homography's RANSAC holds the GIL, two threads of it take 2.1 times one)."""
         config = self.config
         t0 = time.perf_counter()
@@ -608,7 +601,7 @@ class MinimumDelayDetector:
         self.timings["flow"] += t1 - t0
         self.timings["background"] += t2 - t1
         h, w = gray.shape
-        grid = self._pixel_grid(h, w)
+        grid = self._grid
         predicted = cv2.perspectiveTransform(grid.reshape(-1, 1, 2), background.H).reshape(h, w, 2) - grid
         field = background_field(flow - predicted, declared, config.background_cells, config.min_sigma) if config.background_cells else None
         if field is not None:
