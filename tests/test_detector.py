@@ -46,6 +46,26 @@ def test_objects_are_declared_soon_after_they_start_and_still_ones_never():
     assert declared.mask.shape == (480, 640) and declared.mask.any()
 
 
+def test_nothing_is_declared_where_it_is_ignored():
+    """An ``ignore`` mask over the whole path of the one mover: no declaration; the same mask
+    moved off its path changes nothing; a mask of another shape is refused."""
+    video = render(SceneConfig(camera="static", n_frames=30, n_objects=3, start_frames=(12, 29, 29), rng=2))
+    path = np.zeros((480, 640), bool)
+    for x, y, w, h in video.truth.boxes[:, 0]:
+        path[max(int(y) - 8, 0) : int(y + h) + 8, max(int(x) - 8, 0) : int(x + w) + 8] = True
+    found = {}
+    for name, ignore in (("path", path), ("elsewhere", np.roll(path, 320, axis=1) & ~path)):
+        detector = MinimumDelayDetector(ignore=ignore)
+        found[name] = [d for frame in video.frames for d in detector.update(frame).declarations]
+    assert found["path"] == []
+    assert len(found["elsewhere"]) == 1
+    assert iou_matrix(found["elsewhere"][0].box[None], video.truth.boxes[found["elsewhere"][0].frame, :1])[0, 0] >= 0.5
+    with pytest.raises(ValueError, match="ignore must have the frames' shape"):
+        MinimumDelayDetector(ignore=np.zeros((10, 10), bool)).update(video.frames[0])
+    with pytest.raises(ValueError, match="ignore must be a boolean array"):
+        MinimumDelayDetector(ignore=np.zeros((480, 640)))
+
+
 def test_a_working_width_reports_at_the_full_resolution():
     """A 640x480 video worked at 480x360 (4/3 full-resolution px per working px): the object is declared at about the same frame as at
     the full resolution, its box and mask are in full-resolution pixels on the object, and the

@@ -14,7 +14,7 @@ LAYERS = [
     {"detection", "tracking", "mapping"},
     {"report"},
     {"pipeline"},
-    {"_cli", "batch", "__main__"},
+    {"_cli", "batch", "live", "__main__"},
 ]
 LEVEL = {name: level for level, names in enumerate(LAYERS) for name in names}
 PACKAGE = Path(kinetrack.__file__).parent

@@ -413,10 +413,21 @@ class MinimumDelayDetector:
     Parameters
     ----------
     config : DetectorConfig, optional
+    ignore : ndarray, shape (H, W), bool, optional
+        Where nothing is ever declared, in the frames' pixels (full resolution; a fixed place
+        in the view, as security cameras mask a tree or a road): no evidence accumulates
+        there, so a mover wholly inside is never declared and one that crosses out of it is
+        declared from the evidence outside. Checked against the first frame's size.
     """
 
-    def __init__(self, config: DetectorConfig | None = None) -> None:
+    def __init__(self, config: DetectorConfig | None = None, *, ignore: np.ndarray | None = None) -> None:
         self.config = DetectorConfig() if config is None else config
+        if ignore is not None:
+            ignore = np.asarray(ignore)
+            if ignore.ndim != 2 or ignore.dtype != bool:
+                raise ValueError(f"ignore must be a boolean array of shape (H, W); got {ignore.dtype} of shape {ignore.shape}")
+        self._ignore_full = ignore
+        self._ignore: np.ndarray | None = None  # at the working resolution
         self._frame = -1
         self._previous: np.ndarray | None = None
         self._before: np.ndarray | None = None  # the frame before the previous one: where the followed masks are
@@ -449,6 +460,10 @@ class MinimumDelayDetector:
             w, h = self._working_size
             xs, ys = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
             self._grid = np.stack([xs, ys], axis=-1)
+            if self._ignore_full is not None:
+                if self._ignore_full.shape != gray.shape:
+                    raise ValueError(f"ignore must have the frames' shape {gray.shape}; got {self._ignore_full.shape}")
+                self._ignore = cv2.resize(self._ignore_full.astype(np.uint8), self._working_size, interpolation=cv2.INTER_NEAREST).astype(bool)
         elif (gray.shape[1], gray.shape[0]) != self._full_size:
             raise ValueError(f"frame must be {self._full_size[0]}x{self._full_size[1]} like the first; got {gray.shape[1]}x{gray.shape[0]}")
         if self._working_size != self._full_size:
@@ -500,6 +515,8 @@ class MinimumDelayDetector:
         t0 = time.perf_counter()
         llr, seen = self._pixel_evidence(motion)
         evidence, start = self._accumulate(motion, llr, seen)
+        if self._ignore is not None:
+            evidence[self._ignore] = 0.0  # nothing is declared there
         strong = llr > 0
         unexplained = float(strong[seen].mean()) if seen.any() else 1.0
         changed, reset = self._scene_change(motion.sigma_n, unexplained)

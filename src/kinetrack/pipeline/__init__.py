@@ -1,7 +1,8 @@
 """The whole system in one streaming pass: frames -> flow -> background motion -> minimum-delay
 detection -> tracks -> a dynamic-occupancy map, with the run's files and report.
 
-:class:`Pipeline` runs it; :class:`PipelineConfig` holds every setting, one section per stage,
+:class:`Pipeline` runs it and writes the run's files; :class:`StreamingPass` is its per-frame
+computation, one :class:`FrameRecord` per frame (what :mod:`kinetrack.live` emits events from); :class:`PipelineConfig` holds every setting, one section per stage,
 read from TOML by :func:`resolve_config`; :func:`stabilize` writes a video warped into its
 first frame.
 """
@@ -15,6 +16,7 @@ from kinetrack.pipeline._config import (
     resolve_config,
 )
 from kinetrack.pipeline._evaluate import score_run
+from kinetrack.pipeline._pass import FrameRecord, NewObject, StreamingPass
 from kinetrack.pipeline._run import Event, Pipeline, RunResult, remove_stale_temporaries
 from kinetrack.pipeline._stabilize import (
     Anchor,
@@ -28,7 +30,9 @@ from kinetrack.pipeline._tracks import ObjectTracks, TrackedObject
 __all__ = [
     "Anchor",
     "Event",
+    "FrameRecord",
     "MapConfig",
+    "NewObject",
     "ObjectTracks",
     "OutputConfig",
     "Pipeline",
@@ -36,6 +40,7 @@ __all__ = [
     "PlaneChain",
     "RunResult",
     "StabilizationResult",
+    "StreamingPass",
     "TrackConfig",
     "TrackedObject",
     "config_to_toml",

@@ -22,12 +22,10 @@ import kinetrack
 from kinetrack._files import atomic_path
 from kinetrack._progress import Progress, progress_bar
 from kinetrack.datasets import GroundTruth, MotRecords, write_mot
-from kinetrack.detection import MinimumDelayDetector
-from kinetrack.evaluation import iou_matrix
 from kinetrack.mapping import OccupancyMap
 from kinetrack.pipeline._config import PipelineConfig, config_to_toml
-from kinetrack.pipeline._stabilize import Anchor, PlaneChain
-from kinetrack.pipeline._tracks import ObjectTracks
+from kinetrack.pipeline._pass import StreamingPass
+from kinetrack.pipeline._stabilize import Anchor
 from kinetrack.report import draw_overlay, plot_map, plot_statistics, thumbnail, write_report
 from kinetrack.video import CorruptFrameWarning, FrameProblem, VideoWriter, open_video, write_image
 
@@ -314,8 +312,8 @@ class Pipeline:
         config = self.config
         size, fps = video.size, float(video.fps)
         total = min(filter(None, (video.frame_count, config.output.max_frames)), default=None)
-        detector = MinimumDelayDetector(config.detector)
-        tracks = ObjectTracks(config.tracking)
+        stage_pass = StreamingPass(config, size)
+        detector = stage_pass.detector
         segments: _MapSegments | None = None
         occupancy: OccupancyMap | None = None
         map_frames = (0, 0)
@@ -330,7 +328,6 @@ class Pipeline:
         events: list[Event] = []
         thumbs: list[tuple[str, np.ndarray]] = []
         rows: list[tuple[int, int, float, float, float, float, float]] = []
-        chain: PlaneChain | None = None
         stage = "read"
         reacquired = 0
         seen_problems = 0
@@ -352,43 +349,30 @@ class Pipeline:
                         seen_problems = len(video.problems)
                     image = frame.image
                     stage = "detection"
-                    state = detector.update(image)
-                    if chain is None:
-                        chain = PlaneChain(size, frame.index)
-                        segments = _MapSegments(frame.index) if config.mapping.enabled else None
-                    elif state.scene_change or (state.background is not None and chain.update(state.background.H, frame.index)):
-                        if state.scene_change:  # a cut: the frames before are of another scene
-                            chain.reanchor(frame.index, "scene change")
-                            tracks.end_all()
-                        if segments is not None:
-                            segments.reanchor(frame.index)
+                    record = stage_pass.step(image, frame.index)
+                    if segments is None and config.mapping.enabled and not indices:
+                        segments = _MapSegments(frame.index)
+                    elif segments is not None and record.reanchored:
+                        segments.reanchor(frame.index)
                     indices.append(frame.index)
-                    chains.append(chain.H.copy())
+                    chains.append(record.chain)
                     stage = "tracking"
-                    t1 = time.perf_counter()
-                    new = np.zeros(len(state.objects), bool)
-                    new[len(state.objects) - len(state.declarations) :] = True  # declared now: listed last
-                    tracked = tracks.update(image, state.objects, new)
-                    t2 = time.perf_counter()
-                    boxes = np.array([t.box for t in tracked]).reshape(-1, 4)
+                    tracked = record.tracks
+                    boxes = record.boxes
                     ids = [t.id for t in tracked]
                     for t in tracked:
                         rows.append((frame.index, t.id, *map(float, t.box), t.similarity))
                     stage = "mapping"
+                    t2 = time.perf_counter()
                     if segments is not None and len(indices) % config.mapping.every == 1 % config.mapping.every:
-                        segments.add(chain.to_plane(sampler.points) / config.mapping.pixels_per_unit, sampler.labels(boxes), frame.index)
+                        segments.add(stage_pass.chain.to_plane(sampler.points) / config.mapping.pixels_per_unit, sampler.labels(boxes), frame.index)
                     stage = "outputs"
                     t3 = time.perf_counter()
-                    statistic = max([state.max_log_likelihood_ratio] + [d.log_likelihood_ratio for d in state.declarations])
-                    statistics.append(statistic)
+                    statistics.append(record.statistic)
+                    reacquired += record.reacquired
                     new_masks = []
-                    for d in state.declarations:
-                        overlap = iou_matrix(d.box[None], boxes)[0] if len(boxes) else np.zeros(0)
-                        best = int(np.argmax(overlap)) if len(overlap) and overlap.max() > 0 else None
-                        if best is not None and not tracked[best].new:
-                            reacquired += 1  # a tracked object declared again: not a new object
-                            continue
-                        track_id = None if best is None else ids[best]
+                    for found in record.new_objects:
+                        d, track_id = found.declaration, found.track
                         number = len(events) + 1
                         mask_path = write_image(out / "masks" / f"{number:04d}.png", d.mask.astype(np.uint8) * 255)
                         new_masks.append(d.mask)
@@ -399,8 +383,8 @@ class Pipeline:
                     if overlay is not None:
                         overlay.write(draw_overlay(image, boxes=boxes, ids=ids, masks=new_masks, statistics=statistics, threshold=config.detector.threshold, label=f"frame {frame.index}"))
                     if stabilized is not None:
-                        stabilized.write(cv2.warpPerspective(image, np.linalg.inv(chain.H), size, flags=cv2.INTER_LINEAR))
-                    timings["tracking"] += t2 - t1
+                        stabilized.write(cv2.warpPerspective(image, np.linalg.inv(record.chain), size, flags=cv2.INTER_LINEAR))
+                    timings["tracking"] += record.seconds["tracking"]
                     timings["mapping"] += t3 - t2
                     timings["outputs"] += time.perf_counter() - t3
                     if progress is not None:
@@ -453,7 +437,7 @@ class Pipeline:
             throughput=len(indices) / elapsed if elapsed > 0 else 0.0, events=events, tracks=records,
             homographies=np.array(chains).reshape(-1, 3, 3), occupancy=occupancy if occupancy is not None and occupancy.n_tiles else None,
             timings=timings, files=files, problems=list(video.problems),
-            anchors=[] if chain is None else list(chain.anchors), map_frames=map_frames,
+            anchors=[] if stage_pass.chain is None else list(stage_pass.chain.anchors), map_frames=map_frames,
         )
         if truth is not None and error is None:
             from kinetrack.pipeline._evaluate import score_run
