@@ -392,6 +392,64 @@ def config_command(
         _console().print(f"configuration OK ({config or 'defaults'}); --show prints it")
 
 
+@app.command("watch")
+@_friendly_errors
+def watch_command(
+    source: Annotated[str, typer.Argument(help="Camera index, stream URL (rtsp://, http(s):// MJPEG or any stream FFmpeg reads, udp://) or a video file.")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Folder: events.jsonl, masks/, run.json.")],
+    config: Annotated[Path | None, typer.Option("--config", "-c", help=_CONFIG_HELP + " Also [zones] (name = [[x, y], ...]) and [mask] (polygons = [...]).")] = None,
+    threshold: Annotated[float | None, typer.Option(help="b: the log-likelihood ratio that declares an object.")] = None,
+    events: Annotated[Path | None, typer.Option("--events", help="Also append each event to this JSON-lines file (synced line by line).")] = None,
+    webhook: Annotated[str | None, typer.Option("--webhook", help="POST each event as JSON to this URL (retried with backoff; never holds up the frames).")] = None,
+    command: Annotated[str | None, typer.Option("--exec", help="Run this shell command per event, the event's JSON on its stdin and in $KINETRACK_EVENT.")] = None,
+    mask: Annotated[Path | None, typer.Option("--mask", help="Black-and-white image of the view: nothing is declared where it is black.")] = None,
+    realtime: Annotated[bool, typer.Option("--realtime", help="Play a video file at its own frame rate, dropping frames when behind (a rehearsal of a live feed).")] = False,
+    duration: Annotated[float | None, typer.Option(help="Stop after this many seconds.")] = None,
+    max_frames: Annotated[int | None, typer.Option(help="Stop after this many processed frames.")] = None,
+    reconnect: Annotated[bool, typer.Option("--reconnect/--no-reconnect", help="Reopen a lost stream, with backoff.")] = True,
+) -> None:
+    """Watch SOURCE live: print each moving object as a JSON line the moment it is declared."""
+    import signal
+    import sys
+
+    from kinetrack.live import CommandSink, JsonLinesSink, LiveRunner, StreamReader, WebhookSink, mask_of, read_mask, read_zones
+
+    settings = _resolve(config, threshold=threshold, max_frames=max_frames)
+    zones, polygons = read_zones(config) if config is not None else (None, [])
+    sinks = [JsonLinesSink(sys.stdout)]
+    if events is not None:
+        sinks.append(JsonLinesSink(events))
+    if webhook is not None:
+        sinks.append(WebhookSink(webhook))
+    if command is not None:
+        sinks.append(CommandSink(command))
+    reader = StreamReader(_source(source), realtime=realtime, reconnect=reconnect)
+    try:
+        ignore = mask_of(polygons, reader.size) if polygons else None
+        if mask is not None:
+            image = read_mask(mask, reader.size)
+            ignore = image if ignore is None else ignore | image
+        runner = LiveRunner(settings, sinks=sinks, ignore=ignore, zones=zones)
+        console = _console(stderr=True)
+        if not _state.quiet:
+            console.print(f"watching {reader.description} ({reader.size[0]}x{reader.size[1]} at {reader.fps:g} frames/s); Ctrl-C stops")
+        previous = {s: signal.signal(s, lambda *_: runner.stop()) for s in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            summary = runner.run(reader, out, duration=duration)
+        finally:
+            for s, handler in previous.items():
+                signal.signal(s, handler)
+    finally:
+        reader.close()
+    latency = summary.latency_ms
+    console.print(
+        f"{summary.stopped_by}: {summary.frames} frames processed at {summary.throughput:.1f} frames/s, {summary.dropped} dropped, {summary.reconnects} reconnects, "
+        f"{summary.events} events" + (f" (latency median {latency['median']:.0f} ms, p99 {latency['p99']:.0f} ms)" if latency else "") + f" -> {summary.out_dir}"
+    )
+    if summary.error is not None:
+        raise ValueError(summary.error)
+
+
 @app.command("batch")
 @_friendly_errors
 def batch_command(

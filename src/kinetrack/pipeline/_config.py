@@ -195,9 +195,14 @@ def _apply(values: dict[str, dict[str, Any]], settings: dict[str, Any], origin: 
         values[section][name] = _coerce(value, fields[name], key, origin)
 
 
+LIVE_SECTIONS = frozenset({"zones", "mask"})  # read by kinetrack.live.read_zones (`kinetrack watch`), not by the pass
+
+
 def _flatten(table: dict[str, Any], origin: str) -> dict[str, Any]:
     flat = {}
     for section, body in table.items():
+        if section in LIVE_SECTIONS:
+            continue
         if not isinstance(body, dict):
             raise ValueError(f"{section!r} must be a [section] table (from {origin}); got {body!r}")
         for name, value in body.items():
@@ -211,7 +216,8 @@ def resolve_config(file: str | os.PathLike[str] | None = None, *, overrides: dic
     Parameters
     ----------
     file : path-like, optional
-        TOML with ``[detector]``, ``[tracking]``, ``[mapping]``, ``[output]`` tables.
+        TOML with ``[detector]``, ``[tracking]``, ``[mapping]``, ``[output]`` tables (and
+        ``[zones]``, ``[mask]`` for ``kinetrack watch``, which this leaves alone).
     overrides : dict, optional
         ``{"section.name": value}``, e.g. from command-line flags; ``None`` values are ignored
         (a flag that was not given).

@@ -11,7 +11,7 @@ import numpy as np
 from kinetrack._files import atomic_path
 from kinetrack.image import as_uint8, check_image
 
-__all__ = ["read_image", "write_image"]
+__all__ = ["encode_jpeg", "read_image", "write_image"]
 
 
 def read_image(path: str | os.PathLike[str], *, color: bool = True) -> np.ndarray:
@@ -61,3 +61,23 @@ def write_image(path: str | os.PathLike[str], image: np.ndarray) -> Path:
         if not cv2.imwrite(str(tmp), image):
             raise ValueError(f"cannot write an image to {path}: unsupported suffix {path.suffix!r}")
     return path
+
+
+def encode_jpeg(image: np.ndarray, *, quality: int = 85) -> bytes:
+    """``image`` (gray or RGB, uint8 or float in [0, 1]) as JPEG bytes, for a stream.
+
+    Examples
+    --------
+    >>> data = encode_jpeg(np.zeros((8, 8, 3), np.uint8))
+    >>> data[:2] == b"\\xff\\xd8"  # the JPEG start-of-image marker
+    True
+    """
+    if not (isinstance(quality, (int, np.integer)) and 1 <= quality <= 100):
+        raise ValueError(f"quality must be an integer from 1 to 100; got {quality!r}")
+    image = as_uint8(check_image(image, "image"))
+    if image.ndim == 3:
+        image = cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
+    ok, buffer = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
+    if not ok:
+        raise ValueError("image could not be encoded as JPEG")
+    return buffer.tobytes()

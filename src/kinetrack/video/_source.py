@@ -18,13 +18,17 @@ import numpy as np
 
 from kinetrack.video._images import read_image
 
-__all__ = ["CorruptFrameWarning", "Frame", "FrameProblem", "VideoSource", "open_video"]
+__all__ = ["CorruptFrameWarning", "Frame", "FrameProblem", "VideoSource", "open_stream", "open_video", "stream_url"]
 
 IMAGE_SUFFIXES = frozenset({".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".ppm", ".pgm", ".webp"})
 DEFAULT_IMAGE_FPS = 30.0
 """Frame rate assumed for image sequences and cameras that do not report one."""
 MAX_CONSECUTIVE_FAILURES = 8
 """Unreadable frames in a row after which a video file is taken to end there."""
+STREAM_SCHEMES = frozenset({"rtsp", "rtsps", "rtmp", "http", "https", "udp", "tcp", "srt"})
+"""URL schemes opened as live streams through OpenCV's FFmpeg back end."""
+STREAM_TIMEOUT_S = 10.0
+"""Seconds a stream may take to open, or to deliver its next frame, before it counts as lost."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -294,6 +298,8 @@ def open_video(source: Any, *, fps: float | None = None) -> VideoSource:
         - a folder of images (``.png``, ``.jpg``, ...), read in natural order;
         - a glob pattern of images, e.g. ``"frames/*.jpg"``;
         - an ``int``: a camera index;
+        - a stream URL (``rtsp://``, ``http(s)://`` MJPEG or any stream FFmpeg reads,
+          ``udp://``, ...): :func:`open_stream`;
         - a :class:`kinetrack.synth.SceneConfig` (rendered) or a rendered
           :class:`kinetrack.synth.SyntheticVideo`.
     fps : float, optional
@@ -335,6 +341,8 @@ def open_video(source: Any, *, fps: float | None = None) -> VideoSource:
             "source must be a path, a glob pattern, a camera index (int), a SceneConfig "
             f"or a SyntheticVideo; got {type(source).__name__}"
         )
+    if isinstance(source, str) and stream_url(source):
+        return open_stream(source)
     if isinstance(source, int):
         capture = cv2.VideoCapture(source)
         if not capture.isOpened():
@@ -361,3 +369,49 @@ def open_video(source: Any, *, fps: float | None = None) -> VideoSource:
             raise FileNotFoundError(f"no images match {text!r}")
         return _ImageSequence(files, text, fps=fps or DEFAULT_IMAGE_FPS)
     raise FileNotFoundError(f"no such file or folder: {path}")
+
+
+def stream_url(text: str) -> bool:
+    """Whether ``text`` is a URL of a live stream (its scheme is one of STREAM_SCHEMES).
+
+    Examples
+    --------
+    >>> stream_url("rtsp://camera.local/live"), stream_url("http://127.0.0.1:8080/video.mjpg"), stream_url("clip.mp4")
+    (True, True, False)
+    """
+    match = re.match(r"([A-Za-z][A-Za-z0-9+.-]*)://", text)
+    return bool(match) and match.group(1).lower() in STREAM_SCHEMES
+
+
+def open_stream(url: str, *, timeout: float = STREAM_TIMEOUT_S) -> VideoSource:
+    """Open a live stream: an ``rtsp://``, ``http(s)://`` (MJPEG, HLS, ...), ``udp://`` or
+    other URL that OpenCV's FFmpeg back end reads.
+
+    Parameters
+    ----------
+    url : str
+    timeout : float
+        Seconds the stream may take to open and, once open, to deliver each frame; a stream
+        silent for longer ends (:class:`kinetrack.live.StreamReader` reconnects it).
+
+    Returns
+    -------
+    VideoSource
+        Live: ``frame_count`` is None; iteration ends when the stream does.
+
+    Raises
+    ------
+    ValueError
+        If ``url`` is not a stream URL, ``timeout`` is not positive, or the stream cannot be
+        opened within ``timeout`` (refused, unreachable, silent, or not a video).
+    """
+    if not isinstance(url, str) or not stream_url(url):
+        raise ValueError(f"url must be a stream URL ({', '.join(sorted(STREAM_SCHEMES))}); got {url!r}")
+    if not timeout > 0:
+        raise ValueError(f"timeout must be positive seconds; got {timeout!r}")
+    ms = int(timeout * 1000)
+    capture = cv2.VideoCapture(url, cv2.CAP_FFMPEG, [cv2.CAP_PROP_OPEN_TIMEOUT_MSEC, ms, cv2.CAP_PROP_READ_TIMEOUT_MSEC, ms])
+    if not capture.isOpened() or int(capture.get(cv2.CAP_PROP_FRAME_WIDTH)) <= 0:
+        capture.release()
+        raise ValueError(f"stream {url} cannot be opened (refused, unreachable, silent for {timeout:g} s, or not a video)")
+    return _CaptureSource(capture, url, live=True)

@@ -1,0 +1,230 @@
+"""Where live events go: JSON lines (stdout, a file that survives a crash), a webhook, a
+command. Each is a sink with ``open / event / frame / close`` (DESIGN.md, "Streaming"); none
+blocks the frame loop for longer than a write."""
+
+from __future__ import annotations
+
+import collections
+import json
+import os
+import subprocess
+import threading
+import time
+import urllib.error
+import urllib.request
+from pathlib import Path
+from typing import Any, TextIO
+
+__all__ = ["CommandSink", "EventSink", "JsonLinesSink", "WebhookSink"]
+
+
+class EventSink:
+    """A receiver of the live runner's output. Every method does nothing unless overridden.
+
+    ``open(info)`` once, before the first frame (``info``: the source, its size and frame
+    rate); ``event(event)`` for each declaration, as it is made (a JSON-ready dict, see
+    :class:`kinetrack.live.LiveRunner`); ``frame(frame, record)`` after each processed frame;
+    ``close(summary)`` once, at the end, with what ``run.json`` holds.
+    """
+
+    def open(self, info: dict[str, Any]) -> None:
+        pass
+
+    def event(self, event: dict[str, Any]) -> None:
+        pass
+
+    def frame(self, frame: Any, record: Any) -> None:
+        pass
+
+    def close(self, summary: dict[str, Any]) -> None:
+        pass
+
+
+class JsonLinesSink(EventSink):
+    """Each event as one JSON line, flushed as it is written; to a file, appended to and
+    synced to disk line by line, so that every event emitted before a crash is in it.
+
+    Parameters
+    ----------
+    target : path-like or text stream
+        A file (created, or appended to) or an open stream such as ``sys.stdout``.
+    sync : bool
+        For a file: ``os.fsync`` after each line.
+
+    Examples
+    --------
+    >>> import io
+    >>> out = io.StringIO()
+    >>> sink = JsonLinesSink(out)
+    >>> sink.event({"event": 1, "box": [1.0, 2.0, 3.0, 4.0]})
+    >>> out.getvalue()
+    '{"event": 1, "box": [1.0, 2.0, 3.0, 4.0]}\\n'
+    """
+
+    def __init__(self, target: str | os.PathLike[str] | TextIO, *, sync: bool = True) -> None:
+        self._own = isinstance(target, (str, os.PathLike))
+        if self._own:
+            path = Path(target)
+            if path.is_dir():
+                raise ValueError(f"events file must be a file; {path} is a folder")
+            path.parent.mkdir(parents=True, exist_ok=True)
+            self._stream: TextIO = path.open("a", encoding="utf-8")
+        else:
+            self._stream = target
+        self._sync = sync and self._own
+        self.path = Path(target) if self._own else None
+
+    def event(self, event: dict[str, Any]) -> None:
+        self._stream.write(json.dumps(event) + "\n")
+        self._stream.flush()
+        if self._sync:
+            os.fsync(self._stream.fileno())
+
+    def close(self, summary: dict[str, Any]) -> None:
+        if self._own:
+            self._stream.close()
+
+
+class WebhookSink(EventSink):
+    """POST each event as JSON to a URL, from a thread of its own: a slow or unreachable
+    receiver never holds up the frame loop. A failed POST (a network error, an HTTP status of
+    400 or more) is retried after 0.5 s, 1 s, 2 s, ... up to ``retries`` times, then counted in
+    :attr:`failed`. At most ``capacity`` events wait; beyond that the oldest is given up.
+
+    Parameters
+    ----------
+    url : str
+        ``http://`` or ``https://``.
+    timeout : float
+        Seconds per POST.
+    retries : int
+    capacity : int
+    drain : float
+        Seconds :meth:`close` waits for the events still waiting.
+    """
+
+    def __init__(self, url: str, *, timeout: float = 5.0, retries: int = 5, capacity: int = 1000, drain: float = 10.0) -> None:
+        if not isinstance(url, str) or not url.startswith(("http://", "https://")):
+            raise ValueError(f"webhook url must start with http:// or https://; got {url!r}")
+        if not (isinstance(retries, int) and retries >= 0):
+            raise ValueError(f"retries must be an integer >= 0; got {retries!r}")
+        if not (isinstance(capacity, int) and capacity >= 1):
+            raise ValueError(f"capacity must be a positive integer; got {capacity!r}")
+        self.url, self.timeout, self.retries, self.drain = url, float(timeout), retries, float(drain)
+        self._queue: collections.deque[dict[str, Any]] = collections.deque(maxlen=capacity)
+        self._condition = threading.Condition()
+        self._closing = False
+        self._busy = False
+        self.delivered = 0
+        """Events the receiver accepted."""
+        self.failed = 0
+        """Events given up (retries spent, the queue full, or still waiting at close)."""
+        self._thread = threading.Thread(target=self._run, name=f"kinetrack webhook {url}", daemon=True)
+        self._thread.start()
+
+    def event(self, event: dict[str, Any]) -> None:
+        with self._condition:
+            if len(self._queue) == self._queue.maxlen:
+                self.failed += 1  # the oldest waiting one falls out
+            self._queue.append(event)
+            self._condition.notify_all()
+
+    def close(self, summary: dict[str, Any]) -> None:
+        deadline = time.monotonic() + self.drain
+        with self._condition:
+            self._condition.wait_for(lambda: not self._queue and not self._busy, max(deadline - time.monotonic(), 0.0))
+            self._closing = True
+            self.failed += len(self._queue)
+            self._queue.clear()
+            self._condition.notify_all()
+        self._thread.join(timeout=self.timeout + 1.0)
+
+    def _post(self, event: dict[str, Any]) -> bool:
+        request = urllib.request.Request(self.url, data=json.dumps(event).encode(), headers={"Content-Type": "application/json"}, method="POST")
+        try:
+            with urllib.request.urlopen(request, timeout=self.timeout) as response:
+                return response.status < 400
+        except (urllib.error.URLError, OSError, ValueError):
+            return False
+
+    def _run(self) -> None:
+        while True:
+            with self._condition:
+                self._condition.wait_for(lambda: self._queue or self._closing)
+                if self._closing:
+                    return
+                event = self._queue.popleft()
+                self._busy = True
+            ok = self._post(event)
+            wait = 0.5
+            for _ in range(self.retries):
+                if ok:
+                    break
+                with self._condition:
+                    if self._condition.wait_for(lambda: self._closing, wait):
+                        break
+                wait *= 2
+                ok = self._post(event)
+            with self._condition:
+                self.delivered += ok
+                self.failed += not ok
+                self._busy = False
+                self._condition.notify_all()
+
+
+class CommandSink(EventSink):
+    """Run a command for each event (``sh -c COMMAND`` on POSIX), the event's JSON on its
+    standard input and in the ``KINETRACK_EVENT`` environment variable. The command runs on
+    its own: the frame loop does not wait for it; :meth:`close` waits for those still running
+    (at most ``drain`` seconds, then they are killed).
+
+    Parameters
+    ----------
+    command : str
+    drain : float
+    """
+
+    def __init__(self, command: str, *, drain: float = 10.0) -> None:
+        if not isinstance(command, str) or not command.strip():
+            raise ValueError(f"command must be a non-empty string; got {command!r}")
+        self.command, self.drain = command, float(drain)
+        self._running: list[subprocess.Popen] = []
+        self.started = 0
+        self.failed = 0
+        """Commands that could not start or exited with a non-zero status."""
+
+    def event(self, event: dict[str, Any]) -> None:
+        self._reap()
+        text = json.dumps(event)
+        try:
+            process = subprocess.Popen(self.command, shell=True, stdin=subprocess.PIPE, stdout=2, env={**os.environ, "KINETRACK_EVENT": text})  # the user's own command, as Motion's on_event_start
+        except OSError:
+            self.failed += 1
+            return
+        self.started += 1
+        try:
+            process.stdin.write(text.encode() + b"\n")
+            process.stdin.close()
+        except OSError:  # it exited without reading its input
+            pass
+        self._running.append(process)
+
+    def _reap(self) -> None:
+        still = []
+        for process in self._running:
+            code = process.poll()
+            if code is None:
+                still.append(process)
+            elif code != 0:
+                self.failed += 1
+        self._running = still
+
+    def close(self, summary: dict[str, Any]) -> None:
+        deadline = time.monotonic() + self.drain
+        for process in self._running:
+            try:
+                process.wait(timeout=max(deadline - time.monotonic(), 0.0))
+            except subprocess.TimeoutExpired:
+                process.kill()
+                process.wait()
+        self._reap()
