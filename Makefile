@@ -6,7 +6,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 PIP    := $(BIN)/python -m pip
 
-.PHONY: demo test bench clean chromium
+.PHONY: demo test bench clean chromium live-system
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -20,7 +20,7 @@ $(VENV)/.installed-base: pyproject.toml | $(BIN)/python
 	@touch $@
 
 $(VENV)/.installed-test: pyproject.toml | $(BIN)/python
-	$(PIP) install --quiet -e ".[test,distributed]"
+	$(PIP) install --quiet -e ".[test,distributed,live]"
 	$(BIN)/kinetrack --quiet compile
 	@touch $@
 
@@ -32,15 +32,25 @@ chromium:
 	    { DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium >/dev/null 2>&1 || { apt-get update -q >/dev/null 2>&1 && DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium >/dev/null 2>&1; }; } ; } || \
 	  echo "chromium could not be installed: the report's browser test will be skipped"
 
+# The live tests serve streams on 127.0.0.1 with GStreamer's RTSP server and an MQTT broker
+# (mosquitto), Debian's packages, installed when missing and apt can (root); otherwise those
+# tests are skipped and say why.
+LIVE_PACKAGES := mosquitto python3-gi gir1.2-gst-rtsp-server-1.0 gstreamer1.0-rtsp gstreamer1.0-plugins-base gstreamer1.0-plugins-good
+live-system:
+	@{ command -v mosquitto >/dev/null 2>&1 || [ -x /usr/sbin/mosquitto ]; } && /usr/bin/python3 -c "import gi; gi.require_version('GstRtspServer', '1.0')" >/dev/null 2>&1 || \
+	  { [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1 && \
+	    { DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends $(LIVE_PACKAGES) >/dev/null 2>&1 || { apt-get update -q >/dev/null 2>&1 && DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends $(LIVE_PACKAGES) >/dev/null 2>&1; }; } ; } || \
+	  echo "mosquitto or GStreamer's RTSP server could not be installed: the live tests of MQTT and RTSP will be skipped"
+
 $(VENV)/.installed-bench: pyproject.toml | $(BIN)/python
-	$(PIP) install --quiet -e ".[test,bench,distributed]"
+	$(PIP) install --quiet -e ".[test,bench,distributed,live]"
 	$(BIN)/kinetrack --quiet compile
 	@touch $@
 
 demo: $(VENV)/.installed-base
 	$(BIN)/kinetrack demo --out results/demo
 
-test: $(VENV)/.installed-test chromium
+test: $(VENV)/.installed-test chromium live-system
 	$(BIN)/python -m pytest
 
 bench: $(VENV)/.installed-bench

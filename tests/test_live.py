@@ -220,3 +220,90 @@ def test_bad_live_arguments_name_what_was_expected(tmp_path):
 
         open_stream("clip.mp4")
     assert Path(tmp_path).is_dir()
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _system_python_with_rtsp_server() -> str | None:
+    """A Python with PyGObject and GStreamer's RTSP server (the system's), or None."""
+    for python in ("/usr/bin/python3", "python3"):
+        try:
+            done = subprocess.run([python, "-c", "import gi; gi.require_version('GstRtspServer', '1.0'); from gi.repository import GstRtspServer"], capture_output=True, timeout=30, check=False)
+        except (OSError, subprocess.TimeoutExpired):
+            continue
+        if done.returncode == 0:
+            return python
+    return None
+
+
+def test_watch_reads_an_rtsp_stream(scene, tmp_path):
+    """GStreamer's RTSP server serves the scene live (RTP/JPEG, 25 frames/s); `kinetrack
+    watch rtsp://...` declares the object that starts moving, on its path."""
+    python = _system_python_with_rtsp_server()
+    if python is None:
+        pytest.skip("needs GStreamer's RTSP server for Python (apt: python3-gi gir1.2-gst-rtsp-server-1.0 gstreamer1.0-rtsp gstreamer1.0-plugins-good; `make test` installs them as root)")
+    from kinetrack.video import write_image
+
+    (tmp_path / "frames").mkdir()
+    for k, frame in enumerate(scene.frames):
+        write_image(tmp_path / "frames" / f"{k:04d}.jpg", frame)
+    port = _free_port()
+    server = subprocess.Popen([python, str(Path(__file__).with_name("rtsp_server.py")), str(tmp_path / "frames" / "%04d.jpg"), "25", str(port)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert server.stdout.readline().strip() == "ready", server.stderr.read()
+        done = subprocess.run([*KINETRACK, "--quiet", "watch", f"rtsp://127.0.0.1:{port}/live", "--out", str(tmp_path / "run"), "--events", str(tmp_path / "events.jsonl"), "--no-reconnect"], capture_output=True, text=True, timeout=120, check=False)
+    finally:
+        server.kill()
+        server.communicate()
+    assert done.returncode == 0, done.stderr
+    events = _lines(done.stdout)
+    assert events and _lines((tmp_path / "events.jsonl").read_text()) == events
+    assert all(iou_matrix(np.array(e["box"])[None], _path_box(scene)[None])[0, 0] > 0.05 and e["latency_ms"] > 0 for e in events)
+    run = json.loads((tmp_path / "run" / "run.json").read_text())
+    assert run["complete"] and run["frames_read"] > 30 and run["size"] == [320, 240]
+
+
+def test_watch_publishes_each_event_on_mqtt(scene, tmp_path):
+    """A local mosquitto broker on a loopback port receives each event on the topic."""
+    import shutil
+
+    broker = shutil.which("mosquitto") or ("/usr/sbin/mosquitto" if Path("/usr/sbin/mosquitto").is_file() else None)
+    if broker is None:
+        pytest.skip("needs the mosquitto broker (apt: mosquitto; `make test` installs it as root)")
+    mqtt = pytest.importorskip("paho.mqtt.client", reason="needs paho-mqtt (the live extra)")
+    port = _free_port()
+    (tmp_path / "mosquitto.conf").write_text(f"listener {port} 127.0.0.1\nallow_anonymous true\n")
+    process = subprocess.Popen([broker, "-c", str(tmp_path / "mosquitto.conf")], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    received: list[dict] = []
+    subscribed = threading.Event()
+    client = mqtt.Client(mqtt.CallbackAPIVersion.VERSION2)
+    client.on_connect = lambda c, *_: c.subscribe("kinetrack/test", qos=1)
+    client.on_subscribe = lambda *_: subscribed.set()
+    client.on_message = lambda c, u, message: received.append(json.loads(message.payload))
+    try:
+        for _ in range(50):  # the broker takes a moment to listen
+            try:
+                client.connect("127.0.0.1", port)
+                break
+            except OSError:
+                time.sleep(0.1)
+        client.loop_start()
+        assert subscribed.wait(10)
+        with MjpegServer(scene.frames, fps=25) as server:
+            done = subprocess.run([*KINETRACK, "--quiet", "watch", server.url, "--out", str(tmp_path / "run"), "--mqtt", f"127.0.0.1:{port}/kinetrack/test", "--no-reconnect"], capture_output=True, text=True, timeout=120, check=False)
+        deadline = time.monotonic() + 10
+        while len(received) < len(_lines(done.stdout)) and time.monotonic() < deadline:
+            time.sleep(0.05)
+    finally:
+        client.loop_stop()
+        process.kill()
+        process.wait()
+    assert done.returncode == 0, done.stderr
+    events = _lines(done.stdout)
+    assert events and received == events

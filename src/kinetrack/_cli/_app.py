@@ -46,7 +46,7 @@ app = typer.Typer(
 
 _F = TypeVar("_F", bound=Callable[..., Any])
 # Failures a user can fix: they get one line, not a traceback (unless --debug).
-_USER_ERRORS = (ValueError, TypeError, OSError)
+_USER_ERRORS = (ValueError, TypeError, OSError, ImportError)
 
 
 class _State:
@@ -402,6 +402,7 @@ def watch_command(
     events: Annotated[Path | None, typer.Option("--events", help="Also append each event to this JSON-lines file (synced line by line).")] = None,
     webhook: Annotated[str | None, typer.Option("--webhook", help="POST each event as JSON to this URL (retried with backoff; never holds up the frames).")] = None,
     command: Annotated[str | None, typer.Option("--exec", help="Run this shell command per event, the event's JSON on its stdin and in $KINETRACK_EVENT.")] = None,
+    mqtt: Annotated[str | None, typer.Option("--mqtt", help="Publish each event on HOST[:PORT]/TOPIC (needs the live extra: paho-mqtt).")] = None,
     mask: Annotated[Path | None, typer.Option("--mask", help="Black-and-white image of the view: nothing is declared where it is black.")] = None,
     realtime: Annotated[bool, typer.Option("--realtime", help="Play a video file at its own frame rate, dropping frames when behind (a rehearsal of a live feed).")] = False,
     duration: Annotated[float | None, typer.Option(help="Stop after this many seconds.")] = None,
@@ -412,7 +413,7 @@ def watch_command(
     import signal
     import sys
 
-    from kinetrack.live import CommandSink, JsonLinesSink, LiveRunner, StreamReader, WebhookSink, mask_of, read_mask, read_zones
+    from kinetrack.live import CommandSink, JsonLinesSink, LiveRunner, MqttSink, StreamReader, WebhookSink, mask_of, read_mask, read_zones
 
     settings = _resolve(config, threshold=threshold, max_frames=max_frames)
     zones, polygons = read_zones(config) if config is not None else (None, [])
@@ -423,6 +424,8 @@ def watch_command(
         sinks.append(WebhookSink(webhook))
     if command is not None:
         sinks.append(CommandSink(command))
+    if mqtt is not None:
+        sinks.append(MqttSink(mqtt))
     reader = StreamReader(_source(source), realtime=realtime, reconnect=reconnect)
     try:
         ignore = mask_of(polygons, reader.size) if polygons else None

@@ -15,7 +15,7 @@ import urllib.request
 from pathlib import Path
 from typing import Any, TextIO
 
-__all__ = ["CommandSink", "EventSink", "JsonLinesSink", "WebhookSink"]
+__all__ = ["CommandSink", "EventSink", "JsonLinesSink", "MqttSink", "WebhookSink", "parse_mqtt"]
 
 
 class EventSink:
@@ -228,3 +228,66 @@ class CommandSink(EventSink):
                 process.kill()
                 process.wait()
         self._reap()
+
+
+def parse_mqtt(target: str) -> tuple[str, int, str]:
+    """``HOST[:PORT]/TOPIC`` as ``(host, port, topic)`` (port 1883 by default).
+
+    Examples
+    --------
+    >>> parse_mqtt("broker.local/kinetrack/events"), parse_mqtt("127.0.0.1:1884/cam1")
+    (('broker.local', 1883, 'kinetrack/events'), ('127.0.0.1', 1884, 'cam1'))
+    """
+    address, _, topic = target.partition("/")
+    host, _, port = address.partition(":")
+    if not host or not topic or (port and not port.isdigit()):
+        raise ValueError(f"mqtt target must look like HOST[:PORT]/TOPIC, e.g. broker.local/kinetrack/events; got {target!r}")
+    return host, int(port) if port else 1883, topic
+
+
+class MqttSink(EventSink):
+    """Publish each event as JSON on an MQTT topic (Home Assistant and most home-automation
+    set-ups listen there), QoS 1, with paho-mqtt's network loop on its own thread: a slow or
+    lost broker never holds up the frame loop, and paho reconnects a lost connection (events
+    published meanwhile wait in its queue). Needs the ``live`` extra
+    (``pip install "kinetrack[live]"``).
+
+    Parameters
+    ----------
+    target : str
+        ``HOST[:PORT]/TOPIC``.
+    drain : float
+        Seconds :meth:`close` waits for unacknowledged events.
+    """
+
+    def __init__(self, target: str, *, drain: float = 10.0) -> None:
+        self.host, self.port, self.topic = parse_mqtt(target)
+        try:
+            from paho.mqtt import client as mqtt
+        except ImportError:
+            raise ImportError('publishing to MQTT needs paho-mqtt: pip install "kinetrack[live]"') from None
+        self.drain = float(drain)
+        self._client = mqtt.Client(mqtt.CallbackAPIVersion.VERSION2, client_id=f"kinetrack-{os.getpid()}")
+        self._client.connect_async(self.host, self.port)
+        self._client.loop_start()
+        self._messages: list[Any] = []  # published, not yet acknowledged
+        self.sent = 0
+        """Events handed to the client."""
+        self.failed = 0
+        """Events the broker had not acknowledged at :meth:`close`."""
+
+    def event(self, event: dict[str, Any]) -> None:
+        self._messages.append(self._client.publish(self.topic, json.dumps(event), qos=1))
+        self.sent += 1
+        self._messages = [m for m in self._messages if not m.is_published()]
+
+    def close(self, summary: dict[str, Any]) -> None:
+        deadline = time.monotonic() + self.drain
+        for message in self._messages:
+            try:
+                message.wait_for_publish(timeout=max(deadline - time.monotonic(), 0.0))
+            except (RuntimeError, ValueError):  # not connected: it stays unpublished
+                pass
+        self.failed = sum(not m.is_published() for m in self._messages)
+        self._client.disconnect()
+        self._client.loop_stop()
