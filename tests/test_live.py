@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import os
+import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -16,7 +18,16 @@ import numpy as np
 import pytest
 
 from kinetrack.evaluation import iou_matrix
-from kinetrack.live import LiveRunner, MjpegServer, StreamReader, WebhookSink, Zones, read_zones
+from kinetrack.live import (
+    ClipSink,
+    LivePage,
+    LiveRunner,
+    MjpegServer,
+    StreamReader,
+    WebhookSink,
+    Zones,
+    read_zones,
+)
 from kinetrack.pipeline import resolve_config
 from kinetrack.synth import SceneConfig, render
 
@@ -120,10 +131,14 @@ def test_nothing_is_declared_in_the_mask_and_an_event_names_its_zones(scene, tmp
     zones, polygons = read_zones(toml)
     assert polygons == [] and resolve_config(toml).detector.threshold == 2500.0  # the pass's own sections are read as before
     with StreamReader(SCENE) as reader:
-        watched = LiveRunner(config, zones=zones).run(reader, tmp_path / "zoned")
+        watched = LiveRunner(config, zones=zones, sinks=[ClipSink(tmp_path / "zoned", 0.5)]).run(reader, tmp_path / "zoned")
     events = _lines((tmp_path / "zoned" / "events.jsonl").read_text())
     assert watched.events == len(events) >= 1
     assert all(e["zones"] == ["crossing"] for e in events)
+    from kinetrack.video import open_video
+
+    with open_video(tmp_path / "zoned" / events[0]["clip"]) as clip:  # 0.5 s (15 frames) before, then the declaring frame and 15 after
+        assert clip.frame_count == min(events[0]["frame"], 15) + 16
     with pytest.raises(ValueError, match="zone 'bad' must be a polygon"):
         Zones({"bad": [[0, 0], [1, 1]]})
 
@@ -271,8 +286,6 @@ def test_watch_reads_an_rtsp_stream(scene, tmp_path):
 
 def test_watch_publishes_each_event_on_mqtt(scene, tmp_path):
     """A local mosquitto broker on a loopback port receives each event on the topic."""
-    import shutil
-
     broker = shutil.which("mosquitto") or ("/usr/sbin/mosquitto" if Path("/usr/sbin/mosquitto").is_file() else None)
     if broker is None:
         pytest.skip("needs the mosquitto broker (apt: mosquitto; `make test` installs it as root)")
@@ -307,3 +320,35 @@ def test_watch_publishes_each_event_on_mqtt(scene, tmp_path):
     assert done.returncode == 0, done.stderr
     events = _lines(done.stdout)
     assert events and received == events
+
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+BROWSER = ["--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars", "--window-size=1100,700", "--timeout=3000"]
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="needs Chromium (Debian package chromium; `make test` installs it when it can)")
+def test_the_live_page_shows_the_stream_advancing_and_the_events(scene, tmp_path):
+    """The watch's page in headless Chromium: two screenshots a second apart show different
+    frames of the stream, and the page lists the event."""
+    from kinetrack.video import read_image
+
+    page = LivePage(port=0, threshold=2500.0)
+    runner = LiveRunner(resolve_config(), sinks=[page])
+    with MjpegServer(scene.frames, fps=25, loop=True) as server, StreamReader(server.url) as reader:
+        watching = threading.Thread(target=runner.run, args=(reader, tmp_path / "run"), daemon=True)
+        watching.start()
+        deadline = time.monotonic() + 30
+        while not page.state()["events"] and time.monotonic() < deadline:
+            time.sleep(0.1)
+        shots = []
+        for k in range(2):
+            shots.append(tmp_path / f"page{k}.png")
+            subprocess.run([CHROMIUM, *BROWSER, f"--screenshot={shots[-1]}", page.url], capture_output=True, timeout=60, check=True)
+            time.sleep(1.0)
+        dom = subprocess.run([CHROMIUM, *BROWSER[:-1], "--virtual-time-budget=3000", "--dump-dom", page.url], capture_output=True, text=True, timeout=60, check=True).stdout
+        runner.stop()
+        watching.join(timeout=30)
+    first, second = (read_image(s) for s in shots)
+    video = (slice(82, 322), slice(16, 338))  # where the stream is drawn (320x240 under the title)
+    assert first[video].std() > 10 and np.abs(first[video].astype(int) - second[video]).mean() > 1.0  # a picture, and it moved on
+    assert re.search(r'<ul id="events"><li>.*#1 frame \d+', dom), dom[-800:]

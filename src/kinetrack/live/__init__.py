@@ -6,23 +6,34 @@ stream); :class:`LiveRunner` runs the pipeline's pass (:class:`kinetrack.pipelin
 on them and sends each declaration, as it is made, to its sinks: JSON lines on stdout or in a
 file (:class:`JsonLinesSink`), a webhook (:class:`WebhookSink`), a command
 (:class:`CommandSink`), an MQTT topic (:class:`MqttSink`, the ``live`` extra). :class:`Zones` names parts of the view; :func:`read_mask` and
-:func:`read_zones` read where nothing is declared. :class:`MjpegServer` serves frames as an
-MJPEG stream over HTTP (a local rehearsal of a camera). ``kinetrack watch`` is a thin layer
+:func:`read_zones` read where nothing is declared. :class:`LivePage` serves the watch as a web
+page (the overlay, the statistic, the events); :class:`MjpegServer` serves frames as an MJPEG
+stream over HTTP (a local rehearsal of a camera). ``kinetrack watch`` is a thin layer
 over these. HTTP is the standard library's (``http.server``, ``urllib``): a webhook client and a local
 stream server need no framework, and nothing else is installed for them.
 """
 
 from kinetrack.live._reader import LiveFrame, Outage, StreamReader
 from kinetrack.live._runner import LiveRunner, LiveSummary
-from kinetrack.live._serve import MjpegServer
-from kinetrack.live._sinks import CommandSink, EventSink, JsonLinesSink, MqttSink, WebhookSink, parse_mqtt
+from kinetrack.live._serve import LivePage, MjpegServer
+from kinetrack.live._sinks import (
+    ClipSink,
+    CommandSink,
+    EventSink,
+    JsonLinesSink,
+    MqttSink,
+    WebhookSink,
+    parse_mqtt,
+)
 from kinetrack.live._zones import Zones, mask_of, read_mask, read_zones
 
 __all__ = [
+    "ClipSink",
     "CommandSink",
     "EventSink",
     "JsonLinesSink",
     "LiveFrame",
+    "LivePage",
     "LiveRunner",
     "LiveSummary",
     "MjpegServer",

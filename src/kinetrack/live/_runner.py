@@ -17,7 +17,7 @@ import numpy as np
 import kinetrack
 from kinetrack._files import atomic_path
 from kinetrack.live._reader import LiveFrame, StreamReader
-from kinetrack.live._sinks import EventSink, JsonLinesSink
+from kinetrack.live._sinks import ClipSink, EventSink, JsonLinesSink
 from kinetrack.live._zones import Zones
 from kinetrack.pipeline import NewObject, PipelineConfig, StreamingPass, remove_stale_temporaries
 from kinetrack.video import write_image
@@ -79,8 +79,8 @@ class LiveRunner:
     the frame's processing), ``box`` (x, y, w, h, px), ``change_frame`` (the estimated frame
     it started to move), ``log_likelihood_ratio``, ``track``, ``zones`` (the names of those its
     mask overlaps), ``dropped_before`` (frames dropped just before the declaring one) and
-    ``mask`` (its PNG in ``out_dir``, written just after the event is emitted). Every event also
-    goes to ``out_dir/events.jsonl``.
+    ``mask`` (its PNG in ``out_dir``, written just after the event is emitted), and ``clip``
+    with a :class:`ClipSink`. Every event also goes to ``out_dir/events.jsonl``.
 
     Parameters
     ----------
@@ -150,7 +150,8 @@ class LiveRunner:
         remove_stale_temporaries(out)
         if self.ignore is not None and self.ignore.shape != (reader.size[1], reader.size[0]):
             raise ValueError(f"ignore must have the stream's shape {(reader.size[1], reader.size[0])}; got {self.ignore.shape}")
-        sinks = [JsonLinesSink(out / "events.jsonl"), *self.sinks]
+        # a clip sink names its clip in the event: it sees each event before those that write it
+        sinks = [s for s in self.sinks if isinstance(s, ClipSink)] + [JsonLinesSink(out / "events.jsonl")] + [s for s in self.sinks if not isinstance(s, ClipSink)]
         info = {"source": reader.description, "size": list(reader.size), "fps": reader.fps, "live": reader.live}
         for sink in sinks:
             sink.open(info)

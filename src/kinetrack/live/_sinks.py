@@ -15,7 +15,7 @@ import urllib.request
 from pathlib import Path
 from typing import Any, TextIO
 
-__all__ = ["CommandSink", "EventSink", "JsonLinesSink", "MqttSink", "WebhookSink", "parse_mqtt"]
+__all__ = ["ClipSink", "CommandSink", "EventSink", "JsonLinesSink", "MqttSink", "WebhookSink", "parse_mqtt"]
 
 
 class EventSink:
@@ -291,3 +291,62 @@ class MqttSink(EventSink):
         self.failed = sum(not m.is_published() for m in self._messages)
         self._client.disconnect()
         self._client.loop_stop()
+
+
+class ClipSink(EventSink):
+    """A short video around each event: the ``seconds`` of frames before it (kept in a ring
+    buffer) and after it, as ``clips/NNNN.mp4`` in ``folder``, renamed into place when done
+    (a clip cut short by the end of the watch is kept, shorter). Memory: ``seconds`` × frame
+    rate frames (e.g. 50 frames of 1280x720, 140 MB, for 2 s at 25 frames/s). The frames are the
+    processed ones, written at the stream's frame rate: where frames were dropped, a clip plays
+    faster than life. It adds ``clip`` (the path in ``folder``) to each event: the runner gives
+    it every event before the sinks that write events.
+
+    Parameters
+    ----------
+    folder : path-like
+    seconds : float
+        Before and after the event.
+    """
+
+    def __init__(self, folder: str | os.PathLike[str], seconds: float) -> None:
+        if not (isinstance(seconds, (int, float)) and seconds > 0):
+            raise ValueError(f"seconds must be positive; got {seconds!r}")
+        self.folder, self.seconds = Path(folder), float(seconds)
+        self._ring: collections.deque[Any] = collections.deque()
+        self._open: list[list[Any]] = []  # [writer, frames still to write]
+        self._fps = 25.0
+        self.paths: list[Path] = []
+
+    def open(self, info: dict[str, Any]) -> None:
+        self._fps = float(info.get("fps") or 25.0)
+        self._ring = collections.deque(maxlen=max(round(self.seconds * self._fps), 1))
+        (self.folder / "clips").mkdir(parents=True, exist_ok=True)
+
+    def event(self, event: dict[str, Any]) -> None:
+        from kinetrack.video import VideoWriter
+
+        path = self.folder / "clips" / f"{event['event']:04d}.mp4"
+        writer = VideoWriter(path, fps=self._fps)
+        for image in self._ring:  # the frames before, the declaring one not yet among them
+            writer.write(image)
+        self._open.append([writer, self._ring.maxlen + 1])
+        self.paths.append(path)
+        event["clip"] = str(path.relative_to(self.folder))
+
+    def frame(self, frame: Any, record: Any) -> None:
+        self._ring.append(frame.image)
+        still = []
+        for entry in self._open:
+            entry[0].write(frame.image)
+            entry[1] -= 1
+            if entry[1] > 0:
+                still.append(entry)
+            else:
+                entry[0].close()
+        self._open = still
+
+    def close(self, summary: dict[str, Any]) -> None:
+        for writer, _ in self._open:
+            writer.close()
+        self._open = []
