@@ -46,6 +46,21 @@ def test_objects_are_declared_soon_after_they_start_and_still_ones_never():
     assert declared.mask.shape == (480, 640) and declared.mask.any()
 
 
+def test_frames_dropped_between_updates_keep_the_frame_numbers_of_the_source():
+    """Every other frame given with ``elapsed=2`` (a live reader that dropped the others): the
+    declaration and its change frame are in the source's frame numbers, where the full-rate
+    run puts them."""
+    video = render(SceneConfig(camera="static", n_frames=40, n_objects=3, start_frames=(15, 39, 39), rng=2))
+    detector = MinimumDelayDetector()
+    declarations = [d for t in range(0, 40, 2) for d in detector.update(video.frames[t], elapsed=2).declarations]
+    assert len(declarations) == 1
+    (declared,) = declarations
+    assert declared.frame % 2 == 0 and 15 < declared.frame <= 20
+    assert abs(declared.change_frame - 15) <= 2
+    with pytest.raises(ValueError, match="elapsed must be an integer >= 1"):
+        detector.update(video.frames[0], elapsed=0)
+
+
 def test_nothing_is_declared_where_it_is_ignored():
     """An ``ignore`` mask over the whole path of the one mover: no declaration; the same mask
     moved off its path changes nothing; a mask of another shape is refused."""

@@ -87,8 +87,10 @@ class _PersistenceDetector:
     def _foreground(self, gray: np.ndarray, image: np.ndarray, H: np.ndarray) -> np.ndarray:  # pragma: no cover - interface
         raise NotImplementedError
 
-    def update(self, frame: np.ndarray) -> DetectorState:
-        """Process the next frame (as :meth:`MinimumDelayDetector.update`)."""
+    def update(self, frame: np.ndarray, *, elapsed: int = 1) -> DetectorState:
+        """Process the next frame (as :meth:`MinimumDelayDetector.update`, ``elapsed`` too)."""
+        if isinstance(elapsed, bool) or not isinstance(elapsed, (int, np.integer)) or elapsed < 1:
+            raise ValueError(f"elapsed must be an integer >= 1 (source frames since the previous one); got {elapsed!r}")
         image = check_image(frame, "frame")
         gray = to_gray(image)
         h, w = gray.shape
@@ -96,7 +98,7 @@ class _PersistenceDetector:
             self._size = (w, h)
         elif (w, h) != self._size:
             raise ValueError(f"frame must be {self._size[0]}x{self._size[1]} like the first; got {w}x{h}")
-        self._frame += 1
+        self._frame = 0 if self._frame < 0 else self._frame + int(elapsed)
         config = self.config
         if self._previous is None:
             self._previous = gray

@@ -487,7 +487,7 @@ class MinimumDelayDetector:
             colour = cv2.resize(colour, (shape[1], shape[0]), interpolation=cv2.INTER_AREA)
         return colour
 
-    def update(self, frame: np.ndarray) -> DetectorState:
+    def update(self, frame: np.ndarray, *, elapsed: int = 1) -> DetectorState:
         """Process the next frame: its motion, the per-pixel evidence, its accumulation along
         the background's warps, the scene-change check, the followed objects, the declarations.
 
@@ -495,13 +495,21 @@ class MinimumDelayDetector:
         ----------
         frame : ndarray, shape (H, W) or (H, W, 3)
             The same size as the first frame.
+        elapsed : int
+            Frames of the source since the frame given before (1, unless frames were dropped:
+            a live stream read by a slower consumer): the detector's frame numbers (``frame``,
+            ``change_frame`` of a declaration) count the source's frames from the first one
+            given, so that a declaration's delay is in the stream's time. The evidence of a
+            frame pair is the pair's, however far apart the two are.
 
         Returns
         -------
         DetectorState
         """
+        if isinstance(elapsed, bool) or not isinstance(elapsed, (int, np.integer)) or elapsed < 1:
+            raise ValueError(f"elapsed must be an integer >= 1 (source frames since the previous one); got {elapsed!r}")
         gray = self._prepare(frame)
-        self._frame += 1
+        self._frame = 0 if self._previous is None else self._frame + int(elapsed)
         if self._previous is None:
             self._previous = gray
             self._evidence = np.zeros(gray.shape, np.float32)

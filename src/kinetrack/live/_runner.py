@@ -3,7 +3,6 @@ declared, to the sinks the caller chose; ``run.json`` at the end, complete up to
 
 from __future__ import annotations
 
-import collections
 import dataclasses
 import json
 import threading
@@ -25,7 +24,6 @@ from kinetrack.video import write_image
 __all__ = ["LiveRunner", "LiveSummary"]
 
 MAX_LATENCIES = 100_000  # event latencies kept for run.json's quantiles (a long watch keeps the last ones)
-MAX_HISTORY = 10_000  # frames whose reader numbers are kept, to report an event's change frame in them
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -160,7 +158,7 @@ class LiveRunner:
         latencies: list[float] = []
         frames, events = 0, 0
         stopped_by, error, raised = "end of stream", None, None
-        sequences: collections.deque[int] = collections.deque(maxlen=MAX_HISTORY)  # the reader's number of each processed frame, the last ones
+        first: int | None = None  # the reader's number of the first frame processed
         started = time.monotonic()
         self._stop.clear()
         try:
@@ -181,14 +179,15 @@ class LiveRunner:
                             stopped_by, error = "error", reader.error
                         break
                     continue
-                record = stage.step(frame.image, frame.sequence)
-                sequences.append(frame.sequence)
+                if first is None:
+                    first = frame.sequence
+                # the detector is told the frames dropped since the last one: it counts the
+                # stream's frames from the first it was given
+                record = stage.step(frame.image, frame.sequence, elapsed=1 + frame.dropped_before if frames else 1)
                 frames += 1
                 for found in record.new_objects:
                     events += 1
-                    back = frames - 1 - found.declaration.change_frame  # the detector counts the frames it was given
-                    change = sequences[-1 - back] if 0 <= back < len(sequences) else sequences[0]
-                    event = self._event(events, frame, found, change)
+                    event = self._event(events, frame, found, first + found.declaration.change_frame)
                     for sink in sinks:
                         sink.event(event)
                     latencies.append(event["latency_ms"])

@@ -114,7 +114,7 @@ class StreamingPass:
         self.tracker = ObjectTracks(config.tracking)
         self.chain: PlaneChain | None = None
 
-    def step(self, image: np.ndarray, index: int) -> FrameRecord:
+    def step(self, image: np.ndarray, index: int, *, elapsed: int = 1) -> FrameRecord:
         """Process the next frame (``index``: its index in the source).
 
         Parameters
@@ -122,13 +122,17 @@ class StreamingPass:
         image : ndarray, shape (H, W, 3) or (H, W)
             The frame, of ``size``.
         index : int
+        elapsed : int
+            Source frames since the previous frame given (more than 1 where a live reader
+            dropped frames): the detector counts its frames so
+            (:meth:`kinetrack.detection.MinimumDelayDetector.update`).
 
         Returns
         -------
         FrameRecord
         """
         t0 = time.perf_counter()
-        state = self.detector.update(image)
+        state = self.detector.update(image, elapsed=elapsed)
         reanchored = False
         if self.chain is None:
             self.chain = PlaneChain(self.size, index)
