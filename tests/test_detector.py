@@ -407,6 +407,30 @@ def test_colour_refines_a_flat_object_from_its_edges():
     assert np.array_equal(again, refined)
 
 
+def test_a_large_window_is_refined_at_fewer_pixels_with_the_same_object():
+    """The flat-square scene scaled 4x (a 160 x 160 object, a window of 90 000 px): GrabCut
+    runs on REFINE_MAX_PX pixels and the object scaled back is the square, as at full size."""
+    from kinetrack.detection import _refine
+
+    image, seed, truth = _flat_square_scene((200, 40, 40), (120, 125, 118))
+    image, seed, truth = (cv2.resize(a.astype(np.uint8), (800, 640), interpolation=cv2.INTER_NEAREST) for a in (image, seed, truth))
+    seed, truth = seed.astype(bool), truth.astype(bool)
+    calls = []
+    original = _refine._grabcut
+
+    def counted(image, labels, hull):
+        calls.append(labels.size)
+        return original(image, labels, hull)
+
+    _refine._grabcut = counted
+    try:
+        refined = _refine.refine_with_colour(image, seed)
+    finally:
+        _refine._grabcut = original
+    assert calls and max(calls) <= 1.01 * _refine.REFINE_MAX_PX
+    assert refined is not None and (refined & truth).sum() / (refined | truth).sum() > 0.9
+
+
 def test_colour_is_not_believed_where_it_does_not_separate_the_object():
     """An object of the ground's own colour (DAVIS's grey cars on a grey road): the seed stands."""
     from kinetrack.detection._refine import refine_with_colour

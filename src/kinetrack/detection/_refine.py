@@ -22,6 +22,7 @@ PIECE_FRACTION = 0.05  # pieces smaller than this fraction of the largest are le
 REFINE_MARGIN = 0.5  # colour refinement looks this far around a declared region (fraction of its size)
 REFINE_MIN_PX = 8  # and at least this far (working px)
 REFINE_ITERATIONS = 3  # GrabCut iterations
+REFINE_MAX_PX = 20_000  # a larger window is refined at this many pixels and scaled back (GrabCut's cost grows with the pixels)
 GMM_COMPONENTS = 5  # the colour mixtures of GrabCut (fixed by OpenCV)
 COLOUR_VARIANCE_FLOOR = 1.0  # added to a mixture component's covariance (uint8 levels squared)
 REFINE_AREA = (0.5, 2.0)  # a refined mask is kept if its area is within these factors of the seed's hull
@@ -199,7 +200,7 @@ def refine_with_colour(colour: np.ndarray, seed: np.ndarray, band: int = 0) -> n
         return None
     hull = labels == cv2.GC_PR_FGD
     image = np.ascontiguousarray(colour[ry0:ry1, rx0:rx1])
-    inside = _grabcut(image, labels, hull)
+    inside = _grabcut_at_most(image, labels, hull, REFINE_MAX_PX)
     if inside is None:
         return None
     lo, hi = REFINE_AREA
@@ -260,6 +261,25 @@ def _initial_labels(window: tuple[int, int, int, int], hull_points: np.ndarray, 
     if rx1 < w:
         labels[:, -1] = cv2.GC_BGD
     return labels
+
+
+def _grabcut_at_most(image: np.ndarray, labels: np.ndarray, hull: np.ndarray, max_px: int) -> np.ndarray | None:
+    """:func:`_grabcut` on a window of more than ``max_px`` pixels scaled down to ``max_px``
+    (its cost is about linear in the pixels: 0.54 s for a 420x480 window, DAVIS stroller's
+    first declaration), the object scaled back up to the window."""
+    h, w = labels.shape
+    if h * w <= max_px:
+        return _grabcut(image, labels, hull)
+    f = float(np.sqrt(max_px / (h * w)))
+    size = (max(round(w * f), 2), max(round(h * f), 2))
+    small_labels = cv2.resize(labels, size, interpolation=cv2.INTER_NEAREST)
+    small_hull = small_labels == cv2.GC_PR_FGD
+    if not small_hull.any() or small_hull.all():
+        return _grabcut(image, labels, hull)
+    inside = _grabcut(cv2.resize(image, size, interpolation=cv2.INTER_AREA), small_labels, small_hull)
+    if inside is None:
+        return None
+    return cv2.resize(inside.astype(np.float32), (w, h), interpolation=cv2.INTER_LINEAR) >= 0.5
 
 
 def _grabcut(image: np.ndarray, labels: np.ndarray, hull: np.ndarray) -> np.ndarray | None:
