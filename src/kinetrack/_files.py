@@ -1,4 +1,5 @@
-"""Atomic file writing: every file Kinetrack writes goes through :func:`atomic_path`.
+"""Files: atomic writing (every file Kinetrack writes goes through :func:`atomic_path`) and
+reading a TOML configuration (:func:`read_toml`).
 
 A file is written under a hidden temporary name in its destination folder and renamed into
 place only when writing succeeded, so an interrupted run never leaves a half-written file
@@ -9,10 +10,36 @@ from __future__ import annotations
 
 import contextlib
 import os
+import sys
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
-__all__ = ["atomic_path"]
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+
+__all__ = ["atomic_path", "read_toml"]
+
+
+def read_toml(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """The tables of a TOML file.
+
+    Raises
+    ------
+    FileNotFoundError
+        If ``path`` is not a file.
+    ValueError
+        If it is not valid TOML (the parser's message, with the path).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"config file not found: {path}")
+    try:
+        return tomllib.loads(path.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
+        raise ValueError(f"{path} is not valid TOML: {error}") from None
 
 
 @contextlib.contextmanager

@@ -4,20 +4,14 @@ Motion and Frigate set them up: from a black-and-white image, or polygons in a T
 from __future__ import annotations
 
 import os
-import sys
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import cv2
 import numpy as np
 
+from kinetrack._files import read_toml
 from kinetrack.video import read_image
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 __all__ = ["Zones", "mask_of", "read_mask", "read_zones"]
 
@@ -94,13 +88,7 @@ def read_zones(path: str | os.PathLike[str]) -> tuple[Zones, list[np.ndarray]]:
     mask : list of ndarray, shape (N, 2)
         The mask's polygons (none when the file has no ``[mask]``); :func:`mask_of` fills them.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"config file not found: {path}")
-    try:
-        table = tomllib.loads(path.read_text())
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
-        raise ValueError(f"{path} is not valid TOML: {error}") from None
+    table = read_toml(path)
     zones = table.get("zones", {})
     if not isinstance(zones, dict):
         raise ValueError(f"[zones] in {path} must be a table of name = polygon")

@@ -5,19 +5,13 @@ from __future__ import annotations
 
 import dataclasses
 import os
-import sys
 import types
 import typing
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Literal
 
+from kinetrack._files import read_toml
 from kinetrack.detection import DetectorConfig
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - Python 3.10
-    import tomli as tomllib
 
 __all__ = ["MapConfig", "OutputConfig", "PipelineConfig", "TrackConfig", "config_to_toml", "resolve_config"]
 
@@ -232,14 +226,7 @@ def resolve_config(file: str | os.PathLike[str] | None = None, *, overrides: dic
     """
     values: dict[str, dict[str, Any]] = {name: {} for name in _section_names()}
     if file is not None:
-        path = Path(file)
-        if not path.is_file():
-            raise FileNotFoundError(f"config file not found: {path}")
-        try:
-            table = tomllib.loads(path.read_text())
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
-            raise ValueError(f"{path} is not valid TOML: {error}") from None
-        _apply(values, _flatten(table, str(path)), str(path))
+        _apply(values, _flatten(read_toml(file), str(file)), str(file))
     _apply(values, {k: v for k, v in (overrides or {}).items() if v is not None}, "overrides")
     sections = {}
     for name, cls in _section_names().items():
