@@ -162,26 +162,32 @@ def test_a_slow_consumer_drops_the_oldest_frames_instead_of_queueing_them(scene)
         assert [f.sequence for f in reader] == list(range(SCENE.n_frames)) and reader.dropped == 0
 
 
-def test_a_lost_stream_is_reconnected_and_the_outage_reported(scene, tmp_path):
-    first = MjpegServer(scene.frames[:20], fps=40)
+def test_a_lost_stream_is_reconnected_the_outage_reported_and_events_go_on(scene, tmp_path):
+    """The stream stops after 20 frames and comes back a second later on the same port with
+    another scene (its object starts moving at its frame 10): the reader reconnects, the
+    outage is in run.json, and the new scene's mover is declared after it."""
+    after = render(SceneConfig(camera="static", size=(320, 240), n_frames=50, n_objects=1, start_frames=(10,), rng=5))
+    first = MjpegServer(scene.frames[:20], fps=25)
     port = int(first.url.rsplit(":", 1)[1].split("/")[0])
-    reader = StreamReader(first.url, give_up_after=3.0)
+    reader = StreamReader(first.url, give_up_after=5.0)
+    runner = LiveRunner(resolve_config())
+    watching = threading.Thread(target=runner.run, args=(reader, tmp_path / "run"), kwargs={"duration": 8.0}, daemon=True)
     try:
+        watching.start()
         while reader.frames_read < 20 and not reader.ended:
             time.sleep(0.05)
         first.stop()
         time.sleep(1.0)  # the stream is down
-        second = MjpegServer(scene.frames[20:], fps=40, port=port)
-        try:
-            summary = LiveRunner(resolve_config()).run(reader, tmp_path / "run", duration=4.0)
-        finally:
-            second.stop()
+        with MjpegServer(after.frames, fps=25, port=port):
+            watching.join(timeout=30)
     finally:
         reader.close()
     run = json.loads((tmp_path / "run" / "run.json").read_text())
-    assert summary.reconnects >= 1 and run["reconnects"] == summary.reconnects
-    assert run["outages"][0]["seconds"] > 0.5 and run["outages"][0]["sequence"] >= 20
-    assert summary.frames_read > 30  # frames came again after the outage
+    events = _lines((tmp_path / "run" / "events.jsonl").read_text())
+    assert run["reconnects"] >= 1 and run["outages"][0]["seconds"] > 0.5 and run["outages"][0]["sequence"] >= 20
+    assert run["frames_read"] > 40  # frames came again after the outage
+    later = [e for e in events if e["frame"] >= 20]
+    assert later and all(iou_matrix(np.array(e["box"])[None], _path_box(after)[None])[0, 0] > 0.05 for e in later), events
 
 
 def test_a_stream_that_never_opens_is_a_one_line_error(tmp_path):

@@ -403,7 +403,7 @@ def watch_command(
     webhook: Annotated[str | None, typer.Option("--webhook", help="POST each event as JSON to this URL (retried with backoff; never holds up the frames).")] = None,
     command: Annotated[str | None, typer.Option("--exec", help="Run this shell command per event, the event's JSON on its stdin and in $KINETRACK_EVENT.")] = None,
     clip: Annotated[float | None, typer.Option("--clip", help="Save a clip of this many seconds before and after each event (DIR/clips).")] = None,
-    serve: Annotated[str | None, typer.Option("--serve", help="Serve a live page (overlay, statistic, events) on HOST:PORT, e.g. 127.0.0.1:8080. It has no authentication.")] = None,
+    serve: Annotated[str | None, typer.Option("--serve", help="Serve a live page (overlay, statistic, events) on [HOST:]PORT (host 127.0.0.1 unless given). It has no authentication.")] = None,
     mqtt: Annotated[str | None, typer.Option("--mqtt", help="Publish each event on HOST[:PORT]/TOPIC (needs the live extra: paho-mqtt).")] = None,
     mask: Annotated[Path | None, typer.Option("--mask", help="Black-and-white image of the view: nothing is declared where it is black.")] = None,
     realtime: Annotated[bool, typer.Option("--realtime", help="Play a video file at its own frame rate, dropping frames when behind (a rehearsal of a live feed).")] = False,
@@ -431,34 +431,36 @@ def watch_command(
 
     settings = _resolve(config, threshold=threshold, max_frames=max_frames)
     zones, polygons = read_zones(config) if config is not None else (None, [])
-    sinks = [JsonLinesSink(sys.stdout)]
-    if events is not None:
-        sinks.append(JsonLinesSink(events))
-    if webhook is not None:
-        sinks.append(WebhookSink(webhook))
-    if command is not None:
-        sinks.append(CommandSink(command))
-    if mqtt is not None:
-        sinks.append(MqttSink(mqtt))
-    if clip is not None:
-        sinks.append(ClipSink(out, clip))
-    console = _console(stderr=True)
     if serve is not None:
         host, _, port = serve.rpartition(":")
-        if not host or not port.isdigit():
-            raise ValueError(f"--serve must look like HOST:PORT, e.g. 127.0.0.1:8080; got {serve!r}")
-        page = LivePage(host, int(port), threshold=settings.detector.threshold)
-        sinks.append(page)
-        if host not in ("127.0.0.1", "localhost", "::1"):
-            console.print(f"[yellow]warning:[/yellow] the live page at {page.url} is open to the network and has no authentication", markup=True)
-        elif not _state.quiet:
-            console.print(f"live page: {page.url}")
-    reader = StreamReader(_source(source), realtime=realtime, reconnect=reconnect)
+        host = host or "127.0.0.1"  # a port alone: loopback only
+        if not port.isdigit():
+            raise ValueError(f"--serve must look like [HOST:]PORT, e.g. 8080 or 127.0.0.1:8080; got {serve!r}")
+    console = _console(stderr=True)
+    reader = StreamReader(_source(source), realtime=realtime, reconnect=reconnect)  # the source first: a stream that does not open leaves nothing behind
     try:
         ignore = mask_of(polygons, reader.size) if polygons else None
         if mask is not None:
             image = read_mask(mask, reader.size)
             ignore = image if ignore is None else ignore | image
+        sinks = [JsonLinesSink(sys.stdout)]
+        if events is not None:
+            sinks.append(JsonLinesSink(events))
+        if webhook is not None:
+            sinks.append(WebhookSink(webhook))
+        if command is not None:
+            sinks.append(CommandSink(command))
+        if mqtt is not None:
+            sinks.append(MqttSink(mqtt))
+        if clip is not None:
+            sinks.append(ClipSink(out, clip))
+        if serve is not None:
+            page = LivePage(host, int(port), threshold=settings.detector.threshold)
+            sinks.append(page)
+            if host not in ("127.0.0.1", "localhost", "::1"):
+                console.print(f"[yellow]warning:[/yellow] the live page at {page.url} is open to the network and has no authentication", markup=True)
+            elif not _state.quiet:
+                console.print(f"live page: {page.url}")
         runner = LiveRunner(settings, sinks=sinks, ignore=ignore, zones=zones)
         if not _state.quiet:
             console.print(f"watching {reader.description} ({reader.size[0]}x{reader.size[1]} at {reader.fps:g} frames/s); Ctrl-C stops")

@@ -78,7 +78,8 @@ class LiveRunner:
     it started to move), ``log_likelihood_ratio``, ``track``, ``zones`` (the names of those its
     mask overlaps), ``dropped_before`` (frames dropped just before the declaring one) and
     ``mask`` (its PNG in ``out_dir``, written just after the event is emitted), and ``clip``
-    with a :class:`ClipSink`. Every event also goes to ``out_dir/events.jsonl``.
+    with a :class:`ClipSink`. Every event also goes to ``out_dir/events.jsonl`` (begun afresh by
+    each run, like ``run.json``).
 
     Parameters
     ----------
@@ -149,7 +150,7 @@ class LiveRunner:
         if self.ignore is not None and self.ignore.shape != (reader.size[1], reader.size[0]):
             raise ValueError(f"ignore must have the stream's shape {(reader.size[1], reader.size[0])}; got {self.ignore.shape}")
         # a clip sink names its clip in the event: it sees each event before those that write it
-        sinks = [s for s in self.sinks if isinstance(s, ClipSink)] + [JsonLinesSink(out / "events.jsonl")] + [s for s in self.sinks if not isinstance(s, ClipSink)]
+        sinks = [s for s in self.sinks if isinstance(s, ClipSink)] + [JsonLinesSink(out / "events.jsonl", append=False)] + [s for s in self.sinks if not isinstance(s, ClipSink)]
         info = {"source": reader.description, "size": list(reader.size), "fps": reader.fps, "live": reader.live}
         for sink in sinks:
             sink.open(info)

@@ -273,8 +273,8 @@ class LivePage(EventSink):
                     page._latest.serve(self)
                 elif path == "/state.json":
                     self._send(json.dumps(page.state()).encode(), "application/json")
-                elif path.startswith("/thumb/") and path.endswith(".jpg") and path[7:-4].isdigit() and int(path[7:-4]) in page._thumbs:
-                    self._send(page._thumbs[int(path[7:-4])], "image/jpeg")
+                elif path.startswith("/thumb/") and path.endswith(".jpg") and path[7:-4].isdigit() and (thumb := page._thumbs.get(int(path[7:-4]))) is not None:
+                    self._send(thumb, "image/jpeg")
                 else:
                     self.send_error(404)
 

@@ -50,6 +50,8 @@ class JsonLinesSink(EventSink):
         A file (created, or appended to) or an open stream such as ``sys.stdout``.
     sync : bool
         For a file: ``os.fsync`` after each line.
+    append : bool
+        For a file: add to what it holds (False: start it afresh).
 
     Examples
     --------
@@ -61,14 +63,14 @@ class JsonLinesSink(EventSink):
     '{"event": 1, "box": [1.0, 2.0, 3.0, 4.0]}\\n'
     """
 
-    def __init__(self, target: str | os.PathLike[str] | TextIO, *, sync: bool = True) -> None:
+    def __init__(self, target: str | os.PathLike[str] | TextIO, *, sync: bool = True, append: bool = True) -> None:
         self._own = isinstance(target, (str, os.PathLike))
         if self._own:
             path = Path(target)
             if path.is_dir():
                 raise ValueError(f"events file must be a file; {path} is a folder")
             path.parent.mkdir(parents=True, exist_ok=True)
-            self._stream: TextIO = path.open("a", encoding="utf-8")
+            self._stream: TextIO = path.open("a" if append else "w", encoding="utf-8")
         else:
             self._stream = target
         self._sync = sync and self._own
