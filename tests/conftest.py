@@ -9,6 +9,9 @@ import pytest
 
 from kinetrack.datasets import DATA_ENV
 
+# a script the live tests run with the system's Python (PyGObject), not a test module
+collect_ignore = ["rtsp_server.py"]
+
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     root = os.environ.get(DATA_ENV)
