@@ -35,9 +35,9 @@ chromium:
 # The live tests serve streams on 127.0.0.1 with GStreamer's RTSP server and an MQTT broker
 # (mosquitto), Debian's packages, installed when missing and apt can (root); otherwise those
 # tests are skipped and say why.
-LIVE_PACKAGES := mosquitto python3-gi gir1.2-gst-rtsp-server-1.0 gstreamer1.0-rtsp gstreamer1.0-plugins-base gstreamer1.0-plugins-good
+LIVE_PACKAGES := mosquitto python3-gi gir1.2-gst-rtsp-server-1.0 gstreamer1.0-rtsp gstreamer1.0-plugins-base gstreamer1.0-plugins-good gstreamer1.0-plugins-bad
 live-system:
-	@{ command -v mosquitto >/dev/null 2>&1 || [ -x /usr/sbin/mosquitto ]; } && /usr/bin/python3 -c "import gi; gi.require_version('GstRtspServer', '1.0')" >/dev/null 2>&1 || \
+	@{ command -v mosquitto >/dev/null 2>&1 || [ -x /usr/sbin/mosquitto ]; } && /usr/bin/python3 -c "import gi; gi.require_version('Gst', '1.0'); gi.require_version('GstRtspServer', '1.0'); from gi.repository import Gst; Gst.init(None); raise SystemExit(not Gst.ElementFactory.find('jpegparse'))" >/dev/null 2>&1 || \
 	  { [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1 && \
 	    { DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends $(LIVE_PACKAGES) >/dev/null 2>&1 || { apt-get update -q >/dev/null 2>&1 && DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends $(LIVE_PACKAGES) >/dev/null 2>&1; }; } ; } || \
 	  echo "mosquitto or GStreamer's RTSP server could not be installed: the live tests of MQTT and RTSP will be skipped"

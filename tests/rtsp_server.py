@@ -2,7 +2,7 @@
 ``frames/%04d.jpg``, from 0) live at FPS frames/s on rtsp://127.0.0.1:PORT/live, as RTP/JPEG,
 with GStreamer's RTSP server; the stream ends after the last file. Run by a Python that has
 PyGObject and GstRtspServer (the system's: python3-gi, gir1.2-gst-rtsp-server-1.0,
-gstreamer1.0-plugins-good); prints "ready" once it listens.
+gstreamer1.0-plugins-good and -bad); prints "ready" once it listens.
 
 Usage: python rtsp_server.py PATTERN FPS PORT"""
 

@@ -252,10 +252,15 @@ def _free_port() -> int:
 
 
 def _system_python_with_rtsp_server() -> str | None:
-    """A Python with PyGObject and GStreamer's RTSP server (the system's), or None."""
+    """A Python with PyGObject, GStreamer's RTSP server and the elements rtsp_server.py uses
+    (appsrc, jpegparse, rtpjpegpay: plugins base, bad and good), or None."""
     for python in ("/usr/bin/python3", "python3"):
         try:
-            done = subprocess.run([python, "-c", "import gi; gi.require_version('GstRtspServer', '1.0'); from gi.repository import GstRtspServer"], capture_output=True, timeout=30, check=False)
+            check = (
+                "import gi; gi.require_version('Gst', '1.0'); gi.require_version('GstRtspServer', '1.0'); from gi.repository import Gst, GstRtspServer; Gst.init(None); "
+                "raise SystemExit(not all(Gst.ElementFactory.find(name) for name in ('appsrc', 'jpegparse', 'rtpjpegpay')))"
+            )
+            done = subprocess.run([python, "-c", check], capture_output=True, timeout=30, check=False)
         except (OSError, subprocess.TimeoutExpired):
             continue
         if done.returncode == 0:
@@ -268,7 +273,7 @@ def test_watch_reads_an_rtsp_stream(scene, tmp_path):
     watch rtsp://...` declares the object that starts moving, on its path."""
     python = _system_python_with_rtsp_server()
     if python is None:
-        pytest.skip("needs GStreamer's RTSP server for Python (apt: python3-gi gir1.2-gst-rtsp-server-1.0 gstreamer1.0-rtsp gstreamer1.0-plugins-good; `make test` installs them as root)")
+        pytest.skip("needs GStreamer's RTSP server for Python (apt: python3-gi gir1.2-gst-rtsp-server-1.0 gstreamer1.0-rtsp gstreamer1.0-plugins-base/-good/-bad; `make test` installs them as root)")
     from kinetrack.video import write_image
 
     (tmp_path / "frames").mkdir()
