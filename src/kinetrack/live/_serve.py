@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from kinetrack.live._sinks import EventSink
+from kinetrack.report import draw_overlay, thumbnail
 from kinetrack.video import encode_jpeg
 
 __all__ = ["LivePage", "MjpegServer"]
@@ -300,8 +301,6 @@ class LivePage(EventSink):
         self._pending.append(event)
 
     def frame(self, frame: Any, record: Any) -> None:
-        from kinetrack.report import draw_overlay, thumbnail
-
         self._frames += 1
         for event in self._pending:  # declared in this frame: its thumbnail, then it is listed
             mask = next((o.declaration.mask for o in record.new_objects if [round(float(v), 2) for v in o.declaration.box] == event["box"]), None)

@@ -15,6 +15,8 @@ import urllib.request
 from pathlib import Path
 from typing import Any, TextIO
 
+from kinetrack.video import VideoWriter
+
 __all__ = ["ClipSink", "CommandSink", "EventSink", "JsonLinesSink", "MqttSink", "WebhookSink", "parse_mqtt"]
 
 
@@ -326,8 +328,6 @@ class ClipSink(EventSink):
         (self.folder / "clips").mkdir(parents=True, exist_ok=True)
 
     def event(self, event: dict[str, Any]) -> None:
-        from kinetrack.video import VideoWriter
-
         path = self.folder / "clips" / f"{event['event']:04d}.mp4"
         writer = VideoWriter(path, fps=self._fps)
         for image in self._ring:  # the frames before, the declaring one not yet among them
