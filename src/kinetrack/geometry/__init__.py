@@ -1,4 +1,5 @@
-"""Geometry of two views: the DLT family, geometric errors, refinement, robust estimation.
+"""Geometry of two views: the DLT family, geometric errors, refinement, robust estimation,
+calibrated two-view geometry (essential matrix, relative pose, triangulation).
 
 Conventions: points are ``(N, 2)`` float64 ``(x, y)``; homographies ``(3, 3)`` float64 with
 ``x' ~ H x`` and ``H[2, 2] = 1``; error functions return **squared** distances per
@@ -14,6 +15,7 @@ from kinetrack.geometry._dlt import (
     homography_inhomogeneous,
     similarity_normalization,
 )
+from kinetrack.geometry._epipolar import decompose_essential, essential_from_pose, triangulate_points
 from kinetrack.geometry._errors import (
     ReprojectionError,
     algebraic_error,
@@ -24,15 +26,17 @@ from kinetrack.geometry._errors import (
     symmetric_transfer_error,
     transfer_error,
 )
-from kinetrack.geometry._models import AffineModel, FundamentalModel, HomographyModel, RobustModel
+from kinetrack.geometry._models import AffineModel, EssentialModel, FundamentalModel, HomographyModel, RobustModel
 from kinetrack.geometry._ransac import METHODS, RansacOutcome, ransac, ransac_trials
 from kinetrack.geometry._refine import refine_homography
 from kinetrack.geometry._robust import (
     AffineResult,
+    EssentialResult,
     FundamentalResult,
     HomographyResult,
     RobustResult,
     find_affine,
+    find_essential,
     find_fundamental,
     find_homography,
 )
@@ -42,6 +46,8 @@ __all__ = [
     "METHODS",
     "AffineModel",
     "AffineResult",
+    "EssentialModel",
+    "EssentialResult",
     "FundamentalModel",
     "FundamentalResult",
     "HomographyModel",
@@ -55,8 +61,11 @@ __all__ = [
     "camera_matrix_dlt",
     "chain_homographies",
     "compose",
+    "decompose_essential",
+    "essential_from_pose",
     "epipolar_sampson_error",
     "find_affine",
+    "find_essential",
     "find_fundamental",
     "find_homography",
     "fundamental_matrix",
@@ -73,6 +82,7 @@ __all__ = [
     "similarity_normalization",
     "symmetric_transfer_error",
     "transfer_error",
+    "triangulate_points",
     "warp_image",
     "warp_points",
 ]

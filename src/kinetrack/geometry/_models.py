@@ -1,4 +1,4 @@
-"""Models for the robust estimator: homography, affine transform, fundamental matrix.
+"""Models for the robust estimator: homography, affine transform, fundamental and essential matrix.
 
 A model owns its correspondences (normalised once, H&Z Alg. 4.2) and answers the engine's
 questions for many hypotheses at once: is a sample degenerate, the minimal fits of a batch of
@@ -13,11 +13,16 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from kinetrack.geometry._dlt import enforce_rank2, fundamental_rows, homography_rows, similarity_normalization
+from kinetrack.geometry._epipolar import calibrated, decompose_essential, essential_from_pose, project_essential
 
-__all__ = ["AffineModel", "FundamentalModel", "HomographyModel", "RobustModel"]
+__all__ = ["AffineModel", "EssentialModel", "FundamentalModel", "HomographyModel", "RobustModel"]
 
 AREA_EPS = 1e-6  # |signed area| of a normalised sample triangle below this: collinear
 POLISH_STEPS = 3  # Gauss-Newton steps of HomographyModel.polish
+POLISH_LM_STEPS = 20  # Levenberg-Marquardt steps of EssentialModel.polish
+POLISH_ROUNDS = 4  # ... re-selecting its points between rounds
+POLISH_CUT = 2.58  # ... those within this many robust standard deviations of the Sampson distance
+LM_STEP = 1e-7  # forward-difference step of its Jacobian (radians; unit-sphere tangent)
 DISTINCT_EPS = 1e-9  # normalised distance below which two sample points coincide
 
 
@@ -81,6 +86,18 @@ def _smallest_eigenvector(M: np.ndarray) -> np.ndarray | None:
     if not values[-1] > 0 or values[1] <= 1e-12 * values[-1]:
         return None  # a 2-D null space: no unique solution
     return vectors[:, 0]
+
+
+def _sampson(F: np.ndarray, h1: np.ndarray, h2: np.ndarray) -> np.ndarray:
+    """(B, N) squared Sampson distances (H&Z (11.9)) of fundamental matrices (B, 3, 3) in
+    pixels on homogeneous pixel correspondences h1, h2 (N, 3); inf where undefined."""
+    Fx1 = np.einsum("bij,nj->bni", F, h1)
+    Ftx2 = np.einsum("bji,nj->bni", F, h2)
+    numerator = np.einsum("ni,bni->bn", h2, Fx1) ** 2
+    denominator = Fx1[..., 0] ** 2 + Fx1[..., 1] ** 2 + Ftx2[..., 0] ** 2 + Ftx2[..., 1] ** 2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r2 = numerator / denominator
+    return np.where(np.isfinite(r2), r2, np.inf)
 
 
 class HomographyModel:
@@ -248,14 +265,7 @@ class FundamentalModel:
         return enforce_rank2(_null_vectors(A).reshape(-1, 3, 3))
 
     def residuals(self, models: np.ndarray) -> np.ndarray:
-        F = self.T2.T @ models @ self.T1  # to pixels
-        Fx1 = np.einsum("bij,nj->bni", F, self._h1)
-        Ftx2 = np.einsum("bji,nj->bni", F, self._h2)
-        numerator = np.einsum("ni,bni->bn", self._h2, Fx1) ** 2
-        denominator = Fx1[..., 0] ** 2 + Fx1[..., 1] ** 2 + Ftx2[..., 0] ** 2 + Ftx2[..., 1] ** 2
-        with np.errstate(divide="ignore", invalid="ignore"):
-            r2 = numerator / denominator  # H&Z (11.9)
-        return np.where(np.isfinite(r2), r2, np.inf)
+        return _sampson(self.T2.T @ models @ self.T1, self._h1, self._h2)  # F in pixels
 
     def fit_weighted(self, weights: np.ndarray) -> np.ndarray | None:
         if np.count_nonzero(weights) < self.sample_size:
@@ -267,3 +277,111 @@ class FundamentalModel:
     def to_matrix(self, model: np.ndarray) -> np.ndarray:
         F = self.T2.T @ model @ self.T1
         return F / np.linalg.norm(F)
+
+
+class EssentialModel(FundamentalModel):
+    """Essential matrices ``x2^T E x1 = 0`` of calibrated points ``x = K^-1 (u, v, 1)``
+    (normalised 8-point samples whose result is projected on the essential space, singular
+    values ``(1, 1, 0)``, H&Z sec. 9.6 and 11.1), scored by the Sampson distance in pixels of
+    the fundamental matrix ``K2^-T E K1^-1`` they imply, so that ``sigma`` means what it means
+    for :class:`FundamentalModel`.
+
+    Models (for the engine) are essential matrices of the calibrated points, projected.
+    """
+
+    def __init__(self, x1: np.ndarray, x2: np.ndarray, K1: np.ndarray, K2: np.ndarray | None = None) -> None:
+        K2 = K1 if K2 is None else K2
+        self.K1_inv, self.K2_inv = np.linalg.inv(K1), np.linalg.inv(K2)
+        self.c1, self.c2 = calibrated(x1, K1), calibrated(x2, K2)
+        super().__init__(self.c1, self.c2)
+        self._h1 = np.column_stack([x1, np.ones(self.n_points)])  # pixels, for residuals
+        self._h2 = np.column_stack([x2, np.ones(self.n_points)])
+
+    def _essential(self, F_normalised: np.ndarray) -> np.ndarray:
+        return project_essential(self.T2.T @ F_normalised @ self.T1)
+
+    def fit_minimal(self, samples: np.ndarray) -> np.ndarray:
+        A = fundamental_rows(self._x1[samples], self._x2[samples])  # (B, 8, 9)
+        return self._essential(_null_vectors(A).reshape(-1, 3, 3))
+
+    def fit_weighted(self, weights: np.ndarray) -> np.ndarray | None:
+        if np.count_nonzero(weights) < self.sample_size:
+            return None
+        A = self._rows
+        f = _smallest_eigenvector((A * weights[:, None]).T @ A)
+        return None if f is None else self._essential(f.reshape(3, 3))
+
+    def residuals(self, models: np.ndarray) -> np.ndarray:
+        F = self.K2_inv.T @ models @ self.K1_inv  # pixels
+        return _sampson(F, self._h1, self._h2)
+
+    def polish(self, model: np.ndarray, inliers: np.ndarray) -> np.ndarray:
+        """Levenberg-Marquardt on the inliers' Sampson distances in pixels over the essential
+        manifold (5 degrees of freedom: ``R <- R exp([w]_x)``, ``t`` on the unit sphere; H&Z
+        sec. 11.4's parameterisation by a pose), from the linear fit, repeated on the points
+        within POLISH_CUT robust standard deviations of the result while that set changes (the
+        engine's wide consensus set of a linear fit holds outliers that pull a least-squares
+        fit). The linear 8-point fit minimises an algebraic error of the calibrated points: on
+        the tests' scenes (0.5 px noise, 30 % outliers) its poses were off by 0.3-3 degrees in
+        rotation and 2-14 in the translation's direction."""
+        support = np.asarray(inliers, bool)
+        for _ in range(POLISH_ROUNDS):
+            if support.sum() < 2 * self.sample_size:
+                break
+            model = self._least_squares(model, support)
+            F = self.K2_inv.T @ model @ self.K1_inv
+            r = np.sqrt(_sampson(F[None], self._h1, self._h2)[0])
+            scale = 1.4826 * np.median(r[support])
+            kept = r < POLISH_CUT * max(scale, 1e-12)
+            if np.array_equal(kept, support):
+                break
+            support = kept
+        return model
+
+    def _least_squares(self, model: np.ndarray, support: np.ndarray) -> np.ndarray:
+        """The essential matrix, from ``model``, of the least sum of squared Sampson distances
+        of the ``support`` (Levenberg-Marquardt over a pose, forward-difference Jacobian)."""
+        R0, t0 = decompose_essential(model)[0]
+        h1, h2 = self._h1[support], self._h2[support]
+        basis = np.linalg.svd(t0[None])[2][1:].T  # (3, 2): the tangent plane of the sphere at t0
+
+        def pose(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            t = t0 + basis @ p[3:]
+            return R0 @ rotation_vector_matrix(p[:3]), t / np.linalg.norm(t)
+
+        def signed(p: np.ndarray) -> np.ndarray:
+            F = self.K2_inv.T @ essential_from_pose(*pose(p)) @ self.K1_inv
+            Fx1, Ftx2 = h1 @ F.T, h2 @ F
+            return np.einsum("ni,ni->n", h2, Fx1) / np.sqrt(Fx1[:, 0] ** 2 + Fx1[:, 1] ** 2 + Ftx2[:, 0] ** 2 + Ftx2[:, 1] ** 2)
+
+        p, r = np.zeros(5), signed(np.zeros(5))
+        cost, damping = float(r @ r), 1e-3
+        for _ in range(POLISH_LM_STEPS):
+            J = np.column_stack([(signed(p + step) - r) / LM_STEP for step in np.eye(5) * LM_STEP])
+            JtJ, g = J.T @ J, J.T @ r
+            while damping < 1e8:
+                candidate = p - np.linalg.solve(JtJ + damping * np.diag(np.diag(JtJ) + 1e-12), g)
+                new_r = signed(candidate)
+                new_cost = float(new_r @ new_r)
+                if np.isfinite(new_cost) and new_cost < cost:
+                    break
+                damping *= 10.0
+            else:
+                break
+            converged = cost - new_cost < 1e-10 * cost
+            p, r, cost, damping = candidate, new_r, new_cost, max(damping / 10.0, 1e-9)
+            if converged:
+                break
+        return essential_from_pose(*pose(p))
+
+    def to_matrix(self, model: np.ndarray) -> np.ndarray:
+        return project_essential(model)
+
+
+def rotation_vector_matrix(w: np.ndarray) -> np.ndarray:
+    """The rotation ``exp([w]_x)`` of a rotation vector ``w`` (3,) (Rodrigues' formula)."""
+    angle = float(np.linalg.norm(w))
+    skew = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+    if angle < 1e-12:
+        return np.eye(3) + skew
+    return np.eye(3) + np.sin(angle) / angle * skew + (1.0 - np.cos(angle)) / angle**2 * (skew @ skew)

@@ -1,4 +1,4 @@
-"""Public robust estimators: homography, affine transform, fundamental matrix."""
+"""Public robust estimators: homography, affine transform, fundamental and essential matrix."""
 
 from __future__ import annotations
 
@@ -7,11 +7,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from kinetrack.geometry._checks import as_pair
-from kinetrack.geometry._models import AffineModel, FundamentalModel, HomographyModel
+from kinetrack.geometry._epipolar import as_camera_matrix, cheirality, decompose_essential
+from kinetrack.geometry._models import AffineModel, EssentialModel, FundamentalModel, HomographyModel
 from kinetrack.geometry._ransac import RansacOutcome, failed_outcome, ransac
 from kinetrack.geometry._refine import REFINE_ERRORS, refine_homography
 
-__all__ = ["AffineResult", "FundamentalResult", "HomographyResult", "RobustResult", "find_affine", "find_fundamental", "find_homography"]
+__all__ = ["AffineResult", "EssentialResult", "FundamentalResult", "HomographyResult", "RobustResult", "find_affine", "find_essential", "find_fundamental", "find_homography"]
 
 DEFAULT_MAX_ITERATIONS = 10_000
 
@@ -66,6 +67,30 @@ class FundamentalResult(RobustResult):
     """:func:`find_fundamental`'s result; ``F`` (3, 3), ``x2^T F x1 = 0``, None when failed."""
 
     F: np.ndarray | None
+
+
+@dataclass(frozen=True, kw_only=True)
+class EssentialResult(RobustResult):
+    """:func:`find_essential`'s result.
+
+    Attributes
+    ----------
+    E : ndarray, shape (3, 3) or None
+        ``x2^T E x1 = 0`` for calibrated points, singular values ``(1, 1, 0)``; None when
+        failed.
+    R : ndarray, shape (3, 3) or None
+        Rotation of view 2 relative to view 1 (``X2 = R X1 + t``).
+    t : ndarray, shape (3,) or None
+        Unit translation (the scale is not observable from two views).
+    in_front : int
+        Inliers triangulated in front of both cameras by the chosen pose (cheirality); the
+        ``inliers`` mask keeps the epipolar inliers, behind or not.
+    """
+
+    E: np.ndarray | None
+    R: np.ndarray | None
+    t: np.ndarray | None
+    in_front: int
 
 
 def _common(outcome: RansacOutcome) -> dict[str, object]:
@@ -179,3 +204,91 @@ def find_fundamental(
     """
     F, outcome = _fit(FundamentalModel, x1, x2, ("x1", "x2"), method=method, sigma=sigma, confidence=confidence, max_iterations=max_iterations, scores=scores, rng=rng)
     return FundamentalResult(F=F, **_common(outcome))
+
+
+def find_essential(
+    x1: np.ndarray,
+    x2: np.ndarray,
+    K: np.ndarray,
+    *,
+    K2: np.ndarray | None = None,
+    method: str = "magsac",
+    sigma: float = 1.0,
+    confidence: float = 0.99,
+    max_iterations: int = DEFAULT_MAX_ITERATIONS,
+    scores: np.ndarray | None = None,
+    rng: np.random.Generator | int | None = None,
+) -> EssentialResult:
+    """Robust essential matrix and relative pose of two calibrated views.
+
+    Normalised 8-point samples of the calibrated points, each fit projected on the essential
+    space (singular values ``(1, 1, 0)``), scored by the Sampson distance in pixels, through the
+    engine of :func:`kinetrack.geometry.ransac`; then the four poses of
+    :func:`decompose_essential` and the one that puts the most inliers in front of both cameras
+    (Hartley & Zisserman, 2nd ed., sec. 9.6 and 11.1; ``docs/REFERENCE.md`` sec. 2).
+
+    Parameters
+    ----------
+    x1, x2 : ndarray, shape (N, 2)
+        Pixel coordinates of correspondences in view 1 and view 2, N >= 8.
+    K : ndarray, shape (3, 3)
+        Camera matrix of view 1 (and of view 2 unless ``K2`` is given).
+    K2 : ndarray, shape (3, 3), optional
+    method, sigma, confidence, max_iterations, scores, rng
+        As in :func:`find_fundamental`: ``sigma`` is the noise of the Sampson distance, px
+        (threshold 2.58 sigma).
+
+    Returns
+    -------
+    EssentialResult
+        ``E``, the pose ``R``, ``t`` of view 2 (``X2 = R X1 + t``, ``|t| = 1``), ``inliers``;
+        ``ok=False`` with a ``reason`` for too few points, no consensus, or no pose with the
+        inliers in front of both cameras.
+
+    Raises
+    ------
+    ValueError
+        Wrong shapes, non-finite coordinates, a ``K`` that is not a camera matrix, or bad
+        settings.
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> K = np.array([[500.0, 0, 320], [0, 500, 240], [0, 0, 1]])
+    >>> X = rng.uniform([-2, -2, 4], [2, 2, 8], (100, 3))  # in view 1's frame
+    >>> a = np.deg2rad(5.0)
+    >>> R = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
+    >>> t = np.array([1.0, 0.1, 0.0]) / np.linalg.norm([1.0, 0.1, 0.0])
+    >>> def image(P): return (P[:, :2] / P[:, 2:]) * 500 + [320, 240]
+    >>> result = find_essential(image(X), image(X @ R.T + t), K, rng=0)
+    >>> result.ok, bool(np.allclose(result.R, R, atol=1e-6)), bool(np.allclose(result.t, t, atol=1e-6))
+    (True, True, True)
+    """
+    K1 = as_camera_matrix(K, "K")
+    K2 = K1 if K2 is None else as_camera_matrix(K2, "K2")
+    a, b = as_pair(x1, x2, minimum=0, names=("x1", "x2"))
+    if len(a) < EssentialModel.sample_size:
+        outcome = failed_outcome(len(a), 0, f"needs at least {EssentialModel.sample_size} correspondences; got {len(a)}")
+        return EssentialResult(E=None, R=None, t=None, in_front=0, **_common(outcome))
+    model = EssentialModel(a, b, K1, K2)
+    outcome = ransac(model, method=method, sigma=sigma, confidence=confidence, max_iterations=max_iterations, scores=scores, rng=rng)
+    if outcome.model is None:
+        return EssentialResult(E=None, R=None, t=None, in_front=0, **_common(outcome))
+    E = model.to_matrix(outcome.model)
+    inliers = outcome.inliers
+    best, counts, front = cheirality(model.c1[inliers], model.c2[inliers], decompose_essential(E))
+    common = _common(outcome)
+    if counts[best] == 0:
+        common.update(ok=False, reason="no pose puts the inliers in front of both cameras")
+        return EssentialResult(E=E, R=None, t=None, in_front=0, **common)
+    if not front.all() and counts[best] >= 2 * EssentialModel.sample_size:
+        # an outlier near its epipolar line passes the distance test, not cheirality: the
+        # model again without the inliers behind a camera
+        ahead = inliers.copy()
+        ahead[np.flatnonzero(inliers)[~front]] = False
+        E = model.to_matrix(model.polish(E, ahead))
+        residuals = np.sqrt(model.residuals(E[None])[0])
+        best, counts, front = cheirality(model.c1[inliers], model.c2[inliers], decompose_essential(E))
+        common.update(residuals=residuals)
+    R, t = decompose_essential(E)[best]
+    return EssentialResult(E=E, R=R, t=t, in_front=int(counts[best]), **common)
