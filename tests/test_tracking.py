@@ -73,6 +73,20 @@ def test_filter_and_smoother_match_filterpy(make, seed):
     assert np.abs(smoothed.P - sP).max() < 1e-9
 
 
+def test_batched_smoother_equals_the_per_track_smoother():
+    model = constant_velocity(2, q=0.7, r=1.5)
+    zs = np.stack([_sequence(model, 40, seed) for seed in range(3)], axis=1)  # (T, 3, 2)
+    zs[5, 1] = np.nan
+    n = model.dim_state
+    batch = rts_smoother(kalman_filter(zs, model, np.zeros((3, n)), np.broadcast_to(np.eye(n) * 10.0, (3, n, n)).copy()), model)
+    for b in range(3):
+        one = rts_smoother(kalman_filter(zs[:, b], model, np.zeros(n), np.eye(n) * 10.0), model)
+        assert np.abs(batch.x[:, b] - one.x).max() < 1e-9 and np.abs(batch.P[:, b] - one.P).max() < 1e-9
+        assert np.abs(batch.C[:, b] - one.C).max() < 1e-9
+    # smoothing never increases the variance, and the last step is the filter's
+    assert (np.diagonal(batch.P, axis1=-2, axis2=-1) <= np.diagonal(kalman_filter(zs, model, np.zeros((3, n)), np.broadcast_to(np.eye(n) * 10.0, (3, n, n)).copy()).P, axis1=-2, axis2=-1) + 1e-12).all()
+
+
 def test_batched_step_equals_the_per_track_loop():
     model = constant_velocity(2, q=0.5, r=2.0)
     rng = np.random.default_rng(3)

@@ -209,14 +209,22 @@ def rts_smoother(filtered: FilterResult, model: LinearGaussianModel) -> Smoother
     xs, Ps = filtered.x.copy(), filtered.P.copy()
     T = len(xs)
     C = np.zeros_like(Ps)
+    if T < 2:
+        return SmootherResult(x=xs, P=Ps, C=C)
     F = model.F
+    # The predictions P-_{k+1} = F P_k F^T + Q are the filter's (``P_pred[k + 1]``), and the
+    # gains depend on the filtered moments only: all T - 1 of them in one batched solve
+    # (P- symmetric: C_k = (P-^-1 F P_k)^T), so that the backward pass is two small products
+    # and a sum per step.
+    P_pred, x_pred = filtered.P_pred[1:], filtered.x_pred[1:]
+    C[:-1] = np.swapaxes(np.linalg.solve(P_pred, F @ filtered.P[:-1]), -1, -2)
+    Ct = np.swapaxes(C, -1, -2)
+    dx = np.empty_like(xs[0])
     for k in range(T - 2, -1, -1):
-        P_pred = _symmetric(F @ filtered.P[k] @ F.T + model.Q)
-        x_pred = filtered.x[k] @ F.T
-        gain = np.swapaxes(np.linalg.solve(P_pred, F @ np.swapaxes(filtered.P[k], -1, -2)), -1, -2)  # P F^T P-^-1
-        C[k] = gain
-        xs[k] = filtered.x[k] + np.einsum("...ij,...j->...i", gain, xs[k + 1] - x_pred)
-        Ps[k] = _symmetric(filtered.P[k] + gain @ (Ps[k + 1] - P_pred) @ np.swapaxes(gain, -1, -2))
+        np.subtract(xs[k + 1], x_pred[k], out=dx)
+        xs[k] += (C[k] @ dx[..., None])[..., 0]
+        Ps[k] += C[k] @ (Ps[k + 1] - P_pred[k]) @ Ct[k]
+        Ps[k] = _symmetric(Ps[k])
     return SmootherResult(x=xs, P=Ps, C=C)
 
 
