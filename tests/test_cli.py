@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 from typer.testing import CliRunner
@@ -63,7 +65,8 @@ def test_info_on_a_video_and_errors(tmp_path):
     assert runner.invoke(app, ["-q", "synth", "--out", str(out), "--frames", "4", "--size", "96x64", "--mp4", "--no-flow"]).exit_code == 0
     result = runner.invoke(app, ["info", str(out / "video.mp4")])
     assert result.exit_code == 0, result.output
-    assert "96x64" in result.output and "30" in result.output and "4" in result.output
+    fields = dict(re.findall(r"(\w+)\s*│\s*(\S+)", result.output))  # the table's rows
+    assert (fields.get("size"), fields.get("fps"), fields.get("frames")) == ("96x64", "30", "4"), result.output
     result = runner.invoke(app, ["info", str(out / "frames")])
     assert result.exit_code == 0 and "96x64" in result.output
     missing = runner.invoke(app, ["info", str(tmp_path / "missing.mp4")])

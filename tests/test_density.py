@@ -206,5 +206,6 @@ def test_otb_car4_is_read_and_tracked(data_root):
     tracker.start(sequence.frames[0], sequence.boxes[0])
     boxes = [sequence.boxes[0]] + [tracker.update(sequence.frames[t]).box for t in range(1, len(sequence.frames))]
     metrics = sot_metrics(np.array(boxes), sequence.boxes)
-    # 1.5 x OpenCV's meanShift (success 0.24, mean IoU 0.21); recorded 2026-12: 0.91 and 0.70
-    assert metrics.success_rate >= 0.36 and metrics.mean_iou >= 0.31
+    # recorded 2026-12: 0.91 and 0.70 (OpenCV's meanShift: 0.24 and 0.21); gated at the
+    # recorded values less 0.05, so that a regression fails here, not only in the benchmark
+    assert metrics.success_rate >= 0.91 - 0.05 and metrics.mean_iou >= 0.70 - 0.05, metrics

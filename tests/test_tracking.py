@@ -186,7 +186,7 @@ def test_tracker_keeps_identities_through_a_crossing_and_accepts_empty_frames():
             if track.state == "confirmed" and t > 3:
                 side = "left" if track.velocity[0] > 0 else "right"
                 ids.setdefault(side, set()).add(track.id)
-    assert ids and all(len(v) >= 1 for v in ids.values())
+    assert set(ids) == {"left", "right"} and all(len(v) == 1 for v in ids.values()), ids  # one identity per walker, through the crossing and the empty frame
     other = MultiObjectTracker()
     assert other.update(np.array([[0.0, 0, 10, 10]]))[0].id == 1  # identities are per tracker
 
