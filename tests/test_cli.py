@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+import sys
 
 import numpy as np
 import pytest
@@ -215,6 +216,72 @@ def test_a_run_that_fails_midway_keeps_what_it_computed(tmp_path):
     assert json.loads((out / "events.json").read_text())["frames"] == 12 and len(json.loads((out / "events.json").read_text())["events"]) == 1
     assert (out / "overlay.mp4").is_file() and (out / "tracks.txt").stat().st_size > 0
     assert not list(out.rglob(".*.tmp*"))
+
+
+def _one_error_line(result, exit_code: int = 1) -> str:
+    lines = result.output.strip().splitlines()
+    assert result.exit_code == exit_code, result.output
+    assert len(lines) == 1 and "Traceback" not in result.output, result.output
+    return lines[0]
+
+
+def test_a_missing_extra_is_one_line_with_its_install_hint(tmp_path, monkeypatch):
+    frames = _scene_folder(tmp_path, n_frames=6)
+    monkeypatch.setitem(sys.modules, "dask.distributed", None)  # `import dask.distributed` fails
+    line = _one_error_line(runner.invoke(app, ["-q", "batch", str(frames), "--out", str(tmp_path / "b")]))
+    assert line == "error: kinetrack batch needs dask.distributed: pip install 'kinetrack[distributed]'"  # brackets kept
+
+
+def test_an_unwritable_out_is_one_line_that_names_it(tmp_path):
+    frames = _scene_folder(tmp_path, n_frames=6)
+    (tmp_path / "a-file").write_text("not a folder")
+    line = _one_error_line(runner.invoke(app, ["-q", "run", str(frames), "--out", str(tmp_path / "a-file" / "run")]))
+    assert line.startswith("error: Not a directory") and str(tmp_path / "a-file") in line
+
+
+def test_a_full_disk_is_one_line_that_names_the_file(tmp_path, monkeypatch):
+    import errno
+
+    from kinetrack.pipeline import _run
+
+    frames = _scene_folder(tmp_path, n_frames=6)
+    real = _run._write_json
+
+    def write_json(path, data):
+        if path.name == "events.json":  # the disk fills up there; run.json still fits
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real(path, data)
+
+    monkeypatch.setattr(_run, "_write_json", write_json)
+    out = tmp_path / "run"
+    line = _one_error_line(runner.invoke(app, ["-q", "run", str(frames), "--out", str(out)]))
+    assert "No space left on device" in line and "finish" in line and str(out) in line, line
+    import json
+
+    run = json.loads((out / "run.json").read_text())
+    assert run["complete"] is False and "No space left" in run["error"] and (out / "tracks.txt").is_file()
+
+
+def test_ctrl_c_is_one_line_status_130_and_keeps_what_was_computed(tmp_path, monkeypatch):
+    import json
+
+    from kinetrack.detection import MinimumDelayDetector
+
+    frames = _scene_folder(tmp_path, n_frames=12)
+    update, calls = MinimumDelayDetector.update, []
+
+    def interrupted(self, frame, **kwargs):
+        calls.append(1)
+        if len(calls) == 8:
+            raise KeyboardInterrupt
+        return update(self, frame, **kwargs)
+
+    monkeypatch.setattr(MinimumDelayDetector, "update", interrupted)
+    out = tmp_path / "run"
+    line = _one_error_line(runner.invoke(app, ["-q", "run", str(frames), "--out", str(out)]), exit_code=130)
+    assert line.startswith("interrupted") and "after 7 frames" in line and str(out) in line, line
+    run = json.loads((out / "run.json").read_text())
+    assert run["complete"] is False and run["frames"] == 7 and run["error"].startswith("KeyboardInterrupt")
 
 
 def test_stabilize_writes_a_video(tmp_path):

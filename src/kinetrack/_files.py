@@ -47,7 +47,8 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     """Yield a temporary path next to ``path``; rename it to ``path`` when the block succeeds.
 
     The temporary name keeps the suffix of ``path`` (OpenCV chooses the format from it). If the
-    block raises, the temporary file is removed and the exception propagates. Parent folders
+    block raises, the temporary file is removed and the exception propagates (an OSError that
+    names no file, such as a full disk's, with the note ``writing <path>``). Parent folders
     are created.
 
     Examples
@@ -65,7 +66,9 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     try:
         yield tmp
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as error:
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
+        if isinstance(error, OSError) and not error.filename:
+            error.add_note(f"writing {path}")  # a full disk's ENOSPC names no file
         raise

@@ -15,6 +15,7 @@ from typing import Annotated, Any, TypeVar
 import numpy as np
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 import kinetrack
@@ -61,8 +62,19 @@ def _console(stderr: bool = False) -> Console:
     return Console(stderr=stderr, highlight=False, soft_wrap=True)
 
 
+def _message(error: BaseException) -> str:
+    """One line for a user error: an OSError names its file (``strerror: filename``), and the
+    notes added on the way (a run's: where it stopped, where its files are) follow."""
+    if isinstance(error, OSError) and error.strerror and error.filename:
+        text = f"{error.strerror}: {error.filename}"
+    else:
+        text = str(error)
+    return "; ".join(part.strip().replace("\n", " ") for part in (text, *getattr(error, "__notes__", ())) if part.strip())
+
+
 def _friendly_errors(command: _F) -> _F:
-    """Turn a user error into ``error: message`` on stderr and exit status 1."""
+    """Turn a user error into ``error: message`` on stderr and exit status 1, and Ctrl-C into
+    one line and status 130 (the commands that write a run keep what was computed)."""
 
     @functools.wraps(command)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
@@ -71,8 +83,15 @@ def _friendly_errors(command: _F) -> _F:
         except _USER_ERRORS as error:
             if _state.debug:
                 raise
-            _console(stderr=True).print(f"[red]error:[/red] {error}", markup=True)
+            # the message is text, not markup: "kinetrack[distributed]" keeps its brackets
+            _console(stderr=True).print(f"[red]error:[/red] {escape(_message(error))}", markup=True)
             raise typer.Exit(1) from None
+        except KeyboardInterrupt as interrupt:
+            if _state.debug:
+                raise
+            notes = "; ".join(getattr(interrupt, "__notes__", ()))
+            _console(stderr=True).print(f"interrupted {notes}".strip(), markup=False)
+            raise typer.Exit(130) from None
 
     return wrapper  # type: ignore[return-value]
 

@@ -469,6 +469,7 @@ class Pipeline:
         }
         files["run.json"] = _write_json(out / "run.json", summary)
         if error is not None:
+            error.add_note(f"at {failed_stage}, after {len(indices)} frames; what was computed is in {out} (run.json says what)")
             raise error
         return result
 
