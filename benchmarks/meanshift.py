@@ -150,10 +150,45 @@ def synthetic() -> str:
     return f"{targets} targets. Colourful targets on a textured plane: here OpenCV's hue-saturation recipe works; one kernel, and the grid without scale adaptation (few objects change size), have a higher mean IoU than the default.\n\n{table}"
 
 
+SIZES = (20, 40, 60, 100, 150)  # the target's longer side, px (the shorter: 0.5-1 times it)
+SIZE_SEEDS = 4
+
+
+def sizes() -> str:
+    """The default tracker's speed and accuracy by target size: one textured object per
+    synthetic video (352x288, or 640x480 for the 150 px targets; static and panning cameras),
+    followed from its first frame over 80 frames. Frames/s: the mean over the seeds of each
+    run's frames / the time of its updates (one thread)."""
+    from kinetrack.synth import SceneConfig, render
+
+    warm = render(SceneConfig(size=(160, 120), n_frames=3, n_objects=1, start_frames=(0,), rng=1))
+    _ours([warm.frames[t] for t in range(3)], warm.truth.boxes[0, 0], MeanShiftTracker())  # numba's cache loaded before the timing
+    rows, slowest = [], []
+    for side in SIZES:
+        frame_size = (640, 480) if side > 100 else (352, 288)
+        runs = []
+        for seed in range(SIZE_SEEDS):
+            config = SceneConfig(size=frame_size, n_frames=80, camera=("static", "pan")[seed % 2], n_objects=1, start_frames=(0,), object_size=(side, side), object_speed=(2.0, 4.0), noise=2.0, rng=300 + seed)
+            video = render(config)
+            boxes, visible = video.truth.boxes[:, 0], video.truth.visibility[:, 0]
+            seen = [t for t in range(1, len(video)) if visible[t] > 0.5]
+            frames = [video.frames[t] for t in range(len(video))]
+            ours, fps = _ours(frames, boxes[0], MeanShiftTracker())
+            m = sot_metrics(ours[seen], boxes[seen])
+            runs.append((float(np.mean(boxes[0, 2:])), m.success_rate, m.mean_iou, fps))
+        runs = np.array(runs)
+        rows.append([f"{side} ({frame_size[0]}x{frame_size[1]})", f"{runs[:, 0].mean():.0f}", f"{runs[:, 1].mean():.3f}", f"{runs[:, 2].mean():.3f}", f"{runs[:, 3].mean():.0f}", f"{runs[:, 3].min():.0f}"])
+        slowest.append(runs[:, 3].min())
+    table = markdown_table(["target's longer side px (frame)", "mean side px", "success (IoU >= 0.5)", "mean IoU", "frames/s (mean)", "frames/s (slowest seed)"], rows)
+    verdict = f"- slowest run {min(slowest):.0f} frames/s (needs >= 500 for every size): {'holds' if min(slowest) >= 500 else 'DOES NOT HOLD'}"
+    return f"{SIZE_SEEDS} seeds per size, one object, 80 frames, the default MeanShiftTracker.\n\n{table}\n\n{verdict}"
+
+
 def run() -> str:
     with threads(1):
         return (
             f"One thread.\n\n### Clustering, three blobs, bandwidth {BANDWIDTH}, bin seeding\n\n{clustering()}\n\n"
             f"### OTB Car4 (659 frames, 360x240)\n\n{car4()}\n\n"
-            f"### Synthetic single-object suite\n\n{SYNTHETIC}\n\n{synthetic()}"
+            f"### Synthetic single-object suite\n\n{SYNTHETIC}\n\n{synthetic()}\n\n"
+            f"### By target size\n\n{sizes()}"
         )

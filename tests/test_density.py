@@ -209,3 +209,34 @@ def test_otb_car4_is_read_and_tracked(data_root):
     # recorded 2026-12: 0.91 and 0.70 (OpenCV's meanShift: 0.24 and 0.21); gated at the
     # recorded values less 0.05, so that a regression fails here, not only in the benchmark
     assert metrics.success_rate >= 0.91 - 0.05 and metrics.mean_iou >= 0.70 - 0.05, metrics
+
+
+@pytest.mark.parametrize("name", ["epanechnikov", "gaussian", "biweight"])
+@pytest.mark.parametrize(("color_space", "bins"), [("rgb", (16, 16, 16)), ("gray", (32,)), ("hsv", (12, 8, 4))])
+def test_the_compiled_mean_shift_equals_the_numpy_loop(name, color_space, bins):
+    """The compiled localisation (the built-in kernels) and the numpy loop (any other Kernel:
+    here a subclass of the same one) give the same centre, similarity and iterations from the
+    same start, frame after frame, and the same bin image."""
+    from kinetrack.synth import SceneConfig, render
+    from kinetrack.tracking._appearance import _template
+
+    video = render(SceneConfig(size=(200, 150), n_frames=8, camera="pan", n_objects=1, start_frames=(0,), object_size=(50, 50), object_speed=(3.0, 3.0), rng=4))
+    fast = MeanShiftTracker(kernel=name, color_space=color_space, bins=bins)
+    fast.start(video.frames[0], video.truth.boxes[0, 0])
+    assert fast.update(video.frames[1]).similarity > 0.7  # it tracks
+    numpy_kernel = type(name, (type(get_kernel(name)),), {})()  # the same kernel, not the built-in object: the numpy loop
+    for t in range(2, 8):
+        start, half = fast._centre, fast._half
+        lo, hi, margin = fast._search_region(start, half)
+        image, origin, width = fast._bin_image(video.frames[t], lo, hi, margin, fast._columns)
+        reference = fast._columns[fast._bins(video.frames[t][int(origin[1]) + margin : int(origin[1]) + margin + 5, int(origin[0]) + margin : int(origin[0]) + margin + 5])]
+        inner = image.reshape(-1, width)[margin : margin + 5, margin : margin + 5]
+        assert (inner == reference).all()  # the compiled bin image is numpy's lookup
+        template = _template(half, fast._grid, fast.kernel, width, fast._q.shape[1])
+        bounds = (lo - origin, hi - 1 - origin)
+        compiled = fast._localise(image, width, start - origin, template, bounds)
+        fast.kernel, kernel = numpy_kernel, fast.kernel
+        loop = fast._localise(image, width, start - origin, template, bounds)
+        fast.kernel = kernel
+        assert np.allclose(compiled[0], loop[0], atol=1e-9) and compiled[1] == pytest.approx(loop[1], abs=1e-12) and compiled[2] == loop[2]
+        fast.update(video.frames[t])

@@ -564,12 +564,13 @@ def demo_command(
 @app.command("compile")
 @_friendly_errors
 def compile_command() -> None:
-    """Compile the numba kernels (optical flow, Kalman filters) for this machine, once: they
+    """Compile the numba kernels (optical flow, Kalman filters, mean shift) for this machine, once: they
     are cached next to the package, so that no run pays for it (a first run would spend some
     4-12 s compiling). ``make demo`` and ``make test`` run it when they install the package."""
     import time
 
-    from kinetrack.tracking import constant_velocity, kalman_predict, kalman_update
+    from kinetrack.density import KERNELS
+    from kinetrack.tracking import MeanShiftTracker, constant_velocity, kalman_predict, kalman_update
 
     start = time.perf_counter()
     rng = np.random.default_rng(0)
@@ -582,6 +583,15 @@ def compile_command() -> None:
     model = constant_velocity(2)
     x, P = kalman_predict(np.zeros(4), np.eye(4), model)
     kalman_update(x, P, np.zeros(2), model)
+    target = np.zeros((64, 64, 3), np.uint8)
+    target[20:44, 16:48] = rng.integers(0, 256, (24, 32, 3))
+    for kernel in KERNELS:  # the mean-shift tracker (the pipeline's fallback), with each kernel it can climb
+        try:
+            tracker = MeanShiftTracker(kernel=kernel)
+        except ValueError:
+            continue  # no shadow (uniform)
+        tracker.start(target, (16, 20, 32, 24))
+        tracker.update(np.roll(target, 2, axis=1))
     if not _state.quiet:
         _console().print(f"numba kernels compiled and cached in {time.perf_counter() - start:.1f} s")
 

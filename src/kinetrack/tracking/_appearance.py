@@ -10,8 +10,9 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from kinetrack.density import Kernel, bhattacharyya, get_kernel
+from kinetrack.density import KERNELS, Kernel, bhattacharyya, get_kernel
 from kinetrack.image import as_uint8, check_image
+from kinetrack.tracking._shift import KERNEL_IDS, bin_columns, localise, pattern_arrays
 
 __all__ = ["CamShiftTracker", "MeanShiftTracker", "TrackState", "bhattacharyya"]
 
@@ -26,6 +27,7 @@ LOST_SIMILARITY = 0.5  # Bhattacharyya coefficient below which the track is repo
 MIN_SIDE_PX = 4.0
 MAX_GAIN = 4.0  # gain compensation scales brightness by at most this factor, or 1 / it
 MIN_PART_SIDE_PX = 12  # the kernel grid is coarsened until each part is at least this big
+PART_PIXELS = 512  # a part's ellipse larger than this (px) is sampled on a coarser grid (stride 2 from 1152 px)
 SEARCH_REACH = 2.0  # half-sizes around the last centre that a frame's search may visit
 VELOCITY_SMOOTHING = 0.5  # weight of the newest displacement in the velocity estimate
 
@@ -77,21 +79,43 @@ class _ColorBins:
         if len(bins) != expected or not all(isinstance(b, int) and 1 <= b <= 256 for b in bins):
             raise ValueError(f"bins must be {expected} ints in [1, 256] for color_space {color_space!r}; got {bins!r}")
         self.bins, self.color_space = tuple(bins), color_space
+        self._bins_array = np.array(bins, np.int64)
         self.size = int(np.prod(bins))
         ranges = (180, 256, 256) if color_space == "hsv" else (256, 256, 256)
         # per-channel lookup table: value -> the channel's bin (all bins fit a byte)
         self._lut = np.stack([(np.arange(256) * b // ranges[c]).clip(0, b - 1) for c, b in enumerate(bins)], axis=-1).astype(np.uint8)[None]
 
-    def __call__(self, image: np.ndarray, gain: float = 1.0) -> np.ndarray:
-        """Bin index of every pixel, int32 array of the image's (H, W), after scaling its
-        brightness by ``gain`` (RGB and gray values; HSV's value channel)."""
-        image = as_uint8(check_image(image, "frame"))
+    def _gained(self, gain: float) -> np.ndarray:
+        """The lookup table (1, 256, channels) after scaling brightness by ``gain``."""
         lut = self._lut
         if gain != 1.0:
             scaled = np.clip(np.rint(np.arange(256) * gain), 0, 255).astype(np.intp)
             lut = lut.copy()
             brightness = [2] if self.color_space == "hsv" else list(range(lut.shape[-1]))
             lut[0, :, brightness] = self._lut[0, scaled][:, brightness].T
+        return lut
+
+    def columns_into(self, image: np.ndarray, gain: float, columns: np.ndarray, out: np.ndarray) -> None:
+        """``out = columns[self(image, gain)]`` (int32, the image's (H, W)) in one compiled
+        pass (:func:`kinetrack.tracking._shift.bin_columns`)."""
+        image = as_uint8(check_image(image, "frame"))
+        if self.color_space == "gray":
+            image = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)
+            lut = self._gained(gain)[0, :, :1]
+        else:
+            if image.ndim == 2:
+                image = np.repeat(image[..., None], 3, axis=2)
+            if self.color_space == "hsv":
+                image = cv2.cvtColor(image, cv2.COLOR_RGB2HSV)
+            lut = self._gained(gain)[0]
+        pixels = image.reshape(image.shape[0], image.shape[1], -1)
+        bin_columns(pixels, np.ascontiguousarray(lut), self._bins_array, columns, out)
+
+    def __call__(self, image: np.ndarray, gain: float = 1.0) -> np.ndarray:
+        """Bin index of every pixel, int32 array of the image's (H, W), after scaling its
+        brightness by ``gain`` (RGB and gray values; HSV's value channel)."""
+        image = as_uint8(check_image(image, "frame"))
+        lut = self._gained(gain)
         if self.color_space == "gray":
             gray = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)
             return cv2.LUT(gray, lut[..., 0]).astype(np.int32)
@@ -133,27 +157,25 @@ class _Template:
         return self.kernel.profile(r) * inside, self.kernel.shadow(r) * inside
 
 
-def _template(half: np.ndarray, parts: tuple[int, int], kernel: Kernel, width: int, columns: int) -> _Template:
+def _template(half: np.ndarray, parts: tuple[int, int], kernel: Kernel, width: int, columns: int, *, sampled: bool = True) -> _Template:
     """Kernels of a ``parts = (rows, cols)`` grid of ellipses inscribed in the target's box of
     half-sides ``half``, for a bin image ``width`` pixels wide and histograms of ``columns``
-    bins."""
+    bins; ``sampled``: a part's ellipse larger than PART_PIXELS on a coarser grid."""
     rows, cols = parts
     part_half = np.maximum(np.asarray(half, dtype=np.float64) / (cols, rows), 0.5)
     # part centres, to the nearest pixel from the target's centre
     cx = np.round((2 * np.arange(cols) - (cols - 1)) * part_half[0]).astype(np.int64)
     cy = np.round((2 * np.arange(rows) - (rows - 1)) * part_half[1]).astype(np.int64)
     reach = np.ceil(part_half).astype(int) + 1
-    dx, dy = np.arange(-reach[0], reach[0] + 1), np.arange(-reach[1], reach[1] + 1)
-    ux, uy = dx[None, :] / part_half[0], dy[:, None] / part_half[1]
-    # the pixels some sub-pixel shift of the centre (at most 0.5 px per axis) can bring inside
-    yy, xx = np.nonzero(ux**2 + uy**2 <= (1.0 + 0.75 / part_half.min()) ** 2)
-    pattern = dy[yy] * width + dx[xx]
-    shift = (cy[:, None] * width + cx[None, :]).ravel()
+    # a large part's histogram is as well estimated from every other pixel (each row and
+    # column): its ellipse is sampled so that it holds about PART_PIXELS pixels or more
+    stride = max(1, round(math.sqrt(math.pi * part_half[0] * part_half[1] / PART_PIXELS))) if sampled else 1
+    offset, slot, u, vote = pattern_arrays(float(part_half[0]), float(part_half[1]), cx, cy, stride, int(reach[0]), int(reach[1]), int(width), int(columns))
     return _Template(
-        offset=(shift[:, None] + pattern[None, :]).ravel(),
-        slot=np.repeat(np.arange(rows * cols) * columns, len(pattern)),
-        u=np.stack([dx[xx] / part_half[0], dy[yy] / part_half[1]]),
-        vote=np.stack([dx[xx], dy[yy]], axis=1).astype(np.float64),
+        offset=offset,
+        slot=slot,
+        u=u,
+        vote=vote,
         part_half=part_half,
         parts=rows * cols,
         columns=columns,
@@ -198,6 +220,10 @@ class MeanShiftTracker:
         ``(rows, cols)`` of the kernel grid. A part needs enough pixels for its histogram: a
         target is cut into at most one row (column) per 12 px of its height (width) at
         :meth:`start`, so a target under 24 px is followed with one kernel along that side.
+        A part whose ellipse holds more than about 1.5 x PART_PIXELS pixels is sampled on
+        every second (third...) row and column, so that each holds some PART_PIXELS: a
+        150 px target ran at 160 frames/s unsampled, 950 sampled, at the same accuracy
+        (``benchmarks/meanshift.py``, by target size).
     gain_compensation : bool
         Scale each frame's brightness (RGB and gray values, HSV's value) by the ratio of the
         model frame's mean brightness to this frame's, within [1/4, 4].
@@ -261,7 +287,11 @@ class MeanShiftTracker:
 
     @staticmethod
     def _brightness(frame: np.ndarray) -> float:
-        """Mean brightness of a frame, in uint8 units, from about 65 000 of its pixels."""
+        """Mean brightness of a frame, in uint8 units: of every pixel for a uint8 frame
+        (OpenCV's sum: 15 us at 640x480, where numpy's mean of a quarter of them took 400),
+        else of about 65 000 of its pixels."""
+        if frame.dtype == np.uint8:
+            return max(sum(cv2.sumElems(frame)) / frame.size, 1.0)
         step = max(1, round(math.sqrt(frame.shape[0] * frame.shape[1] / 65536)))
         sample = as_uint8(frame[::step, ::step], "frame")
         return max(float(sample.mean()), 1.0)
@@ -277,7 +307,7 @@ class MeanShiftTracker:
         x0, y0, x1, y1 = max(ox, 0), max(oy, 0), min(ex, width), min(ey, height)
         padded = np.full((ey - oy, ex - ox), columns[-1], np.int32)
         if x1 > x0 and y1 > y0:
-            padded[y0 - oy : y1 - oy, x0 - ox : x1 - ox] = columns[self._bins(frame[y0:y1, x0:x1], gain)]
+            self._bins.columns_into(frame[y0:y1, x0:x1], gain, columns, padded[y0 - oy : y1 - oy, x0 - ox : x1 - ox])
         return padded.ravel(), np.array([ox, oy], dtype=np.float64), padded.shape[1]
 
     @staticmethod
@@ -316,7 +346,7 @@ class MeanShiftTracker:
         if self.background_weighting:
             # the background: the ring's pixels outside the target's box (its corners, outside
             # the kernels, are the target's too)
-            ring = _template(ring_half, (1, 1), self.kernel, width, n)
+            ring = _template(ring_half, (1, 1), self.kernel, width, n, sampled=False)  # built once: every pixel
             _, around, in_ring = self._histograms(image, width, local, ring)
             offset = ring.vote - (local - np.round(local))
             background = (in_ring > 0) & ((np.abs(offset) >= half).any(axis=1))
@@ -391,7 +421,19 @@ class MeanShiftTracker:
 
     def _localise(self, image: np.ndarray, width: int, y0: np.ndarray, template: _Template, bounds: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, float, int]:
         """Comaniciu 2003, Alg. sec. 4.2, on the sum of the parts' similarities: mean-shift
-        steps with step halving, the centre kept within ``bounds``."""
+        steps with step halving, the centre kept within ``bounds``. Compiled
+        (:func:`kinetrack.tracking._shift.localise`) for the built-in kernels; the numpy loop
+        below for any other :class:`~kinetrack.density.Kernel`."""
+        kernel_id = KERNEL_IDS.get(self.kernel.name, -1)
+        if kernel_id >= 0 and type(self.kernel) is type(KERNELS[self.kernel.name]):
+            (lo_x, lo_y), (hi_x, hi_y) = bounds
+            u = template.u
+            x, y, rho, used = localise(
+                kernel_id, image, width, float(y0[0]), float(y0[1]), template.offset, template.slot, np.ascontiguousarray(u[0]), np.ascontiguousarray(u[1]),
+                template.vote, float(template.part_half[0]), float(template.part_half[1]), template.parts, self._q,
+                float(lo_x), float(lo_y), float(hi_x), float(hi_y), EPSILON_PX, MAX_ITERATIONS, MAX_HALVINGS,
+            )
+            return np.array([x, y]), float(rho), int(used)
         y0 = np.clip(y0, *bounds)
         p0, index, shadow = self._histograms(image, width, y0, template)
         rho0 = self._similarity(p0)
