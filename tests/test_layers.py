@@ -48,3 +48,13 @@ def test_imports_point_downwards():
             if name in LEVEL and LEVEL[name] > LEVEL[here]:
                 upward.append(f"{path.relative_to(PACKAGE)} imports kinetrack.{name}")
     assert not upward, upward
+
+
+def test_the_architecture_document_lists_the_layers_the_test_enforces():
+    text = (Path(__file__).resolve().parents[1] / "docs" / "architecture.md").read_text()
+    table = text.split("<!-- layers:start -->")[1].split("<!-- layers:end -->")[0]
+    documented = {}
+    for line in table.strip().splitlines()[2:]:  # after the header and its rule
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        documented[int(cells[0])] = {name.strip(" `") for name in cells[1].split(",")}
+    assert documented == dict(enumerate(LAYERS)), "docs/architecture.md's layer table and LAYERS disagree"
