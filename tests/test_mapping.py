@@ -329,3 +329,19 @@ def test_intel_scans(data_root):
     labels = np.concatenate(semantic.classes)
     assert labels.min() == 1 and labels.max() == 6
     np.testing.assert_allclose(scans.world(100), semantic.world(100), atol=1e-12)
+
+
+def test_fit_never_overwrites_the_constructor_arguments():
+    """sklearn's contract: what ``fit`` learns ends in ``_`` (``kernel_``, ``noise_``)."""
+    from kinetrack.mapping import Matern52, OccupancyMap
+
+    rng = np.random.default_rng(0)
+    xy = rng.uniform(0, 4, (600, 2))
+    labels = (np.hypot(xy[:, 0] - 2, xy[:, 1] - 2) < 1).astype(int)
+    given = Matern52(length_scale=0.5, variance=2.0)
+    m = OccupancyMap(kernel=given, optimize=True, tile_size=2.0, margin=0.5, inducing_spacing=0.5, cell_size=0.1)
+    m.fit(xy, labels)
+    assert m.kernel is given and np.allclose(given.theta, Matern52(length_scale=0.5, variance=2.0).theta)
+    assert not np.allclose(m.kernel_.theta, given.theta)  # the optimiser moved it, into kernel_
+    again = OccupancyMap(kernel=given, optimize=False, tile_size=2.0, margin=0.5, inducing_spacing=0.5, cell_size=0.1).fit(xy, labels)
+    assert again.kernel_ is given  # nothing learned: the constructor's

@@ -127,7 +127,9 @@ class _TiledGPMap:
         self._reset_fit()
 
     def _reset_fit(self) -> None:
-        """Forget what was fitted (tiles, squashing, prior), keeping the pooled cells."""
+        """Forget what was fitted (tiles, squashing, prior, the hyperparameters: ``kernel_`` and
+        ``noise_`` are the constructor's until ``fit`` optimises them), keeping the pooled cells."""
+        self.kernel_, self.noise_ = self.kernel, self.noise
         self._tiles: dict[int, FitcFactor] = {}
         self.squash_ = np.tile([1.0, 0.0], (self._n_outputs, 1))
         self.prior_mean_ = np.zeros(self._n_outputs)
@@ -208,8 +210,8 @@ class _TiledGPMap:
         for key, idx in groups:
             if wanted is None or key in wanted:
                 old = self._tiles.get(key) if warm else None
-                start = None if old is None else self.kernel(xy[idx], old.Z) @ old.beta + self.prior_mean_  # its mean
-                self._tiles[key] = self._tile_factor(self.kernel, self.noise, key, xy[idx], self._cell_counts[idx], start)[0]
+                start = None if old is None else self.kernel_(xy[idx], old.Z) @ old.beta + self.prior_mean_  # its mean
+                self._tiles[key] = self._tile_factor(self.kernel_, self.noise_, key, xy[idx], self._cell_counts[idx], start)[0]
 
     def _inducing(self, key: int, xy: np.ndarray) -> np.ndarray:
         """Inducing inputs of tile ``key`` with cells at xy: the cells themselves (FITC is then
@@ -235,7 +237,8 @@ class _TiledGPMap:
     def _optimize_hyperparameters(self) -> None:
         """Maximise the summed log marginal likelihood of the tiles holding the most cells over
         the log length scale, log variance (and log noise where the map has one): L-BFGS-B,
-        finite differences."""
+        finite differences, from the constructor's ``kernel`` and ``noise``; the result goes to
+        ``kernel_`` and ``noise_`` (the constructor's arguments are never overwritten)."""
         xy, _, groups = self._tile_groups()
         groups = sorted(groups, key=lambda g: len(g[1]), reverse=True)[: self.optimize_tiles]
         total_cells = max(1, sum(len(idx) for _, idx in groups))
@@ -258,9 +261,9 @@ class _TiledGPMap:
         x0 = np.r_[kernel0.theta, math.log(self.noise)] if has_noise else np.asarray(kernel0.theta, float)
         x0 = np.clip(x0, bounds[:, 0], bounds[:, 1])
         res = optimize.minimize(objective, x0, method="L-BFGS-B", bounds=bounds, options={"maxiter": 50})
-        self.kernel = kernel0.with_theta(res.x[:nk])
+        self.kernel_ = kernel0.with_theta(res.x[:nk])
         if has_noise:
-            self.noise = float(math.exp(res.x[nk]))
+            self.noise_ = float(math.exp(res.x[nk]))
 
     def _calibrate(self, max_cells: int = 200_000, rng=0) -> None:
         """Fit the squashing (a, b) per output on leave-one-out predictions of each tile's core
@@ -355,7 +358,7 @@ class _TiledGPMap:
         if q.shape[1] != 2:
             raise ValueError(f"points must have shape (n, 2), got {q.shape}")
         T, blend = self.tile_size, 0.5 * self.margin
-        prior = float(self.kernel.diag(np.zeros((1, 2)))[0])
+        prior = float(self.kernel_.diag(np.zeros((1, 2)))[0])
         prec = np.zeros(len(q))
         wmean = np.zeros((len(q), self._n_outputs))
         n_experts = np.zeros(len(q))
@@ -380,7 +383,7 @@ class _TiledGPMap:
                     if factor is None:
                         continue
                     r = rows[a:b]
-                    mean, var = fitc_predict(self.kernel, factor, q[r])
+                    mean, var = fitc_predict(self.kernel_, factor, q[r])
                     prec[r] += 1.0 / var
                     wmean[r] += mean / var[:, None]
                     n_experts[r] += 1
@@ -421,8 +424,9 @@ class _TiledGPMap:
 
     # -- persistence -----------------------------------------------------------------------
     def save(self, path: str | os.PathLike[str]) -> Path:
-        """Write the map to ``.npz`` (no pickle): settings, pooled cells and the squashing; the
-        local GPs are refitted from the cells by :meth:`load`."""
+        """Write the map to ``.npz`` (no pickle): settings, the fitted hyperparameters
+        (``kernel_``, ``noise_``: the loaded map's ``kernel`` and ``noise``), pooled cells and
+        the squashing; the local GPs are refitted from the cells by :meth:`load`."""
         path = Path(path)
         meta = {
             **{k: getattr(self, k) for k in ("tol", "max_newton") if hasattr(self, k)},
@@ -430,7 +434,7 @@ class _TiledGPMap:
             "kind": type(self).__name__,
             "kernel": self.kernel.name,
             "n_labels": self._n_labels,
-            "noise": self.noise,
+            "noise": self.noise_,
             "tile_size": self.tile_size,
             "margin": self.margin,
             "inducing_spacing": self.inducing_spacing,
@@ -441,7 +445,7 @@ class _TiledGPMap:
             np.savez_compressed(
                 fh,
                 meta=np.array(json.dumps(meta)),
-                kernel_theta=self.kernel.theta,
+                kernel_theta=self.kernel_.theta,
                 cell_key=self._cell_key,
                 cell_sum=self._cell_sum,
                 cell_counts=self._cell_counts,
@@ -511,6 +515,17 @@ class OccupancyMap(_TiledGPMap):
     tol, max_newton : float, int
         The Newton iteration of each tile stops when no latent value moves by more than
         ``tol``, or after ``max_newton`` steps.
+
+    Attributes
+    ----------
+    kernel_ : Covariance
+        The covariance the tiles were fitted with: ``kernel``, or with ``optimize`` the one
+        ``fit`` chose (``kernel`` itself is never overwritten).
+    noise_ : float or None
+        Likewise for ``noise``.
+    squash_ : ndarray, shape (outputs, 2)
+        The (a, b) of the probability link, per output.
+    prior_mean_ : ndarray, shape (outputs,)
 
     Notes
     -----
@@ -647,6 +662,17 @@ class SemanticMap(_TiledGPMap):
         As for :class:`OccupancyMap` (``optimize`` also chooses the noise).
 
     Labels are integers in ``[0, n_classes)``.
+
+    Attributes
+    ----------
+    kernel_ : Covariance
+        The covariance the tiles were fitted with: ``kernel``, or with ``optimize`` the one
+        ``fit`` chose (``kernel`` itself is never overwritten).
+    noise_ : float or None
+        Likewise for ``noise``.
+    squash_ : ndarray, shape (outputs, 2)
+        The (a, b) of the probability link, per output.
+    prior_mean_ : ndarray, shape (outputs,)
 
     Examples
     --------
