@@ -356,7 +356,7 @@ def test_detect_takes_a_false_alarm_rate_instead_of_b(tmp_path):
     frames = _scene_folder(tmp_path, size=(160, 120), n_frames=8)
     result = runner.invoke(app, ["-q", "detect", str(frames), "--out", str(tmp_path / "det"), "--far", "0.01"])
     assert result.exit_code == 0, result.output
-    from kinetrack.pipeline import threshold_for_false_alarm_rate
+    from kinetrack.detection import threshold_for_false_alarm_rate
 
     b = json.loads((tmp_path / "det" / "declarations.json").read_text())["threshold"]
     assert b == pytest.approx(threshold_for_false_alarm_rate(0.01, size=(160, 120))) and b != 2500.0

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from scipy import integrate
 
-from kinetrack.density import KERNELS, estimate_bandwidth, get_kernel, kde, mean_shift, scott_bandwidth, silverman_bandwidth
+from kinetrack.density import KERNELS, bhattacharyya, estimate_bandwidth, get_kernel, kde, mean_shift, scott_bandwidth, silverman_bandwidth
 from kinetrack.evaluation import sot_metrics
-from kinetrack.tracking import CamShiftTracker, MeanShiftTracker, bhattacharyya
+from kinetrack.tracking import CamShiftTracker, MeanShiftTracker
 
 
 @pytest.mark.parametrize("name", sorted(KERNELS))

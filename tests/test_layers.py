@@ -9,7 +9,7 @@ from pathlib import Path
 import kinetrack
 
 LAYERS = [
-    {"image", "video", "synth", "datasets", "evaluation", "_files", "_progress"},
+    {"image", "video", "synth", "datasets", "evaluation", "_files", "_progress", "_deprecation"},
     {"flow", "geometry", "density"},
     {"detection", "tracking", "mapping"},
     {"report"},

@@ -206,12 +206,20 @@ def test_a_lost_track_ends_after_max_age():
 
 # -- calibration and metrics ---------------------------------------------------------------
 def test_a_lower_false_alarm_rate_needs_a_higher_threshold():
-    config = PipelineConfig(detector=DetectorConfig(threshold=100.0))
-    loose = threshold_for_false_alarm_rate(0.05, size=(160, 120), config=config, frames=60)
-    strict = threshold_for_false_alarm_rate(0.001, size=(160, 120), config=config, frames=60)
+    from kinetrack.detection import threshold_for_false_alarm_rate as calibrate
+
+    config = DetectorConfig(threshold=100.0)
+    loose = calibrate(0.05, size=(160, 120), config=config, frames=60)
+    strict = calibrate(0.001, size=(160, 120), config=config, frames=60)
     assert 1.0 <= loose < strict
     with pytest.raises(ValueError, match="far must be"):
-        threshold_for_false_alarm_rate(1.5, size=(160, 120))
+        calibrate(1.5, size=(160, 120))
+    with pytest.raises(TypeError, match="DetectorConfig"):
+        calibrate(0.05, size=(160, 120), config=PipelineConfig())
+    # the old home: the same number, with a deprecation warning, from a PipelineConfig as before
+    with pytest.warns(DeprecationWarning, match="kinetrack.detection.threshold_for_false_alarm_rate"):
+        old = threshold_for_false_alarm_rate(0.05, size=(160, 120), config=PipelineConfig(detector=config), frames=60)
+    assert old == loose
 
 
 def test_roc_auc_matches_scikit_learn_with_ties():

@@ -197,9 +197,15 @@ def test_config_errors_name_the_argument(kwargs, match):
         SceneConfig(**kwargs)
 
 
-def test_config_rejects_a_generator_as_rng():
-    with pytest.raises(TypeError, match="rng must be a non-negative int seed"):
-        SceneConfig(rng=np.random.default_rng(0))  # type: ignore[arg-type]
+def test_config_takes_a_generator_as_rng_and_keeps_the_seed_it_draws():
+    # as every random function does (DESIGN.md); the configuration stays reproducible
+    a = SceneConfig(size=(64, 48), n_frames=3, n_objects=1, rng=np.random.default_rng(5))
+    b = SceneConfig(size=(64, 48), n_frames=3, n_objects=1, rng=np.random.default_rng(5))
+    assert isinstance(a.rng, int) and a == b
+    assert np.array_equal(render(a).frames[2], render(b).frames[2])
+    assert SceneConfig(n_objects=1, rng=np.int64(3)).rng == 3
+    with pytest.raises(TypeError, match="rng must be"):
+        SceneConfig(rng=1.5)  # type: ignore[arg-type]
 
 
 # -- the realistic nuisances ---------------------------------------------------------------

@@ -22,7 +22,7 @@ import kinetrack
 from kinetrack import flow, synth
 from kinetrack._progress import Progress, progress_bar
 from kinetrack.datasets import read_laser_scans, read_mot, write_flo, write_mot
-from kinetrack.detection import DetectorConfig, MinimumDelayDetector
+from kinetrack.detection import DetectorConfig, MinimumDelayDetector, threshold_for_false_alarm_rate
 from kinetrack.evaluation import mot_metrics
 from kinetrack.pipeline import (
     Pipeline,
@@ -31,7 +31,6 @@ from kinetrack.pipeline import (
     config_to_toml,
     resolve_config,
     stabilize,
-    threshold_for_false_alarm_rate,
 )
 from kinetrack.report import DetectionRecorder, contact_sheet, plot_map
 from kinetrack.tracking import TrackerConfig, track_records
@@ -311,7 +310,7 @@ def eval_mot_command(
     iou: Annotated[float, typer.Option(help="Minimum IoU of a match.")] = 0.5,
 ) -> None:
     """Print CLEAR MOT and identity metrics."""
-    metrics = mot_metrics(read_mot(gt), read_mot(tracks), iou=iou)
+    metrics = mot_metrics(read_mot(gt), read_mot(tracks), min_iou=iou)
     table = Table(title=f"{tracks} vs {gt}")
     for name in ("MOTA", "MOTP", "IDF1", "IDP", "IDR", "FP", "FN", "IDSW", "FM", "MT", "PT", "ML"):
         table.add_column(name, justify="right")
@@ -329,7 +328,7 @@ def _calibrated(settings: PipelineConfig, source: str, far: float) -> PipelineCo
     with open_video(_source(source)) as video:
         size = video.size
     with _console(stderr=True).status(f"calibrating b for {far:g} false alarms per frame at {size[0]}x{size[1]}"):
-        b = threshold_for_false_alarm_rate(far, size=size, config=settings)
+        b = threshold_for_false_alarm_rate(far, size=size, config=settings.detector)
     _console(stderr=True).print(f"threshold b = {b:.0f} for {far:g} false alarms per frame")
     return dataclasses.replace(settings, detector=dataclasses.replace(settings.detector, threshold=b))
 

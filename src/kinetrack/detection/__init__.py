@@ -8,6 +8,7 @@ per scene point and declares regions whose log-likelihood ratio reaches the thre
 
 from kinetrack.detection._background import BackgroundMotion, estimate_background
 from kinetrack.detection._baselines import BaselineConfig, FrameDifferenceDetector, Mog2Detector
+from kinetrack.detection._calibrate import threshold_for_false_alarm_rate
 from kinetrack.detection._detector import (
     Declaration,
     DetectorConfig,
@@ -41,4 +42,5 @@ __all__ = [
     "cusum_threshold",
     "estimate_background",
     "mean_change_f",
+    "threshold_for_false_alarm_rate",
 ]

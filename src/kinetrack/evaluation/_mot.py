@@ -10,6 +10,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 from scipy import optimize
 
+from kinetrack._deprecation import renamed_keyword
 from kinetrack.datasets import MotRecords
 from kinetrack.evaluation._boxes import iou_matrix
 
@@ -73,15 +74,17 @@ def _check(records: MotRecords, name: str) -> None:
             raise ValueError(f"{name} has the same id twice in frame {frame} (0-based)")
 
 
-def mot_metrics(gt: MotRecords, hypothesis: MotRecords, *, iou: float = 0.5) -> MotMetrics:
+def mot_metrics(gt: MotRecords, hypothesis: MotRecords, *, min_iou: float = 0.5, iou: float | None = None) -> MotMetrics:
     """CLEAR MOT and identity metrics of ``hypothesis`` against ``gt``.
 
     Parameters
     ----------
     gt, hypothesis : MotRecords
         Boxes with identities, e.g. from :func:`kinetrack.datasets.read_mot`.
-    iou : float
+    min_iou : float
         Minimum overlap of a match.
+    iou : float, optional
+        Deprecated spelling of ``min_iou``.
 
     Returns
     -------
@@ -90,7 +93,7 @@ def mot_metrics(gt: MotRecords, hypothesis: MotRecords, *, iou: float = 0.5) -> 
     Notes
     -----
     Per frame, as the MOTChallenge devkit: a match of the previous frame is kept while its IoU
-    stays >= ``iou``; the remaining boxes are matched by the Hungarian algorithm on 1 - IoU. An
+    stays >= ``min_iou``; the remaining boxes are matched by the Hungarian algorithm on 1 - IoU. An
     identity switch is counted when a ground-truth object is matched to another hypothesis than
     at its last match. IDF1 matches whole trajectories one to one so as to maximise the frames
     in which a matched pair overlaps (IDTP).
@@ -105,8 +108,9 @@ def mot_metrics(gt: MotRecords, hypothesis: MotRecords, *, iou: float = 0.5) -> 
     """
     _check(gt, "gt")
     _check(hypothesis, "hypothesis")
-    if not 0 < iou <= 1:
-        raise ValueError(f"iou must be in (0, 1]; got {iou!r}")
+    min_iou = renamed_keyword("mot_metrics", "iou", "min_iou", iou, min_iou, 0.5)
+    if not 0 < min_iou <= 1:
+        raise ValueError(f"min_iou must be in (0, 1]; got {min_iou!r}")
     frames = np.union1d(gt.frames, hypothesis.frames)
     gt_ids, hyp_ids = np.unique(gt.ids), np.unique(hypothesis.ids)
     gt_index = {int(v): i for i, v in enumerate(gt_ids)}
@@ -122,7 +126,7 @@ def mot_metrics(gt: MotRecords, hypothesis: MotRecords, *, iou: float = 0.5) -> 
         g_rows, h_rows = gt.frames == frame, hypothesis.frames == frame
         g_ids, h_ids = gt.ids[g_rows], hypothesis.ids[h_rows]
         overlaps = iou_matrix(gt.boxes[g_rows], hypothesis.boxes[h_rows])
-        good = overlaps >= iou
+        good = overlaps >= min_iou
         for gi, hj in zip(*np.nonzero(good)):
             overlap_counts[gt_index[int(g_ids[gi])], hyp_index[int(h_ids[hj])]] += 1
         present[f_index, [gt_index[int(g)] for g in g_ids]] = True
@@ -139,9 +143,9 @@ def mot_metrics(gt: MotRecords, hypothesis: MotRecords, *, iou: float = 0.5) -> 
         free_h = [j for j in range(len(h_ids)) if j not in used_h]
         if free_g and free_h:
             sub = overlaps[np.ix_(free_g, free_h)]
-            cost = np.where(sub >= iou, 1.0 - sub, 2.0 * (min(sub.shape) + 1))
+            cost = np.where(sub >= min_iou, 1.0 - sub, 2.0 * (min(sub.shape) + 1))
             rows, cols = optimize.linear_sum_assignment(cost)
-            matches += [(free_g[r], free_h[c]) for r, c in zip(rows, cols) if sub[r, c] >= iou]
+            matches += [(free_g[r], free_h[c]) for r, c in zip(rows, cols) if sub[r, c] >= min_iou]
         current: dict[int, int] = {}
         for gi, hj in matches:
             g, h = int(g_ids[gi]), int(h_ids[hj])

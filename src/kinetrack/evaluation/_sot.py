@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from kinetrack._deprecation import renamed_keyword
 from kinetrack.evaluation._boxes import box_iou
 
 __all__ = ["SotMetrics", "sot_metrics"]
@@ -28,15 +29,18 @@ class SotMetrics:
     n_frames: int
 
 
-def sot_metrics(predicted: np.ndarray, truth: np.ndarray, *, threshold: float = 0.5) -> SotMetrics:
+def sot_metrics(predicted: np.ndarray, truth: np.ndarray, *, min_iou: float = 0.5, threshold: float | None = None) -> SotMetrics:
     """Score a single-object track against ground truth, frame by frame.
 
     Parameters
     ----------
     predicted, truth : ndarray, shape (T, 4)
         ``(x, y, w, h)`` per frame; a NaN prediction (target lost) scores IoU 0.
-    threshold : float
-        IoU for a frame to count as a success.
+    min_iou : float
+        IoU for a frame to count as a success (the name :func:`mot_metrics` and the trackers
+        use for the same idea).
+    threshold : float, optional
+        Deprecated spelling of ``min_iou``.
 
     Examples
     --------
@@ -49,14 +53,15 @@ def sot_metrics(predicted: np.ndarray, truth: np.ndarray, *, threshold: float = 
     truth = np.asarray(truth, dtype=np.float64)
     if predicted.ndim != 2 or predicted.shape[1] != 4 or predicted.shape != truth.shape:
         raise ValueError(f"predicted and truth must both have shape (T, 4); got {predicted.shape} and {truth.shape}")
-    if not 0 < threshold <= 1:
-        raise ValueError(f"threshold must be in (0, 1]; got {threshold!r}")
+    min_iou = renamed_keyword("sot_metrics", "threshold", "min_iou", threshold, min_iou, 0.5)
+    if not 0 < min_iou <= 1:
+        raise ValueError(f"min_iou must be in (0, 1]; got {min_iou!r}")
     overlap = box_iou(predicted, truth)
     centre = lambda b: b[:, :2] + b[:, 2:] / 2  # noqa: E731
     error = np.linalg.norm(centre(predicted) - centre(truth), axis=1)
     success_curve = [(overlap > t).mean() for t in SUCCESS_THRESHOLDS]
     return SotMetrics(
-        success_rate=float((overlap >= threshold).mean()),
+        success_rate=float((overlap >= min_iou).mean()),
         mean_iou=float(overlap.mean()),
         auc=float(np.mean(success_curve)),
         precision=float(np.nan_to_num(error <= PRECISION_PX).mean()),

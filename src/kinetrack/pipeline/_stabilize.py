@@ -14,8 +14,8 @@ from typing import Any
 import cv2
 import numpy as np
 
-from kinetrack import synth
-from kinetrack.detection import MinimumDelayDetector, estimate_background
+from kinetrack.detection import estimate_background
+from kinetrack.detection import threshold_for_false_alarm_rate as detection_threshold
 from kinetrack.flow import dense
 from kinetrack.image import to_gray
 from kinetrack.pipeline._config import PipelineConfig
@@ -23,8 +23,7 @@ from kinetrack.video import CorruptFrameWarning, VideoWriter, open_video
 
 __all__ = ["Anchor", "PlaneChain", "StabilizationResult", "stabilize", "threshold_for_false_alarm_rate"]
 
-NULL_FRAMES = 150  # frames of the null scene that calibrates a false-alarm rate
-TAIL_FRACTION = 0.1  # the largest 10 % of null statistics fit the exponential tail
+NULL_FRAMES = 150  # frames of the null scene that calibrates a false-alarm rate (the detection function's default)
 MIN_DEPTH_RATIO = 0.2  # the view's corners, in the plane, have homogeneous w within this factor of each other
 MAX_AREA_RATIO = 16.0  # the view, in the plane, is at most this many times larger or smaller than the frame
 MAX_EXTENT = 32.0  # and lies within this many frame sizes of the anchor's view
@@ -214,42 +213,14 @@ def stabilize(source: Any, out: str | os.PathLike[str], *, flow_method: str = "f
 
 
 def threshold_for_false_alarm_rate(far: float, *, size: tuple[int, int], config: PipelineConfig | None = None, camera: str = "shake", frames: int = NULL_FRAMES, rng: int = 0) -> float:
-    """The detector threshold b at which a scene with nothing moving gives at most ``far``
-    false declarations per frame.
-
-    The detector (its other settings unchanged, the threshold out of reach) runs on a synthetic
-    null scene of the given size and camera motion: textured ground, no objects, sensor noise.
-    Its per-frame statistic (the largest candidate log Lambda) has an empirical ``1 - far``
-    quantile; below the resolution of the run, the largest ``TAIL_FRACTION`` of values are
-    extrapolated with an exponential tail (peaks-over-threshold). Evidence is never spent on a
-    declaration here, so the estimate errs on the side of a higher threshold.
-
-    Parameters
-    ----------
-    far : float
-        False declarations per frame, in (0, 1).
-    size : (int, int)
-        Frame size of the video the threshold is for.
-    config : PipelineConfig, optional
-        Its detector settings are used.
-    camera : str
-        Camera motion of the null scene (hand-held by default).
-    frames : int
-    rng : int
-
-    Returns
-    -------
-    float
-    """
-    if not (isinstance(far, (int, float)) and 0 < far < 1):
-        raise ValueError(f"far must be a false-alarm rate per frame in (0, 1); got {far!r}")
-    detector_config = (config or PipelineConfig()).detector
-    detector = MinimumDelayDetector(dataclasses.replace(detector_config, threshold=1e300))
-    scene = synth.render(synth.SceneConfig(size=size, n_frames=frames, camera=camera, n_objects=0, rng=rng))
-    statistics = np.array([detector.update(image).max_log_likelihood_ratio for image in scene.frames][1:])
-    quantile = float(np.quantile(statistics, 1 - TAIL_FRACTION))
-    if far >= TAIL_FRACTION:
-        return max(float(np.quantile(statistics, 1 - far)), 1.0)
-    excess = statistics[statistics > quantile] - quantile
-    scale = float(excess.mean()) if excess.size else 0.0
-    return max(quantile + scale * np.log(TAIL_FRACTION / far), 1.0)
+    """Deprecated home of :func:`kinetrack.detection.threshold_for_false_alarm_rate` (it
+    calibrates the detector; ``config`` may be a :class:`PipelineConfig`, whose detector
+    settings are used, as before)."""
+    warnings.warn(
+        "kinetrack.pipeline.threshold_for_false_alarm_rate is deprecated: use kinetrack.detection.threshold_for_false_alarm_rate "
+        "(config=PipelineConfig.detector); the old name goes in the next release",
+        DeprecationWarning,
+        stacklevel=2,
+    )
+    detector = None if config is None else (config.detector if isinstance(config, PipelineConfig) else config)
+    return detection_threshold(far, size=size, config=detector, camera=camera, frames=frames, rng=rng)

@@ -5,6 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
+import numpy as np
+
 __all__ = ["APPEARANCES", "CAMERA_MOTIONS", "DYNAMIC_TEXTURES", "SceneConfig"]
 
 CAMERA_MOTIONS = ("static", "pan", "shake", "zoom", "orbit", "track")
@@ -102,10 +104,11 @@ class SceneConfig:
     jpeg_quality : int, optional
         Each frame goes through a JPEG round trip at this quality (1-100; lossy compression's
         blocks and ringing).
-    rng : int or None
+    rng : int, Generator or None
         Seed. ``None`` draws a fresh one (recorded in the rendered video as ``seed``). A
-        ``Generator`` is not accepted here because a configuration must be reproducible from
-        what is saved with it.
+        ``Generator`` gives its next seed, which the configuration keeps (an int), so that it
+        stays reproducible from what is saved with it (DESIGN.md: every random function takes
+        ``rng`` the same way).
 
     Examples
     --------
@@ -199,5 +202,9 @@ class SceneConfig:
             raise ValueError(f"motion_blur must be a fraction of the frame interval in [0, 1]; got {self.motion_blur!r}")
         if self.jpeg_quality is not None and (not isinstance(self.jpeg_quality, int) or not 1 <= self.jpeg_quality <= 100):
             raise ValueError(f"jpeg_quality must be an int in [1, 100] or None; got {self.jpeg_quality!r}")
-        if self.rng is not None and (not isinstance(self.rng, int) or isinstance(self.rng, bool) or self.rng < 0):
-            raise TypeError(f"rng must be a non-negative int seed or None; got {self.rng!r}")
+        if isinstance(self.rng, np.random.Generator):
+            object.__setattr__(self, "rng", int(self.rng.integers(1 << 31)))  # the seed it draws, kept
+        if self.rng is not None and (not isinstance(self.rng, (int, np.integer)) or isinstance(self.rng, bool) or self.rng < 0):
+            raise TypeError(f"rng must be a non-negative int seed, a numpy Generator or None; got {self.rng!r}")
+        if isinstance(self.rng, np.integer):
+            object.__setattr__(self, "rng", int(self.rng))

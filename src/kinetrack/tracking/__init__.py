@@ -5,7 +5,7 @@ Equations: ``docs/REFERENCE.md`` sec. 3 (Kalman 1960; Rauch, Tung & Striebel 196
 Bar-Shalom & Fortmann 1988).
 """
 
-from kinetrack.tracking._appearance import CamShiftTracker, MeanShiftTracker, TrackState, bhattacharyya
+from kinetrack.tracking._appearance import CamShiftTracker, MeanShiftTracker, TrackState
 from kinetrack.tracking._association import (
     Assignment,
     ClusterTooLargeError,
@@ -52,7 +52,6 @@ __all__ = [
     "Track",
     "TrackState",
     "TrackerConfig",
-    "bhattacharyya",
     "box_model",
     "combine_associations",
     "constant_acceleration",
@@ -71,3 +70,12 @@ __all__ = [
     "rts_smoother",
     "track_records",
 ]
+
+
+def __getattr__(name: str):
+    if name == "bhattacharyya":  # re-exported here for one release; it is kinetrack.density's
+        from kinetrack._deprecation import moved
+        from kinetrack.density import bhattacharyya
+
+        return moved("kinetrack.tracking.bhattacharyya", "kinetrack.density.bhattacharyya", lambda: bhattacharyya)
+    raise AttributeError(f"module 'kinetrack.tracking' has no attribute {name!r}")

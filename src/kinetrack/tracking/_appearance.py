@@ -10,11 +10,11 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from kinetrack.density import KERNELS, Kernel, bhattacharyya, get_kernel
+from kinetrack.density import KERNELS, Kernel, get_kernel
 from kinetrack.image import as_uint8, check_image
 from kinetrack.tracking._shift import KERNEL_IDS, bin_columns, localise, pattern_arrays
 
-__all__ = ["CamShiftTracker", "MeanShiftTracker", "TrackState", "bhattacharyya"]
+__all__ = ["CamShiftTracker", "MeanShiftTracker", "TrackState"]
 
 COLOR_SPACES = ("rgb", "hsv", "gray")
 EPSILON_PX = 0.5  # the mean-shift localisation stops when the centre moves less than this

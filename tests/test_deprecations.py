@@ -1,0 +1,49 @@
+"""Old names kept for one release (#20 item 4): each still works, warns, and gives what the new
+name gives."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+from kinetrack.datasets import MotRecords
+from kinetrack.evaluation import mot_metrics, sot_metrics
+
+
+def test_sot_metrics_threshold_is_min_iou():
+    truth = np.array([[0, 0, 10, 10], [0, 0, 10, 10.0], [0, 0, 10, 10.0]])
+    predicted = np.array([[0, 0, 10, 10], [3, 0, 10, 10.0], [6, 0, 10, 10.0]])
+    new = sot_metrics(predicted, truth, min_iou=0.4)
+    with pytest.warns(DeprecationWarning, match=r"sot_metrics\(min_iou=...\)"):
+        old = sot_metrics(predicted, truth, threshold=0.4)
+    assert old == new and new.success_rate == pytest.approx(2 / 3)
+    with pytest.raises(TypeError, match="both threshold="):
+        sot_metrics(predicted, truth, threshold=0.4, min_iou=0.3)
+
+
+def test_mot_metrics_iou_is_min_iou():
+    gt = MotRecords.from_arrays([0, 1, 2], [1, 1, 1], [[0, 0, 10, 10]] * 3)
+    hyp = MotRecords.from_arrays([0, 1, 2], [7, 7, 7], [[4, 0, 10, 10]] * 3)  # IoU 0.43
+    assert mot_metrics(gt, hyp, min_iou=0.5).mota == pytest.approx(-1.0)  # no match at 0.5: 3 misses, 3 false positives
+    new = mot_metrics(gt, hyp, min_iou=0.4)
+    with pytest.warns(DeprecationWarning, match=r"mot_metrics\(min_iou=...\)"):
+        old = mot_metrics(gt, hyp, iou=0.4)
+    assert old == new and new.mota == pytest.approx(1.0)
+
+
+def test_tracking_bhattacharyya_is_density_bhattacharyya():
+    import kinetrack.tracking as tracking
+    from kinetrack.density import bhattacharyya
+
+    assert "bhattacharyya" not in tracking.__all__
+    with pytest.warns(DeprecationWarning, match="kinetrack.density.bhattacharyya"):
+        old = tracking.bhattacharyya
+    assert old is bhattacharyya
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        from kinetrack.tracking import MeanShiftTracker  # the other names do not warn
+
+        assert MeanShiftTracker
+
