@@ -34,7 +34,7 @@ def test_mot_metrics_iou_is_min_iou():
 
 
 def test_tracking_bhattacharyya_is_density_bhattacharyya():
-    import kinetrack.tracking as tracking
+    from kinetrack import tracking
     from kinetrack.density import bhattacharyya
 
     assert "bhattacharyya" not in tracking.__all__

@@ -35,7 +35,13 @@ from kinetrack.tracking._models import (
     observability_matrix,
     random_walk,
 )
-from kinetrack.tracking._tracker import MultiObjectTracker, Track, TrackerConfig, box_model, track_records
+from kinetrack.tracking._tracker import (
+    MultiObjectTracker,
+    Track,
+    TrackerConfig,
+    box_model,
+    track_records,
+)
 
 __all__ = [
     "Assignment",
