@@ -17,7 +17,8 @@ from kinetrack.pipeline._config import (
 )
 from kinetrack.pipeline._evaluate import score_run
 from kinetrack.pipeline._pass import FrameRecord, NewObject, StreamingPass
-from kinetrack.pipeline._run import Event, Pipeline, RunResult, remove_stale_temporaries
+from kinetrack.pipeline._results import Event, RunResult
+from kinetrack.pipeline._run import Pipeline, remove_stale_temporaries
 from kinetrack.pipeline._stabilize import (
     Anchor,
     PlaneChain,

@@ -10,7 +10,7 @@ from kinetrack.datasets import GroundTruth
 from kinetrack.evaluation import detection_metrics, mot_metrics, roc_auc
 
 if TYPE_CHECKING:
-    from kinetrack.pipeline._run import RunResult
+    from kinetrack.pipeline._results import RunResult
 
 __all__ = ["score_run"]
 

@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 
@@ -142,6 +143,14 @@ class SceneConfig:
     motion_blur: float = 0.0
     jpeg_quality: int | None = None
     rng: int | None = 0
+    renderer: ClassVar[Callable[..., Any]]  # kinetrack.synth.render, set by _render (not a field)
+
+    def to_video_source(self, fps: float | None = None):
+        """The scene rendered (:func:`kinetrack.synth.render`), as a
+        :class:`kinetrack.video.VideoSource` (what :func:`kinetrack.video.open_video` calls)."""
+        # the renderer registers itself when kinetrack.synth is imported (_render imports this
+        # module, not the other way round: no import cycle)
+        return SceneConfig.renderer(self).to_video_source(fps)
 
     @property
     def object_size_range(self) -> tuple[float, float]:

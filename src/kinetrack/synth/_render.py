@@ -26,6 +26,7 @@ from kinetrack.datasets import GroundTruth
 from kinetrack.synth._camera import camera_trajectory, camera_translation
 from kinetrack.synth._config import SceneConfig
 from kinetrack.synth._texture import object_hues, silhouette, surface_texture
+from kinetrack.video import VideoSource, from_frames
 
 __all__ = ["SyntheticVideo", "render"]
 
@@ -585,6 +586,11 @@ class SyntheticVideo:
     def __iter__(self) -> Iterator[np.ndarray]:
         return iter(self.frames)
 
+    def to_video_source(self, fps: float | None = None) -> VideoSource:
+        """Its frames as a :class:`kinetrack.video.VideoSource` (what
+        :func:`kinetrack.video.open_video` calls), at ``fps`` or the scene's."""
+        return from_frames(self.frames, description=f"synthetic scene (seed {self.seed})", fps=fps or self.config.fps)
+
     def __repr__(self) -> str:
         c = self.config
         return f"<SyntheticVideo {c.size[0]}x{c.size[1]}, {c.n_frames} frames, camera {c.camera!r}, {c.n_objects} objects, seed {self.seed}>"
@@ -627,3 +633,6 @@ def render(config: SceneConfig | None = None) -> SyntheticVideo:
         raise TypeError(f"config must be a SceneConfig; got {type(config).__name__}")
     seed = config.rng if config.rng is not None else int(np.random.SeedSequence().generate_state(1)[0])
     return SyntheticVideo(config, seed)
+
+
+SceneConfig.renderer = staticmethod(render)  # SceneConfig.to_video_source renders with it

@@ -18,7 +18,7 @@ import numpy as np
 
 from kinetrack.video._images import read_image
 
-__all__ = ["CorruptFrameWarning", "Frame", "FrameProblem", "VideoSource", "open_stream", "open_video", "stream_url"]
+__all__ = ["CorruptFrameWarning", "Frame", "FrameProblem", "VideoSource", "from_frames", "open_stream", "open_video", "stream_url"]
 
 IMAGE_SUFFIXES = frozenset({".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".ppm", ".pgm", ".webp"})
 DEFAULT_IMAGE_FPS = 30.0
@@ -281,6 +281,33 @@ class _ArraySource(VideoSource):
             yield Frame(index=index, timestamp=index / self._fps, image=self._frames_seq[index])
 
 
+def from_frames(frames: Sequence[np.ndarray], *, description: str = "frames", fps: float = 30.0) -> VideoSource:
+    """A video source over a sequence of RGB frames (a list, an array (T, H, W, 3), a rendered
+    scene's lazily rendered frames), each read when it is reached.
+
+    Parameters
+    ----------
+    frames : sequence of ndarray, shape (H, W, 3) or (H, W)
+        All of one size.
+    description : str
+        How the source is named in messages and run files.
+    fps : float
+
+    Returns
+    -------
+    VideoSource
+
+    Examples
+    --------
+    >>> source = from_frames([np.zeros((4, 6, 3), np.uint8)] * 2, fps=10)
+    >>> source.size, source.fps, [f.timestamp for f in source]
+    ((6, 4), 10.0, [0.0, 0.1])
+    """
+    if not (isinstance(fps, (int, float)) and fps > 0):
+        raise ValueError(f"fps must be a positive number; got {fps!r}")
+    return _ArraySource(frames, description, fps=fps)
+
+
 def _image_files(folder: Path) -> list[Path]:
     return sorted(
         (p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES),
@@ -301,7 +328,9 @@ def open_video(source: Any, *, fps: float | None = None) -> VideoSource:
         - a stream URL (``rtsp://``, ``http(s)://`` MJPEG or any stream FFmpeg reads,
           ``udp://``, ...): :func:`open_stream`;
         - a :class:`kinetrack.synth.SceneConfig` (rendered) or a rendered
-          :class:`kinetrack.synth.SyntheticVideo`.
+          :class:`kinetrack.synth.SyntheticVideo`: any object with a
+          ``to_video_source(fps=None)`` method, which is called;
+        - any sequence of frames: :func:`from_frames`.
     fps : float, optional
         Frame rate for sources that do not carry one (image sequences: 30 by default);
         ignored for video files and cameras, which report their own.
@@ -329,13 +358,11 @@ def open_video(source: Any, *, fps: float | None = None) -> VideoSource:
     """
     if fps is not None and not (isinstance(fps, (int, float)) and fps > 0):
         raise ValueError(f"fps must be a positive number; got {fps!r}")
-    # synth renders frames with the video layer's writers, so it is imported here, not on top.
-    from kinetrack import synth
-
-    if isinstance(source, synth.SceneConfig):
-        source = synth.render(source)
-    if isinstance(source, synth.SyntheticVideo):
-        return _ArraySource(source.frames, f"synthetic scene (seed {source.seed})", fps=fps or source.config.fps)
+    # a source that knows how to be one (synth's SceneConfig and SyntheticVideo): video
+    # imports nothing of synth, which renders with video's writers (no import cycle)
+    to_source = getattr(source, "to_video_source", None)
+    if callable(to_source) and not isinstance(source, (str, os.PathLike, int)):
+        return to_source(fps=fps)
     if isinstance(source, bool) or not isinstance(source, (str, os.PathLike, int)):
         raise TypeError(
             "source must be a path, a glob pattern, a camera index (int), a SceneConfig "
