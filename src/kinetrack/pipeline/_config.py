@@ -27,6 +27,8 @@ class TrackConfig:
         box by at least this IoU (global nearest neighbour on ``1 - IoU`` inside the gate). Loose
         by default: the residual region of a walking person covers a changing part of them
         (on OpenCV's vtest.avi, 0.05 instead of 0.2 gave 83 instead of 237 tracks in 300 frames).
+        :class:`kinetrack.tracking.TrackerConfig` keeps SORT's 0.3, for detectors' whole-object
+        boxes.
     min_similarity : float
         Bhattacharyya coefficient below which the mean-shift appearance match is rejected.
     max_age : int

@@ -72,7 +72,10 @@ class TrackerConfig:
         Hungarian assignment, greedy nearest neighbour, or joint probabilistic data
         association (every gated detection updates a track, weighted).
     min_iou : float
-        IoU gate (cost "iou").
+        IoU gate (cost "iou"). 0.3 is SORT's, for a detector's boxes of whole objects; the
+        pipeline's tracker of declared objects (:class:`kinetrack.pipeline.TrackConfig`) gates
+        at 0.05 because its measurements are residual regions, which cover a changing part of
+        a mover: the same name, the same meaning, tuned to a different measurement.
     gate_probability : float
         Chi-square gate probability (cost "mahalanobis" and "jpda").
     min_hits : int
