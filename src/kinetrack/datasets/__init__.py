@@ -13,7 +13,7 @@ from kinetrack.datasets._homography import HOMOGRAPHY_PAIRS, HomographyPair, rea
 from kinetrack.datasets._mot import MotRecords, read_mot, write_mot
 from kinetrack.datasets._otb import OtbSequence, read_otb
 from kinetrack.datasets._root import DATA_ENV, data_path, data_root
-from kinetrack.datasets._synthetic import GroundTruth, RecordedScene, read_synthetic
+from kinetrack.datasets._synthetic import GroundTruth, RecordedScene, read_synthetic, write_synthetic
 
 __all__ = [
     "CDNET_LABELS",
@@ -41,4 +41,5 @@ __all__ = [
     "read_synthetic",
     "write_flo",
     "write_mot",
+    "write_synthetic",
 ]

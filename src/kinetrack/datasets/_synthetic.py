@@ -15,18 +15,19 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol, overload
 
 import numpy as np
 
-from kinetrack.datasets._flo import read_flo
-from kinetrack.datasets._mot import MotRecords
-from kinetrack.video import read_image
+from kinetrack._files import atomic_path
+from kinetrack.datasets._flo import read_flo, write_flo
+from kinetrack.datasets._mot import MotRecords, write_mot
+from kinetrack.video import VideoWriter, read_image, write_image
 
-__all__ = ["DenseTruth", "GroundTruth", "RecordedScene", "read_synthetic"]
+__all__ = ["DenseTruth", "GroundTruth", "RecordedScene", "read_synthetic", "write_synthetic"]
 
 TRUTH_FORMAT = "kinetrack-synthetic-scene"
 TRUTH_VERSION = 1
@@ -251,3 +252,65 @@ def read_synthetic(folder: str | os.PathLike[str]) -> RecordedScene:
     if missing:
         raise ValueError(f"{folder}: {len(missing)} frames are missing from frames/ (first: {missing[0]})")
     return RecordedScene(frames=_ImageFrames(paths), truth=truth, config=meta["config"], seed=int(meta["seed"]), fps=float(meta["fps"]))
+
+
+def write_synthetic(
+    folder: str | os.PathLike[str],
+    frames: Sequence[np.ndarray],
+    truth: GroundTruth,
+    *,
+    config: dict[str, Any],
+    seed: int,
+    fps: float,
+    mp4: bool = False,
+    flow: bool = True,
+    progress: Callable[[int, int], None] | None = None,
+) -> Path:
+    """Write a scene and its ground truth in the folder format :func:`read_synthetic` reads
+    (``frames/``, ``masks/``, ``flow/``, ``gt/gt.txt``, ``truth.json``, optional ``video.mp4``).
+
+    Parameters
+    ----------
+    folder : path-like
+        Created if missing.
+    frames : sequence of ndarray, shape (H, W, 3), uint8
+        ``truth.n_frames`` of them (read one at a time: a rendered scene's lazy frames).
+    truth : GroundTruth
+    config : dict
+        The scene's settings, as JSON-able values (``dataclasses.asdict`` of a SceneConfig).
+    seed : int
+    fps : float
+    mp4 : bool
+        Also write the frames as ``video.mp4``.
+    flow : bool
+        Write the true flow fields (2.4 MB each at 640x480).
+    progress : callable, optional
+        Called as ``progress(done, total)`` after each frame.
+
+    Returns
+    -------
+    Path
+        The folder. ``truth.json`` is written last, so a folder that has it is complete.
+    """
+    folder = Path(folder)
+    n = truth.n_frames
+    writer = VideoWriter(folder / "video.mp4", fps=fps) if mp4 else None
+    try:
+        for t in range(n):
+            image = frames[t]
+            write_image(folder / "frames" / FRAME_PATTERN.format(t), image)
+            write_image(folder / "masks" / FRAME_PATTERN.format(t), truth.labels(t))
+            if flow and t < n - 1:
+                write_flo(folder / "flow" / FLOW_PATTERN.format(t), truth.flow(t))
+            if writer is not None:
+                writer.write(image)
+            if progress is not None:
+                progress(t + 1, n)
+    finally:
+        if writer is not None:
+            writer.close()
+    write_mot(folder / "gt" / "gt.txt", truth.to_mot())
+    meta = {"format": TRUTH_FORMAT, "version": TRUTH_VERSION, "config": config, "seed": seed, "fps": fps, "truth": truth.to_json()}
+    with atomic_path(folder / "truth.json") as tmp:
+        tmp.write_text(json.dumps(meta))
+    return folder
