@@ -22,25 +22,21 @@ def save(
     flow: bool = True,
     progress: Callable[[int, int], None] | None = None,
 ) -> Path:
-    """Write a rendered scene with its ground truth.
+    """Write a rendered scene with its ground truth (:func:`kinetrack.datasets.write_synthetic`:
+    ``frames/``, ``masks/``, ``flow/``, ``gt/gt.txt``, ``truth.json`` last, optional
+    ``video.mp4``), its settings and seed with it.
 
     Parameters
     ----------
     video : SyntheticVideo
     folder : path-like
-        Created if missing; see :mod:`kinetrack.datasets` for the layout (``frames/``,
-        ``gt/gt.txt``, ``masks/``, ``flow/``, ``truth.json``, optional ``video.mp4``).
-    mp4 : bool
-        Also write the frames as ``video.mp4``.
-    flow : bool
-        Write the true flow fields (2.4 MB each at 640x480).
-    progress : callable, optional
-        Called as ``progress(done, total)`` after each frame.
+    mp4, flow, progress
+        As :func:`kinetrack.datasets.write_synthetic`.
 
     Returns
     -------
     Path
-        The folder. ``truth.json`` is written last, so a folder that has it is complete.
+        The folder.
     """
     if not isinstance(video, SyntheticVideo):
         raise TypeError(f"video must be a SyntheticVideo (from kinetrack.synth.render); got {type(video).__name__}")
