@@ -101,3 +101,28 @@ def test_no_import_cycle():
         if node not in state:
             visit(node, [])
     assert not cycles, cycles
+
+
+def test_every_public_update_start_fit_predict_documents_what_it_returns():
+    """numpydoc ``Returns`` on the methods a user calls every frame or once per model (#20
+    item 7), inherited ones included."""
+    import importlib
+    import inspect
+    import pkgutil
+
+    missing = set()
+    for info in pkgutil.iter_modules(kinetrack.__path__):
+        if info.name.startswith("_"):
+            continue
+        module = importlib.import_module(f"kinetrack.{info.name}")
+        for name in getattr(module, "__all__", []):
+            obj = getattr(module, name)
+            if not inspect.isclass(obj):
+                continue
+            for method in ("update", "start", "fit", "predict", "step"):
+                function = getattr(obj, method, None)
+                if function is None or not getattr(function, "__module__", "").startswith("kinetrack"):
+                    continue
+                if "\nReturns\n" not in "\n" + (inspect.getdoc(function) or "") + "\n":
+                    missing.add(f"{module.__name__}.{name}.{method}")
+    assert not missing, sorted(missing)

@@ -88,7 +88,14 @@ class _PersistenceDetector:
         raise NotImplementedError
 
     def update(self, frame: np.ndarray, *, elapsed: int = 1) -> DetectorState:
-        """Process the next frame (as :meth:`MinimumDelayDetector.update`, ``elapsed`` too)."""
+        """Process the next frame (as :meth:`MinimumDelayDetector.update`, ``elapsed`` too).
+
+        Returns
+        -------
+        DetectorState
+            As :meth:`MinimumDelayDetector.update`'s: the declarations of this frame and the
+            followed objects' boxes (K, 4).
+        """
         if isinstance(elapsed, bool) or not isinstance(elapsed, (int, np.integer)) or elapsed < 1:
             raise ValueError(f"elapsed must be an integer >= 1 (source frames since the previous one); got {elapsed!r}")
         image = check_image(frame, "frame")

@@ -116,6 +116,13 @@ class Cusum(_KnownShift):
         self._start = 0
 
     def update(self, x: float) -> bool:
+        """Add one observation ``x`` to the statistic (Page's recursion).
+
+        Returns
+        -------
+        bool
+            True when the statistic has reached the threshold (a change is declared).
+        """
         x = self._finite(x)
         step = self._llr(x)
         if self.statistic + step <= 0:
@@ -140,6 +147,13 @@ class ShiryaevRoberts(_KnownShift):
         self.statistic = -math.inf  # log R_0 = log 0
 
     def update(self, x: float) -> bool:
+        """Add one observation ``x`` to the statistic (log R_n = log(1 + R_{n-1}) + log L(x)).
+
+        Returns
+        -------
+        bool
+            True when the statistic has reached the threshold (a change is declared).
+        """
         x = self._finite(x)
         self.statistic = float(np.logaddexp(0.0, self.statistic)) + self._llr(x)  # log((1 + R) L)
         self.n += 1
@@ -182,6 +196,13 @@ class MeanShiftGLR(_Detector):
         self._values: deque[float] = deque(maxlen=self.window)
 
     def update(self, x: float) -> bool:
+        """Add one observation ``x`` to the window and recompute the statistic.
+
+        Returns
+        -------
+        bool
+            True when the statistic has reached the threshold (a change is declared).
+        """
         x = self._finite(x)
         self._values.append(x - self.mu0)
         self.n += 1

@@ -101,7 +101,13 @@ class GPClassifier:
         self.rng = rng
 
     def fit(self, X, y) -> GPClassifier:
-        """Fit to inputs X (n, d) and binary labels y (n,): booleans, {0, 1} or {-1, +1}."""
+        """Fit to inputs X (n, d) and binary labels y (n,): booleans, {0, 1} or {-1, +1}.
+
+        Returns
+        -------
+        GPClassifier
+            Itself, fitted.
+        """
         X = _as_points(X, "X")
         y = np.asarray(y)
         if y.shape != (len(X),):
@@ -225,5 +231,10 @@ class GPClassifier:
         return special.expit(u) @ _GH_W / math.sqrt(math.pi)
 
     def predict(self, X) -> np.ndarray:
-        """Most probable label (bool, shape (q,))."""
+        """Most probable label (bool, shape (q,)).
+
+        Returns
+        -------
+        ndarray, shape (q,), bool
+        """
         return self.predict_proba(X) > 0.5

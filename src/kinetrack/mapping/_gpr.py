@@ -118,7 +118,13 @@ class GPRegressor:
 
     # -- fitting -----------------------------------------------------------------------------
     def fit(self, X, y) -> GPRegressor:
-        """Condition on training inputs X (n, d) and targets y (n,)."""
+        """Condition on training inputs X (n, d) and targets y (n,).
+
+        Returns
+        -------
+        GPRegressor
+            Itself, fitted.
+        """
         X = _as_points(X, "X")
         y = np.asarray(y, dtype=np.float64)
         if y.shape != (len(X),):
@@ -203,7 +209,14 @@ class GPRegressor:
 
     def predict(self, X, *, return_var: bool = True):
         """Predictive mean (q,) and, by default, the variance (q,) of the latent f at X (q, d);
-        add ``noise_`` for the variance of a new observation."""
+        add ``noise_`` for the variance of a new observation.
+
+        Returns
+        -------
+        mean : ndarray, shape (q,)
+        var : ndarray, shape (q,)
+            Only with ``return_var``.
+        """
         self._check_fitted()
         X = _as_points(X, "X")
         Ks = self.kernel_(X, self.X_train_)

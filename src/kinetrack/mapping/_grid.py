@@ -114,7 +114,13 @@ class LogOddsGrid(_Grid):
         return self
 
     def predict(self, points):
-        """Occupancy probability (q,) and its Bernoulli variance p(1 - p) (q,); 0.5 outside."""
+        """Occupancy probability (q,) and its Bernoulli variance p(1 - p) (q,); 0.5 outside.
+
+        Returns
+        -------
+        probability : ndarray, shape (q,)
+        variance : ndarray, shape (q,)
+        """
         q = self._check(points)
         r, c, inside = self._cells(q)
         L = np.zeros(len(q))
@@ -143,7 +149,13 @@ class SemanticGrid(_Grid):
         self.n_classes = int(n_classes)
 
     def fit(self, points, labels) -> SemanticGrid:
-        """Count labels (n,) in [0, n_classes) of points (n, 2) per cell."""
+        """Count labels (n,) in [0, n_classes) of points (n, 2) per cell.
+
+        Returns
+        -------
+        SemanticGrid
+            Itself.
+        """
         pts = _as_points(points, "points")
         labels = np.asarray(labels)
         if labels.shape != (len(pts),) or labels.min(initial=0) < 0 or labels.max(initial=0) >= self.n_classes:
@@ -154,7 +166,13 @@ class SemanticGrid(_Grid):
         return self
 
     def predict(self, points):
-        """Class probabilities (q, n_classes) and variance (q,)."""
+        """Class probabilities (q, n_classes) and variance (q,).
+
+        Returns
+        -------
+        probability : ndarray, shape (q, n_classes)
+        variance : ndarray, shape (q,)
+        """
         q = self._check(points)
         r, c, inside = self._cells(q)
         votes = np.zeros((len(q), self.n_classes))

@@ -299,7 +299,13 @@ class _TiledGPMap:
         occupancy map, integers in ``[0, n_classes)`` for a semantic map.
 
         Without arguments, fit the samples pooled so far by :meth:`add` (a stream that
-        gathers samples for a long time keeps only its cells: memory grows with the area)."""
+        gathers samples for a long time keeps only its cells: memory grows with the area).
+
+        Returns
+        -------
+        map
+            Itself, fitted (``kernel_``, ``noise_``, ``squash_``, ``prior_mean_`` set).
+        """
         t0 = time.perf_counter()
         if (points is None) != (labels is None):
             raise ValueError("give both points and labels, or neither (to fit what add() pooled)")
@@ -329,7 +335,13 @@ class _TiledGPMap:
         self._merge(points, labels)
 
     def update(self, points, labels):
-        """Add samples (as for :meth:`fit`), refitting only the tiles they touch."""
+        """Add samples (as for :meth:`fit`), refitting only the tiles they touch.
+
+        Returns
+        -------
+        map
+            Itself, with the tiles the samples touch refitted.
+        """
         if not self._tiles:
             return self.fit(points, labels)
         changed = self._merge(points, labels)
@@ -638,7 +650,13 @@ class OccupancyMap(_TiledGPMap):
         return np.column_stack([~occ, occ]).astype(np.float64)
 
     def predict(self, points):
-        """Occupancy probability (q,) and latent variance (q,) at points (q, 2)."""
+        """Occupancy probability (q,) and latent variance (q,) at points (q, 2).
+
+        Returns
+        -------
+        probability : ndarray, shape (q,)
+        variance : ndarray, shape (q,)
+        """
         mean, var = self._latent(points)
         return self._squashed(mean, var)[:, 0], var
 
@@ -735,7 +753,13 @@ class SemanticMap(_TiledGPMap):
         return np.eye(self.n_classes)[labels]
 
     def predict(self, points):
-        """Class probabilities (q, n_classes), rows summing to 1, and latent variance (q,)."""
+        """Class probabilities (q, n_classes), rows summing to 1, and latent variance (q,).
+
+        Returns
+        -------
+        probability : ndarray, shape (q, n_classes)
+        variance : ndarray, shape (q,)
+        """
         mean, var = self._latent(points)
         p = self._squashed(mean, var)
         return p / p.sum(1, keepdims=True), var

@@ -226,7 +226,13 @@ class SparseGP:
         self.rng = rng
 
     def fit(self, X, y) -> SparseGP:
-        """Fit to inputs X (n, d) and targets y (n,)."""
+        """Fit to inputs X (n, d) and targets y (n,).
+
+        Returns
+        -------
+        SparseGP
+            Itself, fitted.
+        """
         X = _as_points(X, "X")
         y = np.asarray(y, dtype=np.float64)
         if y.shape != (len(X),) or not np.all(np.isfinite(y)):
@@ -261,7 +267,13 @@ class SparseGP:
         return self
 
     def predict(self, X):
-        """Predictive mean (q,) and latent variance (q,) at X (q, d)."""
+        """Predictive mean (q,) and latent variance (q,) at X (q, d).
+
+        Returns
+        -------
+        mean : ndarray, shape (q,)
+        variance : ndarray, shape (q,)
+        """
         if not hasattr(self, "factor_"):
             raise RuntimeError("SparseGP is not fitted yet: call fit(X, y) first")
         mean, var = fitc_predict(self.kernel_, self.factor_, _as_points(X, "X"))

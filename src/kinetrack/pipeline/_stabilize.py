@@ -105,7 +105,13 @@ class PlaneChain:
 
     def update(self, step: np.ndarray, frame: int) -> bool:
         """Chain ``step`` (``H_{t-1->t}``) for ``frame`` t; True when the chain degenerated
-        and ``frame`` became the new anchor."""
+        and ``frame`` became the new anchor.
+
+        Returns
+        -------
+        bool
+            True when the chain degenerated and was re-anchored on this frame.
+        """
         H = np.asarray(step, dtype=np.float64) @ self.H
         reason = self._degenerate(H)
         if reason is not None:

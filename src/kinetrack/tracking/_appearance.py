@@ -328,7 +328,12 @@ class MeanShiftTracker:
 
     # -- public -------------------------------------------------------------------------
     def start(self, frame: np.ndarray, box: tuple[float, float, float, float]) -> None:
-        """Build the target model from ``box`` ``(x, y, w, h)`` in ``frame``."""
+        """Build the target model from ``box`` ``(x, y, w, h)`` in ``frame``.
+
+        Returns
+        -------
+        None
+        """
         frame = check_image(frame, "frame")
         box = _check_box(box, frame.shape)
         centre = np.array([box[0] + (box[2] - 1) / 2, box[1] + (box[3] - 1) / 2])
@@ -477,6 +482,12 @@ class CamShiftTracker:
         self._window: np.ndarray | None = None
 
     def start(self, frame: np.ndarray, box: tuple[float, float, float, float]) -> None:
+        """Build the target's colour histogram from ``box`` ``(x, y, w, h)`` in ``frame``.
+
+        Returns
+        -------
+        None
+        """
         frame = check_image(frame, "frame")
         box = _check_box(box, frame.shape)
         bins = self._bins(frame)
@@ -488,6 +499,15 @@ class CamShiftTracker:
         self._window = np.array([x, y, w, h], dtype=np.float64)
 
     def update(self, frame: np.ndarray) -> TrackState:
+        """Locate the target in the next frame (mean shift on the back-projection, then the
+        window's size and orientation from its moments).
+
+        Returns
+        -------
+        TrackState
+            Box ``(x, y, w, h)`` (4,), ``angle``, and ``lost=True`` when the back-projection under
+            the window is empty.
+        """
         if self._ratio is None:
             raise RuntimeError("call start(frame, box) before update(frame)")
         bins = self._bins(check_image(frame, "frame"))

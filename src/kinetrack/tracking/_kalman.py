@@ -260,11 +260,24 @@ class KalmanFilter:
         self.log_likelihood = 0.0
 
     def predict(self) -> KalmanFilter:
+        """Advance the state one step: ``x <- F x``, ``P <- F P F^T + Q``.
+
+        Returns
+        -------
+        KalmanFilter
+            Itself (``x`` (n,), ``P`` (n, n) updated), so that ``kf.predict().update(z)`` chains.
+        """
         self.x, self.P = kalman_predict(self.x, self.P, self.model)
         return self
 
     def update(self, z: np.ndarray | None) -> KalmanFilter:
-        """Incorporate a measurement (None or NaN: missing)."""
+        """Incorporate a measurement (None or NaN: missing).
+
+        Returns
+        -------
+        KalmanFilter
+            Itself (``x`` (n,), ``P`` (n, n), ``log_likelihood`` updated).
+        """
         if z is None:
             z = np.full(self.model.dim_measurement, np.nan)
         result = kalman_update(self.x, self.P, z, self.model)
