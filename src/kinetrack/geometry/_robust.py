@@ -8,7 +8,12 @@ import numpy as np
 
 from kinetrack.geometry._checks import as_pair
 from kinetrack.geometry._epipolar import as_camera_matrix, cheirality, decompose_essential
-from kinetrack.geometry._models import AffineModel, EssentialModel, FundamentalModel, HomographyModel
+from kinetrack.geometry._models import (
+    AffineModel,
+    EssentialModel,
+    FundamentalModel,
+    HomographyModel,
+)
 from kinetrack.geometry._ransac import RansacOutcome, failed_outcome, ransac
 from kinetrack.geometry._refine import REFINE_ERRORS, refine_homography
 
@@ -97,14 +102,15 @@ def _common(outcome: RansacOutcome) -> dict[str, object]:
     return dict(inliers=outcome.inliers, residuals=outcome.residuals, iterations=outcome.iterations, ok=outcome.ok, reason=outcome.reason)
 
 
-def _fit(model_type: type, a: object, b: object, names: tuple[str, str], **settings: object) -> tuple[np.ndarray | None, RansacOutcome]:
-    """Validate the correspondences, run the engine, return (matrix in pixels or None, outcome)."""
+def _fit(model_type: type, a: object, b: object, names: tuple[str, str], *, build=None, **settings: object) -> tuple[np.ndarray | None, RansacOutcome, object]:
+    """Validate the correspondences, run the engine; return (matrix in pixels or None,
+    outcome, the model or None). ``build(a, b)`` makes the model (default ``model_type``)."""
     a, b = as_pair(a, b, minimum=0, names=names)
     if len(a) < model_type.sample_size:
-        return None, failed_outcome(len(a), 0, f"needs at least {model_type.sample_size} correspondences; got {len(a)}")
-    model = model_type(a, b)
+        return None, failed_outcome(len(a), 0, f"needs at least {model_type.sample_size} correspondences; got {len(a)}"), None
+    model = (build or model_type)(a, b)
     outcome = ransac(model, **settings)
-    return (None if outcome.model is None else model.to_matrix(outcome.model)), outcome
+    return (None if outcome.model is None else model.to_matrix(outcome.model)), outcome, model
 
 
 def find_homography(
@@ -163,7 +169,7 @@ def find_homography(
     """
     if refine is not None and refine not in REFINE_ERRORS:
         raise ValueError(f"refine must be None or one of {REFINE_ERRORS}; got {refine!r}")
-    H, outcome = _fit(HomographyModel, src, dst, ("src", "dst"), method=method, sigma=sigma, confidence=confidence, max_iterations=max_iterations, scores=scores, rng=rng)
+    H, outcome, _ = _fit(HomographyModel, src, dst, ("src", "dst"), method=method, sigma=sigma, confidence=confidence, max_iterations=max_iterations, scores=scores, rng=rng)
     if H is not None and refine is not None:
         src, dst = np.asarray(src, dtype=np.float64), np.asarray(dst, dtype=np.float64)
         H = refine_homography(H, src[outcome.inliers], dst[outcome.inliers], error=refine)
@@ -182,7 +188,7 @@ def find_affine(
     rng: np.random.Generator | int | None = None,
 ) -> AffineResult:
     """Robust affine transform ``dst = A src``; parameters as :func:`find_homography`."""
-    A, outcome = _fit(AffineModel, src, dst, ("src", "dst"), method=method, sigma=sigma, confidence=confidence, max_iterations=max_iterations, scores=scores, rng=rng)
+    A, outcome, _ = _fit(AffineModel, src, dst, ("src", "dst"), method=method, sigma=sigma, confidence=confidence, max_iterations=max_iterations, scores=scores, rng=rng)
     return AffineResult(A=A, **_common(outcome))
 
 
@@ -202,7 +208,7 @@ def find_fundamental(
     ``sigma`` is the noise of the Sampson distance (codimension 1: threshold
     ``sqrt(chi2_1^-1(0.99)) sigma`` = 2.58 sigma).
     """
-    F, outcome = _fit(FundamentalModel, x1, x2, ("x1", "x2"), method=method, sigma=sigma, confidence=confidence, max_iterations=max_iterations, scores=scores, rng=rng)
+    F, outcome, _ = _fit(FundamentalModel, x1, x2, ("x1", "x2"), method=method, sigma=sigma, confidence=confidence, max_iterations=max_iterations, scores=scores, rng=rng)
     return FundamentalResult(F=F, **_common(outcome))
 
 
@@ -266,15 +272,12 @@ def find_essential(
     """
     K1 = as_camera_matrix(K, "K")
     K2 = K1 if K2 is None else as_camera_matrix(K2, "K2")
-    a, b = as_pair(x1, x2, minimum=0, names=("x1", "x2"))
-    if len(a) < EssentialModel.sample_size:
-        outcome = failed_outcome(len(a), 0, f"needs at least {EssentialModel.sample_size} correspondences; got {len(a)}")
+    E, outcome, model = _fit(
+        EssentialModel, x1, x2, ("x1", "x2"), build=lambda a, b: EssentialModel(a, b, K1, K2),
+        method=method, sigma=sigma, confidence=confidence, max_iterations=max_iterations, scores=scores, rng=rng,
+    )
+    if E is None:
         return EssentialResult(E=None, R=None, t=None, in_front=0, **_common(outcome))
-    model = EssentialModel(a, b, K1, K2)
-    outcome = ransac(model, method=method, sigma=sigma, confidence=confidence, max_iterations=max_iterations, scores=scores, rng=rng)
-    if outcome.model is None:
-        return EssentialResult(E=None, R=None, t=None, in_front=0, **_common(outcome))
-    E = model.to_matrix(outcome.model)
     inliers = outcome.inliers
     best, counts, front = cheirality(model.c1[inliers], model.c2[inliers], decompose_essential(E))
     common = _common(outcome)

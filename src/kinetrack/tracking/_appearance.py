@@ -81,6 +81,7 @@ class _ColorBins:
         self.bins, self.color_space = tuple(bins), color_space
         self._bins_array = np.array(bins, np.int64)
         self.size = int(np.prod(bins))
+        self._identity = np.arange(self.size, dtype=np.int32)  # bin -> itself, for __call__
         ranges = (180, 256, 256) if color_space == "hsv" else (256, 256, 256)
         # per-channel lookup table: value -> the channel's bin (all bins fit a byte)
         self._lut = np.stack([(np.arange(256) * b // ranges[c]).clip(0, b - 1) for c, b in enumerate(bins)], axis=-1).astype(np.uint8)[None]
@@ -113,22 +114,11 @@ class _ColorBins:
 
     def __call__(self, image: np.ndarray, gain: float = 1.0) -> np.ndarray:
         """Bin index of every pixel, int32 array of the image's (H, W), after scaling its
-        brightness by ``gain`` (RGB and gray values; HSV's value channel)."""
-        image = as_uint8(check_image(image, "frame"))
-        lut = self._gained(gain)
-        if self.color_space == "gray":
-            gray = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)
-            return cv2.LUT(gray, lut[..., 0]).astype(np.int32)
-        if image.ndim == 2:
-            image = np.repeat(image[..., None], 3, axis=2)
-        if self.color_space == "hsv":
-            image = cv2.cvtColor(image, cv2.COLOR_RGB2HSV)
-        channel = cv2.LUT(image, lut)
-        index = channel[..., 0].astype(np.int32)
-        for c in (1, 2):  # row-major over the channels' bins
-            index *= self.bins[c]
-            index += channel[..., c]
-        return index
+        brightness by ``gain`` (RGB and gray values; HSV's value channel): :meth:`columns_into`
+        with every bin its own column."""
+        out = np.empty(np.shape(image)[:2], np.int32)
+        self.columns_into(image, gain, self._identity, out)
+        return out
 
 
 @dataclass(frozen=True)
