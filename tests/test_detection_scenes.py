@@ -10,10 +10,11 @@ import numpy as np
 import pytest
 
 from kinetrack.detection import DetectorConfig, MinimumDelayDetector
-from kinetrack.detection._background import background_field
-from kinetrack.detection._evidence import PreChangeStatistics
+from kinetrack.detection._background import background_field, fit_epipole, parallax_field
+from kinetrack.detection._evidence import MAX_LOCAL_SCALE, PreChangeStatistics, local_scale
 from kinetrack.detection._regions import (
     FollowedObject,
+    group_parts,
     joined,
     merge_overlapping,
     same_motion,
@@ -352,6 +353,8 @@ def test_motion_segmentation_cuts_the_uncovered_background_away():
 def test_the_new_options_are_checked():
     with pytest.raises(ValueError, match="background_cells"):
         DetectorConfig(background_cells=-1)
+    with pytest.raises(ValueError, match="local_cells"):
+        DetectorConfig(local_cells=2.5)
 
 
 def test_a_confirmed_declaration_comes_one_frame_later_on_its_object():
@@ -374,3 +377,100 @@ def test_what_its_residual_does_not_mark_the_next_frame_is_not_confirmed():
     frames, _ = _patches([lambda t: (60.0 + 3.0 * max(min(t, k) - 5, 0), 100.0)], 30)
     assert [d.frame for d in _declarations(frames)] == [k]
     assert _declarations(frames, DetectorConfig(confirm=True)) == []
+
+
+def _plane_and_parallax(rng, n=600, translation=(0.3, 0.1, 0.2)):
+    """Static points of a scene with depth seen by a camera (f = 300 px, 320 x 240) that
+    translates by ``translation``: each point's position H(x) under the homography of the plane
+    Z = 10 (the plane's own points have no parallax), its residual x' - H(x), and the epipole
+    in frame t + 1 (K t: the image of the first camera's centre)."""
+    K = np.array([[300.0, 0, 160], [0, 300, 120], [0, 0, 1]])
+    X = np.column_stack([rng.uniform(-6, 6, n), rng.uniform(-4, 4, n), rng.uniform(5, 30, n)])
+    t = np.asarray(translation)
+    x1 = (K @ X.T).T
+    x2 = (K @ (X + t).T).T
+    x1, x2 = x1[:, :2] / x1[:, 2:], x2[:, :2] / x2[:, 2:]
+    normal, depth = np.array([0.0, 0, 1]), 10.0
+    H = K @ (np.eye(3) + np.outer(t, normal) / depth) @ np.linalg.inv(K)
+    mapped = (H @ np.column_stack([x1, np.ones(n)]).T).T
+    mapped = mapped[:, :2] / mapped[:, 2:]
+    epipole = K @ t
+    return mapped, x2 - mapped, epipole / np.linalg.norm(epipole)
+
+
+def test_the_epipole_of_plane_and_parallax_is_found_through_outliers():
+    """Residuals after the plane's homography point at the epipole (Irani & Anandan): found with
+    30 % of the residuals random (movers, flow errors); a camera translating across the view
+    has its epipole at infinity in the translation's direction; residuals of noise show no
+    parallax (None)."""
+    rng = np.random.default_rng(1)
+    points, residuals, truth = _plane_and_parallax(rng)
+    residuals = residuals + rng.normal(0, 0.05, residuals.shape)
+    wrong = rng.random(len(points)) < 0.3
+    residuals[wrong] = rng.normal(0, 3.0, (wrong.sum(), 2))
+    e = fit_epipole(points, residuals, 0.05)
+    assert np.abs(e[:2] / e[2] - truth[:2] / truth[2]).max() < 3.0  # px, the epipole at (610, 270)
+    points, residuals, truth = _plane_and_parallax(rng, translation=(0.3, 0.0, 0.0))  # across the view: at infinity
+    e = fit_epipole(points, residuals + rng.normal(0, 0.02, residuals.shape), 0.02)
+    assert abs(e[2]) < 1e-3 * np.linalg.norm(e[:2]) and abs(e[1] / e[0]) < 1e-2
+    assert fit_epipole(points, rng.normal(0, 0.05, residuals.shape), 0.05) is None  # no parallax
+    with pytest.raises(ValueError, match="same length"):
+        fit_epipole(points, residuals[:-1], 0.05)
+
+
+def test_the_parallax_field_keeps_only_motion_along_the_epipolar_lines():
+    """A static scene's residual after the homography is its parallax, along the lines through
+    the epipole; a mover's motion across them must stay evidence."""
+    h, w = 60, 80
+    ys, xs = np.mgrid[0:h, 0:w].astype(np.float32)
+    points = np.stack([xs, ys], axis=-1)
+    epipole = np.array([40.0, 30.0, 1.0])  # a camera moving forward: lines through the centre
+    radial = points - [40.0, 30.0]
+    across = np.stack([-radial[..., 1], radial[..., 0]], axis=-1)
+    assert np.allclose(parallax_field(0.1 * radial, epipole, points), 0.1 * radial, atol=1e-4)
+    assert np.abs(parallax_field(0.1 * across, epipole, points)).max() < 1e-4
+
+
+def test_the_local_scale_learns_a_noisy_place_from_its_neighbours_and_leaves_a_mover():
+    """The pre-change mean of a normalised residual, per place: a band of heavy noise (the near
+    ground of a moving camera) is learned as such, a quiet place stays at 1, a compact mover
+    in the quiet part is an outlier to its block, and a place is never more than
+    MAX_LOCAL_SCALE times the model (more is a mover)."""
+    rng = np.random.default_rng(0)
+    h, w = 240, 320
+    y = rng.chisquare(1, (h, w)).astype(np.float32)
+    y[160:] *= 3.0  # the noisy band: mean 3
+    y[40:80, 60:100] = 50.0  # a mover
+    scale = local_scale(y, 1.0, 8, np.zeros((h, w), bool))
+    assert 2.4 < np.median(scale[190:]) < 3.6
+    assert np.median(scale[:100]) < 1.3 and scale[40:80, 60:100].max() < 1.5
+    huge = local_scale(np.full((h, w), 100.0, np.float32), 1.0, 8, np.zeros((h, w), bool))
+    assert huge.max() == MAX_LOCAL_SCALE
+    left_out = np.zeros((h, w), bool)
+    left_out[160:] = True
+    assert np.median(local_scale(y, 1.0, 8, left_out)[190:]) < 1.5  # what is left out is not learned
+
+
+def test_pieces_of_one_object_found_together_are_grouped_by_their_motion():
+    """A bus whose flat side leaves no residual: its front and back reach the threshold in the
+    same frame, far apart; the pixels between them move with them, so they are one object.
+    The same two pieces with background between them (two cars in a lane), moving apart, or
+    in a view that all moves with them (a background the homography lost), are two."""
+    h, w = 100, 300
+    predicted = np.zeros((h, w, 2), np.float32)
+    flow = predicted.copy()
+    flow[30:70, 20:280] = (6.0, 0.0)  # the bus
+    front, back = np.zeros((40, 40), bool), np.zeros((40, 40), bool)
+    front[:], back[:] = True, True
+    regions = [(5000.0, 240, 30, 280, 70, front), (4000.0, 20, 30, 60, 70, back)]
+    motion = (flow, predicted, 0.3)
+    assert len(group_parts(regions, (h, w), motion)) == 1
+    assert len(group_parts(regions, (h, w))) == 2  # nearness alone: too far apart
+    two_cars = flow.copy()
+    two_cars[30:70, 60:240] = 0.0  # road between them
+    assert len(group_parts(regions, (h, w), (two_cars, predicted, 0.3))) == 2
+    apart = flow.copy()
+    apart[30:70, 20:60] = (-6.0, 0.0)
+    assert len(group_parts(regions, (h, w), (apart, predicted, 0.3))) == 2
+    everywhere = np.zeros_like(flow) + np.float32(6.0) * np.array([1, 0], np.float32)  # the view around moves so too:
+    assert len(group_parts(regions, (h, w), (everywhere, predicted, 0.3))) == 2  # the background's model is wrong there

@@ -10,13 +10,19 @@ import numpy as np
 
 from kinetrack.geometry import find_homography
 
-__all__ = ["BackgroundMotion", "background_field", "estimate_background"]
+__all__ = ["BackgroundMotion", "background_field", "estimate_background", "fit_epipole", "parallax_field"]
 
 GRID_STEP = 8  # px between flow samples
 STRUCTURE_WINDOW = 7  # px, window of the structure tensor that rates a sample
 MIN_EIGEN_QUANTILE = 0.3  # samples whose smaller eigenvalue is below this quantile are dropped
 HOMOGRAPHY_SIGMA = 0.5  # px, noise of good flow vectors
 MAX_HYPOTHESES = 1000  # RANSAC's minimal samples at most: the adaptive stop asks 2 700 at the inlier ratio of water (0.22), at 0.14 s per frame
+PARALLAX_SIGNIFICANCE = 3.0  # a residual longer than this many noise scales shows parallax (or motion)
+PARALLAX_CUT = 3.0  # noise scales: a residual's component across the epipolar line within this is on it
+EPIPOLE_HYPOTHESES = 200  # pairs of residual lines tried
+EPIPOLE_SAMPLES = 2000  # significant residuals the hypotheses are scored on, at most
+MIN_PARALLAX_SHARE = 0.05  # of the samples: fewer significant residuals show no parallax worth a model
+MIN_EPIPOLE_SUPPORT = 0.6  # of the significant residuals: an epipole explaining fewer is not the scene's
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -122,3 +128,131 @@ def background_field(vectors: np.ndarray, exclude: np.ndarray, cells: int, shrin
     if not smooth.any():
         return None
     return cv2.resize(smooth, (w, h), interpolation=cv2.INTER_LINEAR)
+
+
+def fit_epipole(points: np.ndarray, residuals: np.ndarray, sigma: float, *, rng: np.random.Generator | int | None = 0) -> np.ndarray | None:
+    """The epipole e' of the plane + parallax model from the homography's residuals, or None
+    when they show no parallax (Irani & Anandan 1998; REFERENCE.md sec. 5b).
+
+    A static point x maps to ``x' ~ H x + gamma(x) e'``: its residual ``x' - H(x)`` lies on the
+    line through ``H(x)`` and the epipole. Each residual longer than PARALLAX_SIGNIFICANCE noise
+    scales gives such a line; the epipole is the point (homogeneous: possibly at infinity, a
+    camera translating across the view) that most of those lines pass through, found by
+    RANSAC over pairs of lines and refined by reweighted least squares of the residuals'
+    components across the line to it. None when fewer than MIN_PARALLAX_SHARE of the points
+    have a significant residual (a rotating camera, a planar scene: the homography explains
+    it) or fewer than MIN_EPIPOLE_SUPPORT of those are on the lines to the best epipole (the
+    residuals are something else: water, movers, flow errors).
+
+    Parameters
+    ----------
+    points : ndarray, shape (N, 2)
+        ``H(x)``, in frame t + 1's pixels.
+    residuals : ndarray, shape (N, 2)
+        ``x' - H(x)``, px.
+    sigma : float
+        Noise scale of one component of the residual, px.
+    rng : Generator, int or None
+
+    Returns
+    -------
+    ndarray, shape (3,), or None
+        The homogeneous epipole in frame t + 1's pixels, unit norm.
+
+    Examples
+    --------
+    A camera moving towards the scene: every static point's residual points away from the
+    focus of expansion, here (100, 60).
+
+    >>> rng = np.random.default_rng(0)
+    >>> points = rng.uniform(0, 200, (400, 2))
+    >>> residuals = (points - [100.0, 60.0]) * rng.uniform(0.01, 0.05, (400, 1))
+    >>> e = fit_epipole(points, residuals + rng.normal(0, 0.05, (400, 2)), 0.05)
+    >>> np.round(e[:2] / e[2]).tolist()
+    [100.0, 60.0]
+    >>> fit_epipole(points, rng.normal(0, 0.05, (400, 2)), 0.05) is None  # no parallax
+    True
+    """
+    points = np.asarray(points, np.float64).reshape(-1, 2)
+    residuals = np.asarray(residuals, np.float64).reshape(-1, 2)
+    if len(points) != len(residuals):
+        raise ValueError(f"points and residuals must have the same length; got {len(points)} and {len(residuals)}")
+    length = np.hypot(residuals[:, 0], residuals[:, 1])
+    significant = np.flatnonzero(length > PARALLAX_SIGNIFICANCE * sigma)
+    if len(significant) < max(MIN_PARALLAX_SHARE * len(points), 8):
+        return None
+    rng = np.random.default_rng(rng)
+    if len(significant) > EPIPOLE_SAMPLES:
+        significant = rng.choice(significant, EPIPOLE_SAMPLES, replace=False)
+    # normalised coordinates (centred, unit spread) keep the homogeneous algebra conditioned
+    centre = points[significant].mean(axis=0)
+    scale = max(float(np.abs(points[significant] - centre).max()), 1e-9)
+    p = (points[significant] - centre) / scale
+    r = residuals[significant]
+    n = np.column_stack([-r[:, 1], r[:, 0]]) / length[significant, None]  # unit normals of the residual lines
+    lines = np.column_stack([n, -(n * p).sum(axis=1)])  # l . (x, y, 1) = signed distance to the line
+    pairs = rng.integers(0, len(p), (EPIPOLE_HYPOTHESES, 2))
+    hypotheses = np.cross(lines[pairs[:, 0]], lines[pairs[:, 1]])
+    good = np.linalg.norm(hypotheses, axis=1) > 1e-12
+    if not good.any():
+        return None
+    hypotheses = hypotheses[good] / np.linalg.norm(hypotheses[good], axis=1, keepdims=True)
+    cut = PARALLAX_CUT * sigma
+    scores = np.minimum(_across(hypotheses, p, r) ** 2, cut * cut).sum(axis=1)  # MSAC
+    e = hypotheses[int(np.argmin(scores))]
+    for _ in range(3):  # reweighted least squares on the inliers: |r| (l . e) / |d| is r's component across
+        across = _across(e[None], p, r)[0]
+        inliers = np.abs(across) < cut
+        if inliers.sum() < 2:
+            return None
+        d = e[None, :2] - e[2] * p[inliers]
+        weights = length[significant][inliers] / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-12)
+        e = np.linalg.svd(lines[inliers] * weights[:, None])[2][-1]
+    across = _across(e[None], p, r)[0]
+    if np.mean(np.abs(across) < cut) < MIN_EPIPOLE_SUPPORT:
+        return None
+    # back to pixels: x_n = (x - centre) / scale
+    T = np.array([[scale, 0.0, centre[0]], [0.0, scale, centre[1]], [0.0, 0.0, 1.0]])
+    e = T @ e
+    return e / np.linalg.norm(e)
+
+
+def _across(epipoles: np.ndarray, p: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """The component (px) of each residual ``r`` (N, 2) at ``p`` (N, 2) across the direction from
+    ``p`` to each homogeneous epipole (M, 3): an (M, N) array."""
+    dx = epipoles[:, None, 0] - epipoles[:, None, 2] * p[None, :, 0]
+    dy = epipoles[:, None, 1] - epipoles[:, None, 2] * p[None, :, 1]
+    return (r[None, :, 0] * dy - r[None, :, 1] * dx) / np.maximum(np.hypot(dx, dy), 1e-12)
+
+
+def parallax_field(field: np.ndarray, epipole: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """The part of a smooth background ``field`` (H x W x 2) along the epipolar lines: at each
+    pixel its component towards (or away from) the epipole, the rest dropped. A static point's
+    residual after the homography is its parallax, along the line to the epipole; what crosses
+    the lines is independent motion, which the field must not absorb (REFERENCE.md sec. 5b).
+
+    Parameters
+    ----------
+    field : ndarray, shape (H, W, 2)
+    epipole : ndarray, shape (3,)
+        Homogeneous, in the pixels of ``points``.
+    points : ndarray, shape (H, W, 2)
+        Where each pixel of ``field`` is in the epipole's frame (``H(x)``).
+
+    Returns
+    -------
+    ndarray, shape (H, W, 2), float32
+
+    Examples
+    --------
+    >>> field = np.zeros((1, 2, 2), np.float32); field[0, :] = (1.0, 1.0)
+    >>> points = np.array([[[0.0, 0.0], [0.0, 5.0]]])
+    >>> parallax_field(field, np.array([10.0, 0.0, 1.0]), points).astype(np.float64).round(2).tolist()  # epipole at (10, 0)
+    [[[1.0, 0.0], [0.4, -0.2]]]
+    """
+    dx = epipole[0] - epipole[2] * points[..., 0]
+    dy = epipole[1] - epipole[2] * points[..., 1]
+    norm2 = np.maximum(dx * dx + dy * dy, 1e-24)
+    along = (field[..., 0] * dx + field[..., 1] * dy) / norm2
+    return np.stack([along * dx, along * dy], axis=-1).astype(np.float32)
+

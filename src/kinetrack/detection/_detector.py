@@ -26,10 +26,18 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from kinetrack.detection._background import BackgroundMotion, background_field, estimate_background
+from kinetrack.detection._background import (
+    GRID_STEP,
+    BackgroundMotion,
+    background_field,
+    estimate_background,
+    fit_epipole,
+    parallax_field,
+)
 from kinetrack.detection._evidence import (
     PreChangeStatistics,
     brightness_difference,
+    local_scale,
     motion_support,
     photometric_residual,
     warp_variance_scale,
@@ -58,6 +66,7 @@ __all__ = ["Declaration", "DetectorConfig", "DetectorState", "MinimumDelayDetect
 
 NOISE_HISTORY = 10  # frames of the brightness noise scale that a scene change is measured against
 SETTLE_FRAMES = 3  # after a scene change, frames whose evidence is not kept (the change may still be under way)
+PARALLAX_CELLS = 8  # cells of the parallax field along the longer side when background_cells is 0
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -205,6 +214,40 @@ class DetectorConfig:
         the dev set (30 DAVIS-train videos, 2026-12-16) 8 cells gave 19/30 declared, delay
         28.9, FA 78, 7.2 others per video against 20/30, 24.1, 60, 4.9 without: the field
         absorbs large objects (bus, flamingo were missed), so it is off.
+    parallax : bool
+        Plane + parallax (REFERENCE.md sec. 5b): where the homography's residual shows an
+        epipole (:func:`fit_epipole`: a camera that translates, a scene with depth), the
+        background's motion is the homography plus the smooth field it leaves over
+        (``background_cells`` cells, PARALLAX_CELLS when that is 0) kept only along the
+        epipolar lines (:func:`parallax_field`): a static point's parallax is explained, and
+        a mover's motion across the lines stays evidence, however large the mover. Off, as
+        measured on the dev set (2026-12-18): 25/30 declared, delay 14.1, FA 86, 8.0 others per
+        video against 26/30, 11.5, 56, 7.5 without (bus missed: its pieces; bmx-bumps' others
+        11 -> 4, but more parts elsewhere); CDnet highway precision 0.69, recall 14/49 against
+        0.66, 14/49. What DAVIS's parallax declares is compact (a rock, the near ground's
+        gravel at the bottom edge, a pole): the field's 3 x 3 block medians leave it, as they
+        leave a mover, and in two frames a compact structure's parallax along the epipolar
+        line is a mover's motion along it (the synthetic structures of a tracking camera are
+        still declared at frame 1: the strict xfail ``test_static_structure_in_parallax``).
+    local_cells : int
+        0 (the default): the brightness residual is normalised by the frame's noise scales.
+        n > 0: also by each place's own mean of it (:func:`local_scale`, n cells along the
+        longer side; measured where the flow residual is within 3 noise scales): the
+        pre-change density learned from the place's neighbours in this frame, where
+        ``prechange_frames`` needs the place's past, which DAVIS's objects, moving from the
+        first frame, do not leave. Fine gravel on the near ground of a moving camera, foliage
+        and water have a heavier brightness residual than the frame's median pixel. Measured
+        (2026-12-18, n = 8): CDnet highway precision 0.88, recall 14/49 against 0.66, 14/49
+        (17 declarations against 29: the swaying trees); on the dev set 25/30 declared, delay
+        14.8, FA 71, 6.9 others per video against 26/30, 11.5, 56, 7.5 (hike 4 -> 0 others,
+        bear 11 -> 1; bus broke into two pieces, flamingo's first box is tighter and the water
+        around it, no longer in it, gave 7 others). The flow residual scaled alike as well:
+        more pieces (on 8 videos 14.2 others per video against 11.0).
+    group_by_motion : bool
+        Group the regions that reach the threshold in the same frame by their motion too
+        (:func:`group_parts`): pieces farther apart than their part zone are one object when
+        both move clearly, alike, and the pixels between them move with them (a bus whose flat
+        side leaves no residual between its front and back).
     merge_parts : bool
         A region reaching the threshold next to a followed object (within its size) that moves
         with it (:func:`same_motion`) is a part of that object: the object grows, nothing is
@@ -269,6 +312,9 @@ class DetectorConfig:
     scene_change_ratio: float = 8.0
     scene_change_fraction: float = 0.6
     background_cells: int = 0
+    parallax: bool = False
+    local_cells: int = 0
+    group_by_motion: bool = False
     merge_parts: bool = True
     motion_segmentation: bool = False
     prechange_frames: int = 0
@@ -293,6 +339,8 @@ class DetectorConfig:
             raise ValueError(f"min_area must be a positive int; got {self.min_area!r}")
         if not (isinstance(self.background_cells, int) and self.background_cells >= 0):
             raise ValueError(f"background_cells must be an int >= 0 (0: the homography alone); got {self.background_cells!r}")
+        if not (isinstance(self.local_cells, int) and not isinstance(self.local_cells, bool) and self.local_cells >= 0):
+            raise ValueError(f"local_cells must be an int >= 0 (0: the frame's noise scales alone); got {self.local_cells!r}")
         if not (isinstance(self.prechange_frames, int) and (self.prechange_frames == 0 or self.prechange_frames > PreChangeStatistics.PRIOR_FRAMES)):
             raise ValueError(f"prechange_frames must be 0 (off) or an int > {PreChangeStatistics.PRIOR_FRAMES}; got {self.prechange_frames!r}")
         if not (self.working_width is None or (isinstance(self.working_width, int) and self.working_width >= 32)):
@@ -628,7 +676,11 @@ class MinimumDelayDetector:
         h, w = gray.shape
         grid = self._grid
         predicted = cv2.perspectiveTransform(grid.reshape(-1, 1, 2), background.H).reshape(h, w, 2) - grid
-        field = background_field(flow - predicted, declared, config.background_cells, config.min_sigma) if config.background_cells else None
+        field = None
+        if config.background_cells or config.parallax:
+            field = background_field(flow - predicted, declared, config.background_cells or PARALLAX_CELLS, config.min_sigma)
+            if field is not None and config.parallax:
+                field = self._parallax(field, flow - predicted, predicted, declared)
         if field is not None:
             predicted = predicted + field
         against = flow - predicted
@@ -643,10 +695,29 @@ class MinimumDelayDetector:
         self.timings["background"] += time.perf_counter() - t2
         return _Motion(gray=gray, previous=previous, flow=flow, background=background, predicted=predicted, residual=residual, sigma=sigma, difference=difference, gradient2=gradient2, sigma_n=sigma_n, warp_variance=warp_variance)
 
+    def _parallax(self, field: np.ndarray, vectors: np.ndarray, predicted: np.ndarray, declared: np.ndarray) -> np.ndarray | None:
+        """The smooth ``field`` along the epipolar lines of the epipole that the homography's
+        residual ``vectors`` show (sampled every GRID_STEP px inside the border band, the
+        ``declared`` objects left out), or None when they show none."""
+        b = max(self._band, GRID_STEP // 2)
+        sample = (slice(b, -b, GRID_STEP), slice(b, -b, GRID_STEP))
+        keep = ~declared[sample]
+        residuals = vectors[sample][keep]
+        points = (self._grid + predicted)[sample][keep]  # H(x): the epipole is in frame t
+        if len(residuals) < 8:
+            return None
+        length = np.hypot(residuals[:, 0], residuals[:, 1])
+        sigma = max(float(np.median(length)) / 1.1774, self.config.min_sigma)  # a Rayleigh's median
+        epipole = fit_epipole(points, residuals, sigma)
+        if epipole is None:
+            return None
+        return parallax_field(field, epipole, self._grid + predicted)
+
     def _pixel_evidence(self, m: _Motion) -> tuple[np.ndarray, np.ndarray]:
         """The per-pixel log-likelihood ratio of "moving" against "background" in frame t's
         pixels (the flow residual's plus the brightness residual's, each scene point's own
-        pre-change variance dividing them when ``prechange_frames`` is on), and where frame t-1
+        pre-change variance dividing them when ``prechange_frames`` is on, each place's
+        brightness noise dividing the latter when ``local_cells`` is), and where frame t-1
         also saw the scene, well inside its view."""
         config = self.config
         h, w = m.gray.shape
@@ -662,6 +733,11 @@ class MinimumDelayDetector:
         photometric = 0.0
         if config.photometric:
             photometric = photometric_residual(m.difference, m.gradient2, m.sigma_n, m.warp_variance, config.saturation, b)
+        if config.local_cells and config.photometric:
+            # each place's own pre-change mean of the brightness residual (chi-square, 1 dof),
+            # from its neighbours where the flow calls them background (within 3 noise scales)
+            exclude = ~seen | self._declared | (normalised_t > 9.0)
+            photometric = photometric / local_scale(photometric, 1.0, config.local_cells, exclude)
         if self._prechange is None:
             llr = normalised_t - config.drift
             if config.photometric:
@@ -731,7 +807,7 @@ class MinimumDelayDetector:
         h, w = m.gray.shape
         declarations = []
         colour = functools.cache(lambda: self._colour(frame, (h, w)))  # at the working resolution, once per frame
-        for group in group_parts(sorted((f for f in found if f[0] >= config.threshold), key=lambda f: -f[0]), (h, w)):
+        for group in group_parts(sorted((f for f in found if f[0] >= config.threshold), key=lambda f: -f[0]), (h, w), (m.flow, m.predicted, m.sigma) if config.group_by_motion else None):
             # the evidence regions also hold the trail of scene points the object crossed;
             # where it is now is where the residual of this frame is high
             now = np.zeros((h, w), bool)

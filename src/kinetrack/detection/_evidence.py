@@ -11,11 +11,12 @@ import numpy as np
 
 from kinetrack.image import sample_bilinear
 
-__all__ = ["PreChangeStatistics", "brightness_difference", "exposure_gain", "motion_support", "photometric_residual", "warp_variance_scale"]
+__all__ = ["PreChangeStatistics", "brightness_difference", "exposure_gain", "local_scale", "motion_support", "photometric_residual", "warp_variance_scale"]
 
 GAIN_RANGE = (0.2, 5.0)  # the frame-to-frame exposure gain fitted to the brightness (a fade, an exposure jump)
 SATURATED = (2 / 255, 253 / 255)  # intensities at or beyond these are clipped by the sensor
 CHI2_1_MEDIAN = 0.4549  # the median of a chi-square with 1 degree of freedom
+MAX_LOCAL_SCALE = 4.0  # a place's noise is at most this many times the model's mean; more is a mover
 
 
 def exposure_gain(gray: np.ndarray, warped: np.ndarray) -> float:
@@ -84,6 +85,39 @@ def warp_variance_scale(diff: np.ndarray, g2: np.ndarray, sigma_n: float, sigma_
         return 1.0
     c = (ds[textured] ** 2 / CHI2_1_MEDIAN - sigma_n * sigma_n) / (g2s[textured] * sigma_w * sigma_w + 1e-12)
     return max(float(np.median(c)), 1.0)
+
+
+def local_scale(y: np.ndarray, expected: float, cells: int, exclude: np.ndarray) -> np.ndarray:
+    """How many times the background's mean of ``y`` (a normalised squared residual whose mean
+    is ``expected`` under the background model) each place in the view shows, never below 1
+    (H x W, float32): the mean of ``y`` in each of a grid of cells (``cells`` along the longer
+    side; ``exclude``, the followed objects and where the view is new, left out), then the
+    median over each 3 x 3 block of cells, interpolated bilinearly. The pre-change density
+    of a place, learned from its neighbours in this frame rather than from its own past
+    (every DAVIS object moves from the first frame, before a past exists): the near ground of
+    a moving camera, fine gravel, water, foliage give a residual heavier than the frame's noise
+    scales say, and ``y`` divided by this is back at the model's mean there. A compact mover,
+    less than half a block, is an outlier to the block's median; a cell with too little left
+    takes the block's others (or 1)."""
+    h, w = y.shape
+    step = max(h, w) / cells
+    gh, gw = max(round(h / step), 1), max(round(w / step), 1)
+    ys, xs = np.linspace(0, h, gh + 1).astype(int), np.linspace(0, w, gw + 1).astype(int)
+    grid = np.full((gh, gw), np.nan, np.float64)
+    for i in range(gh):
+        for j in range(gw):
+            block = (slice(ys[i], ys[i + 1], 2), slice(xs[j], xs[j + 1], 2))
+            keep = ~exclude[block]
+            if keep.sum() >= 0.25 * keep.size:
+                grid[i, j] = float(y[block][keep].mean()) / expected
+    smooth = np.ones((gh, gw), np.float32)
+    for i in range(gh):
+        for j in range(gw):
+            around = grid[max(i - 1, 0) : i + 2, max(j - 1, 0) : j + 2]
+            around = around[np.isfinite(around)]
+            if len(around):
+                smooth[i, j] = np.median(around)
+    return np.clip(cv2.resize(smooth, (w, h), interpolation=cv2.INTER_LINEAR), np.float32(1.0), np.float32(MAX_LOCAL_SCALE))
 
 
 def photometric_residual(diff: np.ndarray, g2: np.ndarray, sigma_n: float, warp_variance: float, saturation: float, band: int) -> np.ndarray:

@@ -30,6 +30,7 @@ __all__ = [
 BORDER_MARGIN_PX = 8  # full-resolution px along the border where residuals are not trusted (one DIS patch)
 FOLLOW_GROWTH_PX = 3  # a followed object's mask may grow this much per frame
 NEAR_MARGIN = 1.0  # a region this close to a followed object (fraction of its size), moving with it, is its part
+CLEAR_MOTION = 1.0  # noise scales of the flow: a motion farther from the background's is the flow's to tell (as in :func:`joined`)
 AGREE_FRACTION = 0.5  # two motions agree when they differ by less than this fraction of the larger (against the background)
 JOIN_FRACTION = 0.5  # a region and an object are one when this much of the gap between them moves with them
 REVIVE_FRACTION = 0.5  # a lost object is taken up again when residual marks this much of its mask
@@ -515,12 +516,19 @@ def split_movers(now: np.ndarray, flow: np.ndarray, predicted: np.ndarray, sigma
     return [masks[r] for r in roots]
 
 
-def group_parts(regions: list, shape: tuple[int, int]) -> list[list]:
+def group_parts(regions: list, shape: tuple[int, int], motion: tuple[np.ndarray, np.ndarray, float] | None = None) -> list[list]:
     """Regions that reach the threshold in the same frame, strongest first, grouped into
     objects: a region mostly within PART_MARGIN of a group's box is a part of that object (a
     large object whose residual broke into pieces), as it would be one frame later
-    (:func:`inside_objects`). A group grows from its strongest region until no other region
-    lies in its zone, so a part is found however the pieces are ordered by strength."""
+    (:func:`inside_objects`). With ``motion`` (the flow, the background's flow and the flow's
+    noise scale), a region farther away is a part too when both move clearly against the
+    background (by more than CLEAR_MOTION noise scales of the flow), their motions agree (:func:`agree`),
+    the pixels between them move with them (:func:`joined`) and those around them (PART_MARGIN
+    of their size) do not: the paper's motion segmentation,
+    regions whose warps agree and touch are one object (a bus whose flat side leaves no
+    residual between its front and back). A group grows from its strongest region until no
+    other region lies in its zone, so a part is found however the pieces are ordered by
+    strength."""
     remaining = list(regions)
     groups: list[list] = []
     while remaining:
@@ -534,13 +542,50 @@ def group_parts(regions: list, shape: tuple[int, int]) -> list[list]:
                 ys, xs = np.nonzero(region)
                 zx0, zy0, zx1, zy1 = part_zone(box)
                 px, py = xs + x0, ys + y0
-                if ((px >= zx0) & (px < zx1) & (py >= zy0) & (py < zy1)).mean() > ADJACENT_FRACTION:
+                near = ((px >= zx0) & (px < zx1) & (py >= zy0) & (py < zy1)).mean() > ADJACENT_FRACTION
+                if near or (motion is not None and _moves_with(item, group, box, shape, *motion)):
                     group.append(item)
                     remaining.remove(item)
                     box = [min(box[0], x0), min(box[1], y0), max(box[2], x1), max(box[3], y1)]
                     grown = True
         groups.append(group)
     return groups
+
+
+def _moves_with(item, group: list, box: list, shape: tuple[int, int], flow: np.ndarray, predicted: np.ndarray, sigma: float) -> bool:
+    """Whether a candidate region ``item`` and a ``group`` of them (its box ``box``) are one
+    object by their motion (:func:`group_parts`)."""
+    _, x0, y0, x1, y1, region = item
+    ys, xs = np.nonzero(region)
+    ys, xs = ys + y0, xs + x0
+    v, p = np.median(flow[ys, xs], axis=0), np.median(predicted[ys, xs], axis=0)
+    gx0, gy0, gx1, gy1 = box
+    mask = np.zeros((gy1 - gy0, gx1 - gx0), bool)
+    for _, ix0, iy0, ix1, iy1, part in group:
+        mask[iy0 - gy0 : iy1 - gy0, ix0 - gx0 : ix1 - gx0] |= part
+    obj = FollowedObject(mask, gx0, gy0)
+    u, q = _median_under(obj, flow), _median_under(obj, predicted)
+    clear = CLEAR_MOTION * sigma
+    if float(np.linalg.norm(v - p)) <= clear or float(np.linalg.norm(u - q)) <= clear:
+        return False  # the flow cannot tell their motions from the background's: nearness alone decides
+    if not agree(v, p, u, q, sigma):
+        return False
+    shift = 0.5 * (v + u)
+    # around both, the view must move with the background: where it too moves with them, the
+    # background's model is what is wrong there (a plane losing its anchor), not one object
+    h, w = shape
+    bx0, by0, bx1, by1 = min(gx0, x0), min(gy0, y0), max(gx1, x1), max(gy1, y1)
+    mx, my = int(PART_MARGIN * (bx1 - bx0)) + FOLLOW_GROWTH_PX, int(PART_MARGIN * (by1 - by0)) + FOLLOW_GROWTH_PX
+    ox0, oy0, ox1, oy1 = max(bx0 - mx, 0), max(by0 - my, 0), min(bx1 + mx, w), min(by1 + my, h)
+    ring = np.ones((oy1 - oy0, ox1 - ox0), bool)
+    ring[by0 - oy0 : by1 - oy0, bx0 - ox0 : bx1 - ox0] = False
+    if ring.any():
+        f, q = flow[oy0:oy1, ox0:ox1][ring], predicted[oy0:oy1, ox0:ox1][ring]
+        if (np.linalg.norm(f - shift, axis=1) < np.linalg.norm(f - q, axis=1)).mean() > JOIN_FRACTION:
+            return False
+    now = np.zeros(shape, bool)
+    now[y0:y1, x0:x1] = region
+    return joined(now, obj, shift, flow, predicted, sigma)
 
 
 def leaving_view(now: np.ndarray, shift: np.ndarray, band: int) -> bool:
