@@ -67,6 +67,7 @@ __all__ = ["Declaration", "DetectorConfig", "DetectorState", "MinimumDelayDetect
 NOISE_HISTORY = 10  # frames of the brightness noise scale that a scene change is measured against
 SETTLE_FRAMES = 3  # after a scene change, frames whose evidence is not kept (the change may still be under way)
 PARALLAX_CELLS = 8  # cells of the parallax field along the longer side when background_cells is 0
+LOCAL_CELLS = 8  # cells along the longer side in which each place's brightness noise is learned (DetectorConfig.local_cells)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -230,24 +231,32 @@ class DetectorConfig:
         line is a mover's motion along it (the synthetic structures of a tracking camera are
         still declared at frame 1: the strict xfail ``test_static_structure_in_parallax``).
     local_cells : int
-        0 (the default): the brightness residual is normalised by the frame's noise scales.
-        n > 0: also by each place's own mean of it (:func:`local_scale`, n cells along the
-        longer side; measured where the flow residual is within 3 noise scales): the
-        pre-change density learned from the place's neighbours in this frame, where
+        n > 0 (the default, LOCAL_CELLS): the brightness residual is normalised by the frame's
+        noise scales and then by each place's own mean of it (:func:`local_scale`, n cells
+        along the longer side; measured where the flow residual is within 3 noise scales):
+        the pre-change density learned from the place's neighbours in this frame, where
         ``prechange_frames`` needs the place's past, which DAVIS's objects, moving from the
         first frame, do not leave. Fine gravel on the near ground of a moving camera, foliage
-        and water have a heavier brightness residual than the frame's median pixel. Measured
-        (2026-12-18, n = 8): CDnet highway precision 0.88, recall 14/49 against 0.66, 14/49
-        (17 declarations against 29: the swaying trees); on the dev set 25/30 declared, delay
-        14.8, FA 71, 6.9 others per video against 26/30, 11.5, 56, 7.5 (hike 4 -> 0 others,
-        bear 11 -> 1; bus broke into two pieces, flamingo's first box is tighter and the water
-        around it, no longer in it, gave 7 others). The flow residual scaled alike as well:
+        and water have a heavier brightness residual than the frame's median pixel. 0: the
+        frame's noise scales alone. Measured alone (2026-12-18): CDnet highway precision 0.88,
+        recall 14/49 against 0.66, 14/49 without (17 declarations against 29: the swaying
+        trees); on the dev set 25/30 declared, delay 14.8, FA 71, 6.9 others per video against
+        26/30, 11.5, 56, 7.5 (hike 4 -> 0 others, bear 11 -> 1; but bus broke into two
+        pieces, which ``group_by_motion`` joins, and flamingo's first box is tighter: the water
+        around it, no longer in it, gave 7 others). The flow residual scaled alike as well gave
         more pieces (on 8 videos 14.2 others per video against 11.0).
     group_by_motion : bool
         Group the regions that reach the threshold in the same frame by their motion too
         (:func:`group_parts`): pieces farther apart than their part zone are one object when
-        both move clearly, alike, and the pixels between them move with them (a bus whose flat
-        side leaves no residual between its front and back).
+        both move clearly, alike, with the pixels between them and not those around them (a
+        bus whose flat side leaves no residual between its front and back). With
+        ``local_cells`` (the defaults, 2026-12-18): dev set 27/30 declared, delay 12.1, FA 74,
+        5.7 others per video against 25/30, 14.8, 71, 6.9 with ``local_cells`` alone and
+        26/30, 11.5, 56, 7.5 with neither (bus and dog-agility declared; motocross-bumps'
+        rider, filling the view at the end, declared in 8 parts against 3); CDnet highway
+        precision 0.88, recall 14/49 either way; the synthetic suite's plane half FAR 0.04,
+        detection rate 0.94, delay 5.2 as with neither, its realistic half 0.36, 0.71, 13.1
+        against 0.33, 0.71, 13.1.
     merge_parts : bool
         A region reaching the threshold next to a followed object (within its size) that moves
         with it (:func:`same_motion`) is a part of that object: the object grows, nothing is
@@ -313,8 +322,8 @@ class DetectorConfig:
     scene_change_fraction: float = 0.6
     background_cells: int = 0
     parallax: bool = False
-    local_cells: int = 0
-    group_by_motion: bool = False
+    local_cells: int = LOCAL_CELLS
+    group_by_motion: bool = True
     merge_parts: bool = True
     motion_segmentation: bool = False
     prechange_frames: int = 0
