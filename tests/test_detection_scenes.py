@@ -203,7 +203,7 @@ def test_water_is_never_declared():
     assert declared == 0
 
 
-@pytest.mark.xfail(strict=True, reason="issue 18: a surface nearer than the ground is declared under a translating camera (one homography; the plane + parallax model was tried and is degenerate for a tracking camera)")
+@pytest.mark.xfail(strict=True, reason="issue 18: a surface nearer than the ground is declared under a translating camera: one homography does not explain it, and plane + parallax (DetectorConfig.parallax) does not either: a compact structure's parallax along the epipolar line is, in two frames, a mover's motion along it")
 def test_static_structure_in_parallax_is_never_declared():
     declared = 0
     for seed in range(2):

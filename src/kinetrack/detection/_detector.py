@@ -81,32 +81,24 @@ class DetectorConfig:
         Larger: fewer false alarms, longer delay.
     drift : float
         kappa, subtracted from each pixel's normalised squared residual every frame; the
-        residual of a background pixel (chi-square with 2 degrees of freedom, mean 2) must
-        fall below it on average for its evidence to stay near 0.
+        residual of a background pixel (chi-square with 2 degrees of freedom, mean 2) must fall
+        below it on average for its evidence to stay near 0.
     saturation : float
-        beta, the largest normalised squared residual a pixel contributes per frame
-        (rho(y) = min(y^2, beta), robust to flow outliers).
+        beta, the largest normalised squared residual a pixel contributes per frame (rho(y) =
+        min(y^2, beta), robust to flow outliers).
     min_area : int
         Regions smaller than this (px) are not candidates.
     flow_method : str
-        Method of :func:`kinetrack.flow.dense`. "opencv" (OpenCV's DIS, the same method at half
-        the time) was measured on the dev set (2026-12-18): 23/30 declared, delay 19.1, FA 66,
-        6.8 others per video against 27/30, 11.4, 58, 7.4 with "fast" (its first boxes at frame 1
-        are wider: flamingo IoU 0.43 against 0.52, stroller 0.19 against 0.69, its flow's halo
-        spreads further); CDnet highway precision 0.52, recall 13/49 against 0.66, 14/49. With its
-        variational refinement at 2 iterations, or without mean normalisation and spatial
-        propagation, 6 of those videos scored alike. The settings below were chosen with "fast".
+        Method of :func:`kinetrack.flow.dense`.
     working_width : int or None
         Work (flow, residuals, evidence, regions) on frames resized to this width, the aspect
         kept, when they are wider; declarations, masks, boxes and the background's homography
         are reported at the full resolution. None: the full resolution. The default keeps the
-        DAVIS dev set (854 px wide), vtest.avi (768) and the synthetic suite (640) at their
-        own resolution; 1280x720 and 1920x1080 video runs at 960x540 (at 640 px the dev set
-        lost 3 of its 27 declarations, 2026-12-18: 24/30, delay 15.1, FA 68, 7.8 others per
-        video; breakdance-flare, dog-agility and swing missed). ``threshold`` and
-        ``min_area`` keep their meaning in full-resolution pixels (a region's log Lambda is its
-        working pixels' sum times the area each stands for); ``min_sigma`` is in working pixels
-        (the flow's accuracy there).
+        DAVIS dev set (854 px wide), vtest.avi (768) and the synthetic suite (640) at their own
+        resolution; 1280x720 and 1920x1080 video runs at 960x540. ``threshold`` and ``min_area``
+        keep their meaning in full-resolution pixels (a region's log Lambda is its working
+        pixels' sum times the area each stands for); ``min_sigma`` is in working pixels (the
+        flow's accuracy there).
     min_sigma : float
         Floor of the residual's noise scale, px at the working resolution: dense flow is not
         more accurate than this, so smaller residuals are noise however still the frame is.
@@ -115,195 +107,234 @@ class DetectorConfig:
         thresholding baseline with the same residual, regions and threshold.
     photometric : bool
         Add the brightness residual of the background-only warp to the flow residual (the
-        method's data term; :func:`photometric_residual`). On the benchmark's synthetic suite
-        it took the detection rate from 0.75 to 0.86 and the mean delay from 15.6 to 9.0
-        frames at b = 2500: dense flow underestimates slow, small objects.
+        method's data term; :func:`photometric_residual`).
     photometric_drift : float
-        Subtracted from each pixel's normalised brightness residual (chi-square with 1 degree
-        of freedom, mean 1, for a background pixel) every frame.
+        Subtracted from each pixel's normalised brightness residual (chi-square with 1 degree of
+        freedom, mean 1, for a background pixel) every frame.
     min_intensity_sigma : float
         Floor of the brightness noise scale (intensities in [0, 1]).
     min_motion_support : float
         A region that reaches the threshold is declared only if its own motion (the median flow
         of its pixels) explains the brightness better than the background warp does, by this
-        much per pixel (normalised squared residuals, :func:`motion_support`). What it
-        rejects: flow errors (DIS on the bare asphalt of DAVIS car-shadow at 15 px/frame: 8 of
-        the 13 false alarms of the two DAVIS sequences, support below 0) and regions that move
-        like the background (CDnet highway's leaves in the wind: false alarms 69 -> 7 from
-        0.5 to 5, their support 0 to 2). The objects of the synthetic suite score 8.8 or
-        more. ``-inf``: no check.
+        much per pixel (normalised squared residuals, :func:`motion_support`). ``-inf``: no
+        check.
     scene_change_ratio : float
         A frame is a scene change (a cut, a flash, the return from a fade to black, something
         covering the lens), not a moving object, when the brightness noise scale σ_n of the
-        background warp's residual (measured in the flattest quarter of the pixels, where
-        no motion shows) exceeds this many times its median over the last NOISE_HISTORY
-        frames: the evidence, the followed objects and their run starts are reset, and
-        :attr:`DetectorState.scene_change` says so. The per-frame noise scales themselves
-        adapt to a cut (the flow's residual spread and σ_n both grow), so the residuals
-        alone do not show one. The SETTLE_FRAMES frames after a scene change keep no evidence
-        either: what caused it may still be under way (a fade, a cover sliding off the lens
-        leaves a trail of uncovered scene that the previous frame did not show: 4 ghost
-        declarations without it). Measured jumps: a synthetic cut 25.6, the return from a
-        fade 16.6; the 5 DAVIS-train videos probed (bear, breakdance-flare, drift-turn,
-        mallard-water, motocross-bumps) at most 4.4.
+        background warp's residual (measured in the flattest quarter of the pixels, where no
+        motion shows) exceeds this many times its median over the last NOISE_HISTORY frames: the
+        evidence, the followed objects and their run starts are reset, and
+        :attr:`DetectorState.scene_change` says so.
     scene_change_fraction : float
-        Also a scene change when the background model fails to explain (per-pixel
-        log-likelihood ratio above 0) more than this fraction of the view. A background
-        pixel exceeds 0 with probability about 0.1 (noise); on 4 DAVIS-train videos probed
-        (bear, dog-agility, drift-turn, mallard-water) the fraction was 0.09-0.13 in the
-        median frame and 0.19 at most.
+        Also a scene change when the background model fails to explain (per-pixel log-likelihood
+        ratio above 0) more than this fraction of the view.
     brightness_refinement : bool
-        Cut a declared object's mask down to the pixels that its own motion explains better
-        than the background's warp by brightness (:func:`refine_with_brightness`): dense flow
-        blurs an object's motion into a halo two to three times its width. On the dev set
-        (30 DAVIS-train videos, 2026-12-17) the first box of the annotated object had IoU
-        >= 0.5 with its mask's box for 22 videos against 15 without (mean IoU 0.65 against
-        0.54), and the benchmark's dev-set numbers went from 21/30 declared, delay 22.9, FA
-        77, 6.7 others per video to 25/30, 13.0, 72, 6.7; CDnet highway recall 17/49 -> 18/49,
-        precision 0.71 -> 0.67; the synthetic suite's realistic half FAR 0.38 -> 0.33, detection
-        rate 0.67 -> 0.71, delay 14.9 -> 13.1, its plane half 0.04 -> 0.06, 0.96 -> 0.94,
-        4.5 -> 5.2.
+        Cut a declared object's mask down to the pixels that its own motion explains better than
+        the background's warp by brightness (:func:`refine_with_brightness`): dense flow blurs
+        an object's motion into a halo two to three times its width.
     follow_by_brightness : bool
-        Also cut each followed object's mask, every frame, to the pixels its own warp
-        explains by brightness, so that its trail does not drag its motion towards the
-        background's (:meth:`MinimumDelayDetector._sharpen_followed`). The followed boxes
-        stay on their objects (a patch moving 6 px/frame: IoU 0.74-0.83 with its box for 30
-        frames, against 0.37-0.80 off; on vtest.avi's walkers the median box area went from
-        11 494 to 4 064 px, the largest from 202 509 to 77 197). Off, as measured
-        (2026-12-17): on the dev set 24/30 declared, delay 15.8, FA 54, 7.4 others per video
-        against 25/30, 13.0, 72, 6.7 off (the repeats of motorbike, rollerblade, scooter-gray
-        and drift-turn are gone, but so is the second, right declaration of mallard-fly, whose
-        first box held part of the bird, and swing's comes 43 frames later); and on vtest.avi
-        149 declarations against 43: slow walkers (0.5-1.5 px/frame), whose brightness barely
-        changes, lose their masks and are declared again.
+        Also cut each followed object's mask, every frame, to the pixels its own warp explains
+        by brightness, so that its trail does not drag its motion towards the background's
+        (:meth:`MinimumDelayDetector._sharpen_followed`). Off by default.
     follow_by_match : bool
         Move each followed object by its own motion into the frame (the median flow of its
         pixels then), confirmed or corrected by the shift that best explains its pixels'
         brightness (:func:`matched_shift`), instead of by the median flow of the next frame
-        under its mask. The flow under a mask that also holds its object's trail and the flow's
-        halo moves with the background; the mask falls behind and the object is declared again
-        (DAVIS paragliding's pilot, 6 times); and on a shaking camera the next frame's flow is
-        the wrong frame's motion. On the dev set (2026-12-17) 27/30 declared, delay 11.4, FA 58,
-        7.4 others per video against 25/30, 13.0, 72, 6.7 off (breakdance-flare and dog-agility
-        declared, paragliding's repeats 8 -> 2); CDnet highway recall 14/49, precision 0.66
-        against 18/49, 0.67 (declarations a few frames apart match other cars); the synthetic
-        suite's plane half FAR 0.06 -> 0.04, the rest unchanged. Matching a new declaration's
-        shift too was measured and left out: 26/30, 11.2, 61, 9.0 others per video.
+        under its mask.
     confirm : bool
-        Declare an object in the frame after its evidence reached the threshold, and only if
-        its residual still marks it there (its followed mask is not lost); its box and mask
-        are those it was found with, carried on by its motion. Correct declarations on 10
-        dev-set videos were all still followed 3 frames later, while 39 % of the "others" were
-        lost in the very next frame (water's flicker, grass). Off, as measured on the dev set
-        (2026-12-17): 25/30 declared, delay 13.6, FA 43, 5.2 others per video against 27/30,
-        11.4, 58, 7.4 off (mallard-water's others 54 -> 37, stroller's 17 -> 11; swing and
-        dog-agility missed: their right declarations came the frame before they were lost
-        for a while); a larger threshold trades alike (b = 10 000 before follow_by_match:
-        15.7 frames, 4.2 others).
+        Declare an object in the frame after its evidence reached the threshold, and only if its
+        residual still marks it there (its followed mask is not lost); its box and mask are
+        those it was found with, carried on by its motion. Off by default.
     colour_refinement : bool
-        Refine a declared object's mask with colour (:func:`refine_with_colour`, GrabCut),
-        where the object's colours tell it from its surroundings. The residual of a
-        flat-coloured object marks little more than its edges: on the synthetic suite at
-        b = 2500 the first boxes of such objects went from IoU 0.42-0.72 to 0.80-0.98, the
-        detection rate from 0.88 to 0.90 and the false-alarm rate from 0.08 to 0.04 (with the
-        16 px border band of the time). The cars of DAVIS are grey on a grey road: they are
-        left as their residual marks them. It runs at declarations only.
+        Refine a declared object's mask with colour (:func:`refine_with_colour`, GrabCut), where
+        the object's colours tell it from its surroundings. It runs at declarations only.
     background_cells : int
-        0 (the default): the background's motion is the homography. n > 0: plus the smooth
-        field that the homography leaves over (:func:`background_field`, n cells along the
-        longer side; what a ground plane's parallax or water the camera moves past adds). On
-        the dev set (30 DAVIS-train videos, 2026-12-16) 8 cells gave 19/30 declared, delay
-        28.9, FA 78, 7.2 others per video against 20/30, 24.1, 60, 4.9 without: the field
-        absorbs large objects (bus, flamingo were missed), so it is off.
+        0 (the default): the background's motion is the homography. n > 0: plus the smooth field
+        that the homography leaves over (:func:`background_field`, n cells along the longer
+        side; what a ground plane's parallax or water the camera moves past adds).
     parallax : bool
         Plane + parallax (REFERENCE.md sec. 5b): where the homography's residual shows an
         epipole (:func:`fit_epipole`: a camera that translates, a scene with depth), the
         background's motion is the homography plus the smooth field it leaves over
-        (``background_cells`` cells, PARALLAX_CELLS when that is 0) kept only along the
-        epipolar lines (:func:`parallax_field`): a static point's parallax is explained, and
-        a mover's motion across the lines stays evidence, however large the mover. Off, as
-        measured on the dev set (2026-12-18): 25/30 declared, delay 14.1, FA 86, 8.0 others per
-        video against 26/30, 11.5, 56, 7.5 without (bus missed: its pieces; bmx-bumps' others
-        11 -> 4, but more parts elsewhere); CDnet highway precision 0.69, recall 14/49 against
-        0.66, 14/49. What DAVIS's parallax declares is compact (a rock, the near ground's
-        gravel at the bottom edge, a pole): the field's 3 x 3 block medians leave it, as they
-        leave a mover, and in two frames a compact structure's parallax along the epipolar
-        line is a mover's motion along it (the synthetic structures of a tracking camera are
-        still declared at frame 1: the strict xfail ``test_static_structure_in_parallax``).
+        (``background_cells`` cells, PARALLAX_CELLS when that is 0) kept only along the epipolar
+        lines (:func:`parallax_field`): a static point's parallax is explained, and a mover's
+        motion across the lines stays evidence, however large the mover. Off by default.
     local_cells : int
         n > 0 (the default, LOCAL_CELLS): the brightness residual is normalised by the frame's
-        noise scales and then by each place's own mean of it (:func:`local_scale`, n cells
-        along the longer side; measured where the flow residual is within 3 noise scales):
-        the pre-change density learned from the place's neighbours in this frame, where
+        noise scales and then by each place's own mean of it (:func:`local_scale`, n cells along
+        the longer side; measured where the flow residual is within 3 noise scales): the
+        pre-change density learned from the place's neighbours in this frame, where
         ``prechange_frames`` needs the place's past, which DAVIS's objects, moving from the
         first frame, do not leave. Fine gravel on the near ground of a moving camera, foliage
         and water have a heavier brightness residual than the frame's median pixel. 0: the
-        frame's noise scales alone. Measured alone (2026-12-18): CDnet highway precision 0.88,
-        recall 14/49 against 0.66, 14/49 without (17 declarations against 29: the swaying
-        trees); on the dev set 25/30 declared, delay 14.8, FA 71, 6.9 others per video against
-        26/30, 11.5, 56, 7.5 (hike 4 -> 0 others, bear 11 -> 1; but bus broke into two
-        pieces, which ``group_by_motion`` joins, and flamingo's first box is tighter: the water
-        around it, no longer in it, gave 7 others). The flow residual scaled alike as well gave
-        more pieces (on 8 videos 14.2 others per video against 11.0).
+        frame's noise scales alone.
     group_by_motion : bool
         Group the regions that reach the threshold in the same frame by their motion too
         (:func:`group_parts`): pieces farther apart than their part zone are one object when
-        both move clearly, alike, with the pixels between them and not those around them (a
-        bus whose flat side leaves no residual between its front and back). With
-        ``local_cells`` (the defaults, 2026-12-18): dev set 27/30 declared, delay 12.1, FA 74,
-        5.7 others per video against 25/30, 14.8, 71, 6.9 with ``local_cells`` alone and
-        26/30, 11.5, 56, 7.5 with neither (bus and dog-agility declared; motocross-bumps'
-        rider, filling the view at the end, declared in 8 parts against 3); CDnet highway
-        precision 0.88, recall 14/49 either way; the synthetic suite's plane half FAR 0.04,
-        detection rate 0.94, delay 5.2 as with neither, its realistic half 0.36, 0.71, 13.1
-        against 0.33, 0.71, 13.1.
+        both move clearly, alike, with the pixels between them and not those around them (a bus
+        whose flat side leaves no residual between its front and back).
     merge_parts : bool
         A region reaching the threshold next to a followed object (within its size) that moves
         with it (:func:`same_motion`) is a part of that object: the object grows, nothing is
-        declared. On the dev set, with the objects kept while lost (LOST_FRAMES) and the
-        background field on, false alarms went from 178 to 78 and others from 22.6 to 7.2 per
-        video; with this rule, the lost objects and the frame-calibrated photometric variance
-        together, the synthetic suite's realistic half went from a false-alarm rate of 0.46
-        to 0.38 at the same detection rate. Its cost, measured after: on CDnet highway a car
-        that follows another in its lane, within its size and with its motion, is taken for a
-        part of it (recall 23/49 -> 12/49; precision 0.72 -> 0.67). Now the two must also be
-        joined by pixels moving with them (:func:`joined`: the road between two cars moves
-        like the background): CDnet highway recall 17/49, precision 0.71; dev set 22/30
-        declared, delay 22.3, FA 73, 6.5 others per video, against 20/30, 24.1, 58, 4.9 by
-        nearness alone (2026-12-16; mallard-water's ripples beside the duck are no longer its
-        parts, 21 -> 51 others, and paragliding's pilot is declared apart from his wing).
-        With followed objects that overlap merged only when they move alike (two movers
-        crossing stay two): 21/30, 22.9, 77, 6.7; CDnet the same. Growing a followed mask
-        only over pixels that move with it was measured too and left out: 20/30, delay 25.7,
-        FA 76, 6.6 others, CDnet 18/49, and vtest.avi's boxes no smaller (its walkers move at
-        0.5-1.5 px/frame, within the flow's noise of each other).
+        declared.
     motion_segmentation : bool
         Cut a declared region down to the pixels its own motion explains better than the
         background does (:func:`segment_by_motion`), colour refinement starting from all of it.
-        It fixed the too-large first boxes of motorbike, tennis and soccerball on the dev set
-        but cut train, kite-walk and swing (parts that move apart): 20/30 declared, delay 26.7,
-        FA 52 against 20/30, 24.1, 60 without; and on the synthetic suite's plane half it took
-        the false-alarm rate from 0.04 to 0.06 and the delay from 4.5 to 5.8. Off by default.
+        Off by default.
     split_movers : bool
-        Declare apart the movers of one region that reaches the threshold
-        (:func:`split_movers`: its pieces whose motions differ, or that a gap of background
-        separates); the trails of movers passing each other join their evidence into one
-        region. Off, as measured on the dev set (2026-12-16): 20/30 declared, delay 22.6, FA
-        85, 7.8 others per video on, against 20/30, 25.7, 76, 6.6 off (stroller and
-        dog-agility declared right at their first frame, motorbike missed, more pieces of
-        water and crowds declared); CDnet highway recall 18/49 either way.
+        Declare apart the movers of one region that reaches the threshold (:func:`split_movers`:
+        its pieces whose motions differ, or that a gap of background separates); the trails of
+        movers passing each other join their evidence into one region. Off by default.
     prechange_frames : int
         0 (the default): every scene point's residual has the variance the frame's noise scales
         give. n > 0: each scene point learns its own (:class:`PreChangeStatistics`, a memory of
-        n frames), so that water, foliage and flicker stop accumulating evidence. Off, as
-        measured (2026-12-16, n = 20): on the dev set 19/30 declared, delay 26.6, 78 false
-        alarms, 8.1 others per video, against 22/30, 22.3, 73, 6.5 without (mallard-water's
-        others went up, 51 -> 81: the water's evidence, lowered, broke into more regions; a
-        mover crossing a point for 3 frames doubles its learned variance); on the synthetic
-        water scenes (still and shaking camera, 3 seeds, 49 frames) 6 declarations against 5.
-        Every DAVIS object moves from the first frame, before anything is learned, and water
-        declared at frame 2 cannot be learned away: what a point's own history can tell is
-        not there yet.
+        n frames), so that water, foliage and flicker stop accumulating evidence.
+
+    Notes
+    -----
+    What the defaults rest on, as measured (the dev set: the 30 DAVIS 2016 train videos, DAVIS
+    protocol, given as declared / mean delay / false alarms / others per video; CDnet highway
+    and the synthetic suite as in benchmarks/RESULTS.md):
+
+    ``flow_method``: "opencv" (OpenCV's DIS, the same method at half the time) was measured on
+    the dev set (2026-12-18): 23/30 declared, delay 19.1, FA 66, 6.8 others per video against
+    27/30, 11.4, 58, 7.4 with "fast" (its first boxes at frame 1 are wider: flamingo IoU 0.43
+    against 0.52, stroller 0.19 against 0.69, its flow's halo spreads further); CDnet highway
+    precision 0.52, recall 13/49 against 0.66, 14/49. With its variational refinement at 2
+    iterations, or without mean normalisation and spatial propagation, 6 of those videos scored
+    alike. The settings below were chosen with "fast".
+
+    ``working_width``: at 640 px the dev set lost 3 of its 27 declarations (2026-12-18: 24/30,
+    delay 15.1, FA 68, 7.8 others per video; breakdance-flare, dog-agility and swing missed).
+
+    ``photometric``: On the benchmark's synthetic suite it took the detection rate from 0.75 to
+    0.86 and the mean delay from 15.6 to 9.0 frames at b = 2500: dense flow underestimates slow,
+    small objects.
+
+    ``min_motion_support``: What it rejects: flow errors (DIS on the bare asphalt of DAVIS
+    car-shadow at 15 px/frame: 8 of the 13 false alarms of the two DAVIS sequences, support
+    below 0) and regions that move like the background (CDnet highway's leaves in the wind:
+    false alarms 69 -> 7 from 0.5 to 5, their support 0 to 2). The objects of the synthetic
+    suite score 8.8 or more.
+
+    ``scene_change_ratio``: The per-frame noise scales themselves adapt to a cut (the flow's
+    residual spread and σ_n both grow), so the residuals alone do not show one. The
+    SETTLE_FRAMES frames after a scene change keep no evidence either: what caused it may still
+    be under way (a fade, a cover sliding off the lens leaves a trail of uncovered scene that
+    the previous frame did not show: 4 ghost declarations without it). Measured jumps: a
+    synthetic cut 25.6, the return from a fade 16.6; the 5 DAVIS-train videos probed (bear,
+    breakdance-flare, drift-turn, mallard-water, motocross-bumps) at most 4.4.
+
+    ``scene_change_fraction``: A background pixel exceeds 0 with probability about 0.1 (noise);
+    on 4 DAVIS-train videos probed (bear, dog-agility, drift-turn, mallard-water) the fraction
+    was 0.09-0.13 in the median frame and 0.19 at most.
+
+    ``brightness_refinement``: On the dev set (30 DAVIS-train videos, 2026-12-17) the first box
+    of the annotated object had IoU >= 0.5 with its mask's box for 22 videos against 15 without
+    (mean IoU 0.65 against 0.54), and the benchmark's dev-set numbers went from 21/30 declared,
+    delay 22.9, FA 77, 6.7 others per video to 25/30, 13.0, 72, 6.7; CDnet highway recall 17/49
+    -> 18/49, precision 0.71 -> 0.67; the synthetic suite's realistic half FAR 0.38 -> 0.33,
+    detection rate 0.67 -> 0.71, delay 14.9 -> 13.1, its plane half 0.04 -> 0.06, 0.96 -> 0.94,
+    4.5 -> 5.2.
+
+    ``follow_by_brightness``: The followed boxes stay on their objects (a patch moving 6
+    px/frame: IoU 0.74-0.83 with its box for 30 frames, against 0.37-0.80 off; on vtest.avi's
+    walkers the median box area went from 11 494 to 4 064 px, the largest from 202 509 to 77
+    197). Off, as measured (2026-12-17): on the dev set 24/30 declared, delay 15.8, FA 54, 7.4
+    others per video against 25/30, 13.0, 72, 6.7 off (the repeats of motorbike, rollerblade,
+    scooter-gray and drift-turn are gone, but so is the second, right declaration of
+    mallard-fly, whose first box held part of the bird, and swing's comes 43 frames later); and
+    on vtest.avi 149 declarations against 43: slow walkers (0.5-1.5 px/frame), whose brightness
+    barely changes, lose their masks and are declared again.
+
+    ``follow_by_match``: The flow under a mask that also holds its object's trail and the flow's
+    halo moves with the background; the mask falls behind and the object is declared again
+    (DAVIS paragliding's pilot, 6 times); and on a shaking camera the next frame's flow is the
+    wrong frame's motion. On the dev set (2026-12-17) 27/30 declared, delay 11.4, FA 58, 7.4
+    others per video against 25/30, 13.0, 72, 6.7 off (breakdance-flare and dog-agility
+    declared, paragliding's repeats 8 -> 2); CDnet highway recall 14/49, precision 0.66 against
+    18/49, 0.67 (declarations a few frames apart match other cars); the synthetic suite's plane
+    half FAR 0.06 -> 0.04, the rest unchanged. Matching a new declaration's shift too was
+    measured and left out: 26/30, 11.2, 61, 9.0 others per video.
+
+    ``confirm``: Correct declarations on 10 dev-set videos were all still followed 3 frames
+    later, while 39 % of the "others" were lost in the very next frame (water's flicker, grass).
+    Off, as measured on the dev set (2026-12-17): 25/30 declared, delay 13.6, FA 43, 5.2 others
+    per video against 27/30, 11.4, 58, 7.4 off (mallard-water's others 54 -> 37, stroller's 17
+    -> 11; swing and dog-agility missed: their right declarations came the frame before they
+    were lost for a while); a larger threshold trades alike (b = 10 000 before follow_by_match:
+    15.7 frames, 4.2 others).
+
+    ``colour_refinement``: The residual of a flat-coloured object marks little more than its
+    edges: on the synthetic suite at b = 2500 the first boxes of such objects went from IoU
+    0.42-0.72 to 0.80-0.98, the detection rate from 0.88 to 0.90 and the false-alarm rate from
+    0.08 to 0.04 (with the 16 px border band of the time). The cars of DAVIS are grey on a grey
+    road: they are left as their residual marks them.
+
+    ``background_cells``: On the dev set (30 DAVIS-train videos, 2026-12-16) 8 cells gave 19/30
+    declared, delay 28.9, FA 78, 7.2 others per video against 20/30, 24.1, 60, 4.9 without: the
+    field absorbs large objects (bus, flamingo were missed), so it is off.
+
+    ``parallax``: Off, as measured on the dev set (2026-12-18): 25/30 declared, delay 14.1, FA
+    86, 8.0 others per video against 26/30, 11.5, 56, 7.5 without (bus missed: its pieces;
+    bmx-bumps' others 11 -> 4, but more parts elsewhere); CDnet highway precision 0.69, recall
+    14/49 against 0.66, 14/49. What DAVIS's parallax declares is compact (a rock, the near
+    ground's gravel at the bottom edge, a pole): the field's 3 x 3 block medians leave it, as
+    they leave a mover, and in two frames a compact structure's parallax along the epipolar line
+    is a mover's motion along it (the synthetic structures of a tracking camera are still
+    declared at frame 1: the strict xfail ``test_static_structure_in_parallax``).
+
+    ``local_cells``: Measured alone (2026-12-18): CDnet highway precision 0.88, recall 14/49
+    against 0.66, 14/49 without (17 declarations against 29: the swaying trees); on the dev set
+    25/30 declared, delay 14.8, FA 71, 6.9 others per video against 26/30, 11.5, 56, 7.5 (hike 4
+    -> 0 others, bear 11 -> 1; but bus broke into two pieces, which ``group_by_motion`` joins,
+    and flamingo's first box is tighter: the water around it, no longer in it, gave 7 others).
+    The flow residual scaled alike as well gave more pieces (on 8 videos 14.2 others per video
+    against 11.0).
+
+    ``group_by_motion``: With ``local_cells`` (the defaults, 2026-12-18): dev set 27/30
+    declared, delay 12.1, FA 74, 5.7 others per video against 25/30, 14.8, 71, 6.9 with
+    ``local_cells`` alone and 26/30, 11.5, 56, 7.5 with neither (bus and dog-agility declared;
+    motocross-bumps' rider, filling the view at the end, declared in 8 parts against 3); CDnet
+    highway precision 0.88, recall 14/49 either way; the synthetic suite's plane half FAR 0.04,
+    detection rate 0.94, delay 5.2 as with neither, its realistic half 0.36, 0.71, 13.1 against
+    0.33, 0.71, 13.1.
+
+    ``merge_parts``: On the dev set, with the objects kept while lost (LOST_FRAMES) and the
+    background field on, false alarms went from 178 to 78 and others from 22.6 to 7.2 per video;
+    with this rule, the lost objects and the frame-calibrated photometric variance together, the
+    synthetic suite's realistic half went from a false-alarm rate of 0.46 to 0.38 at the same
+    detection rate. Its cost, measured after: on CDnet highway a car that follows another in its
+    lane, within its size and with its motion, is taken for a part of it (recall 23/49 -> 12/49;
+    precision 0.72 -> 0.67). Now the two must also be joined by pixels moving with them
+    (:func:`joined`: the road between two cars moves like the background): CDnet highway recall
+    17/49, precision 0.71; dev set 22/30 declared, delay 22.3, FA 73, 6.5 others per video,
+    against 20/30, 24.1, 58, 4.9 by nearness alone (2026-12-16; mallard-water's ripples beside
+    the duck are no longer its parts, 21 -> 51 others, and paragliding's pilot is declared apart
+    from his wing). With followed objects that overlap merged only when they move alike (two
+    movers crossing stay two): 21/30, 22.9, 77, 6.7; CDnet the same. Growing a followed mask
+    only over pixels that move with it was measured too and left out: 20/30, delay 25.7, FA 76,
+    6.6 others, CDnet 18/49, and vtest.avi's boxes no smaller (its walkers move at 0.5-1.5
+    px/frame, within the flow's noise of each other).
+
+    ``motion_segmentation``: It fixed the too-large first boxes of motorbike, tennis and
+    soccerball on the dev set but cut train, kite-walk and swing (parts that move apart): 20/30
+    declared, delay 26.7, FA 52 against 20/30, 24.1, 60 without; and on the synthetic suite's
+    plane half it took the false-alarm rate from 0.04 to 0.06 and the delay from 4.5 to 5.8.
+
+    ``split_movers``: Off, as measured on the dev set (2026-12-16): 20/30 declared, delay 22.6,
+    FA 85, 7.8 others per video on, against 20/30, 25.7, 76, 6.6 off (stroller and dog-agility
+    declared right at their first frame, motorbike missed, more pieces of water and crowds
+    declared); CDnet highway recall 18/49 either way.
+
+    ``prechange_frames``: Off, as measured (2026-12-16, n = 20): on the dev set 19/30 declared,
+    delay 26.6, 78 false alarms, 8.1 others per video, against 22/30, 22.3, 73, 6.5 without
+    (mallard-water's others went up, 51 -> 81: the water's evidence, lowered, broke into more
+    regions; a mover crossing a point for 3 frames doubles its learned variance); on the
+    synthetic water scenes (still and shaking camera, 3 seeds, 49 frames) 6 declarations against
+    5. Every DAVIS object moves from the first frame, before anything is learned, and water
+    declared at frame 2 cannot be learned away: what a point's own history can tell is not there
+    yet.
     """
 
     threshold: float = 2500.0
