@@ -156,7 +156,10 @@ def _colour_mixture(pixels: np.ndarray) -> np.ndarray:
 
 def _colour_overlap(window: np.ndarray, inside: np.ndarray) -> float:
     """Bhattacharyya coefficient between the colour histograms (COLOUR_BINS per channel) of
-    the ``window``'s pixels ``inside`` the mask and outside it: 1 when the colours are the same."""
+    the ``window``'s pixels ``inside`` the mask and outside it: 1 when the colours are the same,
+    and when either side is empty (a mask that fills its window tells nothing from anything)."""
+    if inside.all() or not inside.any():
+        return 1.0
     codes = (window.reshape(-1, 3).astype(np.int64) * COLOUR_BINS // 256) @ np.array([COLOUR_BINS * COLOUR_BINS, COLOUR_BINS, 1])
     n = COLOUR_BINS**3
     p = np.bincount(codes[inside.ravel()], minlength=n).astype(np.float64)
