@@ -474,3 +474,18 @@ def test_pieces_of_one_object_found_together_are_grouped_by_their_motion():
     assert len(group_parts(regions, (h, w), (apart, predicted, 0.3))) == 2
     everywhere = np.zeros_like(flow) + np.float32(6.0) * np.array([1, 0], np.float32)  # the view around moves so too:
     assert len(group_parts(regions, (h, w), (everywhere, predicted, 0.3))) == 2  # the background's model is wrong there
+
+
+def test_a_mask_that_fills_its_window_is_no_colour_separation():
+    """The colour overlap of a mask with an empty outside (or inside) is 1: nothing is told
+    from anything (it was NaN, which compared false and let a window-filling GrabCut mask
+    through as a refinement)."""
+    from kinetrack.detection._refine import _colour_overlap
+
+    window = np.random.default_rng(0).integers(0, 256, (20, 30, 3), dtype=np.uint8)
+    assert _colour_overlap(window, np.ones((20, 30), bool)) == 1.0
+    assert _colour_overlap(window, np.zeros((20, 30), bool)) == 1.0
+    half = np.zeros((20, 30), bool)
+    half[:, :15] = True
+    window[:, :15], window[:, 15:] = (250, 10, 10), (10, 10, 250)
+    assert _colour_overlap(window, half) < 0.01  # red inside, blue outside: told apart
