@@ -293,7 +293,8 @@ class DetectorConfig:
     against 11.0).
 
     ``group_by_motion``: With ``local_cells`` (the defaults, 2026-12-18): dev set 27/30
-    declared, delay 12.1, FA 74, 5.7 others per video against 25/30, 14.8, 71, 6.9 with
+    declared, delay 12.1, FA 74, 5.7 others per video (76 and 6.0 once colour refinement stopped
+    taking window-filling masks: mallard-water) against 25/30, 14.8, 71, 6.9 with
     ``local_cells`` alone and 26/30, 11.5, 56, 7.5 with neither (bus and dog-agility declared;
     motocross-bumps' rider, filling the view at the end, declared in 8 parts against 3); CDnet
     highway precision 0.88, recall 14/49 either way; the synthetic suite's plane half FAR 0.04,
