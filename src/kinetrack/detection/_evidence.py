@@ -99,6 +99,8 @@ def local_scale(y: np.ndarray, expected: float, cells: int, exclude: np.ndarray)
     scales say, and ``y`` divided by this is back at the model's mean there. A compact mover,
     less than half a block, is an outlier to the block's median; a cell with too little left
     takes the block's others (or 1)."""
+    if not (isinstance(cells, int) and cells >= 1):
+        raise ValueError(f"cells must be an int >= 1; got {cells!r}")
     h, w = y.shape
     step = max(h, w) / cells
     gh, gw = max(round(h / step), 1), max(round(w / step), 1)

@@ -522,13 +522,12 @@ def group_parts(regions: list, shape: tuple[int, int], motion: tuple[np.ndarray,
     large object whose residual broke into pieces), as it would be one frame later
     (:func:`inside_objects`). With ``motion`` (the flow, the background's flow and the flow's
     noise scale), a region farther away is a part too when both move clearly against the
-    background (by more than CLEAR_MOTION noise scales of the flow), their motions agree (:func:`agree`),
-    the pixels between them move with them (:func:`joined`) and those around them (PART_MARGIN
-    of their size) do not: the paper's motion segmentation,
-    regions whose warps agree and touch are one object (a bus whose flat side leaves no
-    residual between its front and back). A group grows from its strongest region until no
-    other region lies in its zone, so a part is found however the pieces are ordered by
-    strength."""
+    background (by more than CLEAR_MOTION noise scales of the flow), their motions agree
+    (:func:`agree`), the pixels between them move with them (:func:`joined`) and those around
+    them (PART_MARGIN of their size) do not: the paper's motion segmentation, regions whose
+    warps agree and touch are one object (a bus whose flat side leaves no residual between its
+    front and back). A group grows from its strongest region until no other region lies in its
+    zone, so a part is found however the pieces are ordered by strength."""
     remaining = list(regions)
     groups: list[list] = []
     while remaining:
@@ -580,8 +579,8 @@ def _moves_with(item, group: list, box: list, shape: tuple[int, int], flow: np.n
     ring = np.ones((oy1 - oy0, ox1 - ox0), bool)
     ring[by0 - oy0 : by1 - oy0, bx0 - ox0 : bx1 - ox0] = False
     if ring.any():
-        f, q = flow[oy0:oy1, ox0:ox1][ring], predicted[oy0:oy1, ox0:ox1][ring]
-        if (np.linalg.norm(f - shift, axis=1) < np.linalg.norm(f - q, axis=1)).mean() > JOIN_FRACTION:
+        around, background = flow[oy0:oy1, ox0:ox1][ring], predicted[oy0:oy1, ox0:ox1][ring]
+        if (np.linalg.norm(around - shift, axis=1) < np.linalg.norm(around - background, axis=1)).mean() > JOIN_FRACTION:
             return False
     now = np.zeros(shape, bool)
     now[y0:y1, x0:x1] = region
