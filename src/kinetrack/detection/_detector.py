@@ -719,9 +719,10 @@ class MinimumDelayDetector:
         predicted = cv2.perspectiveTransform(grid.reshape(-1, 1, 2), background.H).reshape(h, w, 2) - grid
         field = None
         if config.background_cells or config.parallax:
-            field = background_field(flow - predicted, declared, config.background_cells or PARALLAX_CELLS, config.min_sigma)
+            leftover = flow - predicted
+            field = background_field(leftover, declared, config.background_cells or PARALLAX_CELLS, config.min_sigma)
             if field is not None and config.parallax:
-                field = self._parallax(field, flow - predicted, predicted, declared)
+                field = self._parallax(field, leftover, predicted, declared)
         if field is not None:
             predicted = predicted + field
         against = flow - predicted
@@ -744,7 +745,8 @@ class MinimumDelayDetector:
         sample = (slice(b, -b, GRID_STEP), slice(b, -b, GRID_STEP))
         keep = ~declared[sample]
         residuals = vectors[sample][keep]
-        points = (self._grid + predicted)[sample][keep]  # H(x): the epipole is in frame t
+        mapped = self._grid + predicted  # H(x): the epipole is in frame t
+        points = mapped[sample][keep]
         if len(residuals) < 8:
             return None
         length = np.hypot(residuals[:, 0], residuals[:, 1])
@@ -752,7 +754,7 @@ class MinimumDelayDetector:
         epipole = fit_epipole(points, residuals, sigma)
         if epipole is None:
             return None
-        return parallax_field(field, epipole, self._grid + predicted)
+        return parallax_field(field, epipole, mapped)
 
     def _pixel_evidence(self, m: _Motion) -> tuple[np.ndarray, np.ndarray]:
         """The per-pixel log-likelihood ratio of "moving" against "background" in frame t's
