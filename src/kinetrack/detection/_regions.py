@@ -119,9 +119,7 @@ def candidate_regions(mask: np.ndarray, declared: np.ndarray, inside: np.ndarray
     h, w = mask.shape
     count, labels, stats, _ = cv2.connectedComponentsWithStats((mask & ~declared).astype(np.uint8), connectivity=8)
     g = FOLLOW_GROWTH_PX
-    for label in range(1, count):
-        if stats[label, cv2.CC_STAT_AREA] < min_area:
-            continue
+    for label in (np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] >= min_area) + 1).tolist():
         x, y, bw, bh = (int(v) for v in stats[label, :4])
         x0, y0, x1, y1 = max(x - g, 0), max(y - g, 0), min(x + bw + g, w), min(y + bh + g, h)
         region = labels[y0:y1, x0:x1] == label
