@@ -5,8 +5,9 @@ one run, and the shared real videos.
 
 The synthetic video is written to an MP4 first, so that the run decodes a file as a user's run
 does (rendering is not timed). Outputs (overlay.mp4, report, map) are written as by
-``kinetrack run``. Throughput is measured with every library on one thread (the headline) and
-with the default thread pools.
+``kinetrack run``. Throughput is measured on one thread (``execution.threads = 1``, the
+reference) and on two (the default where there are two cores: the next frame's motion is
+measured on a second thread), OpenCV and BLAS pinned to one thread each.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from pathlib import Path
 
 from benchmarks._harness import markdown_table, threads
 from kinetrack.datasets import data_root
-from kinetrack.pipeline import Pipeline, PipelineConfig
+from kinetrack.pipeline import ExecutionConfig, Pipeline, PipelineConfig
 from kinetrack.synth import SceneConfig, render
 from kinetrack.video import VideoWriter
 
@@ -34,6 +35,7 @@ RESOLUTIONS = ((640, 480), (854, 480), (1280, 720), (1920, 1080))
 RESOLUTION_FRAMES = 100
 RESOLUTION_REPEAT = 3
 PROFILE_ENTRIES = 15
+THREADS = (1, 2)  # ExecutionConfig.threads: the reference and the default where there are two cores
 
 
 def _write(path: Path, config: SceneConfig) -> Path:
@@ -50,16 +52,24 @@ def _peak_rss_mib() -> float:
     return float("nan")
 
 
-def _throughput(video: Path, folder: Path, count: int | None) -> tuple[list[float], dict[str, float]]:
-    rates, stages = [], {s: [] for s in STAGES}
-    with threads(count):
-        Pipeline().run(video, folder / "warmup", progress=False)
-        for i in range(REPEAT if count == 1 else 3):
-            result = Pipeline().run(video, folder / f"run{i}", progress=False)
-            rates.append(result.throughput)
-            for s in STAGES:
-                stages[s].append(1000 * result.timings.get(s, 0.0) / result.frames)
-    return rates, {s: statistics.median(v) for s, v in stages.items()}
+def _config(count: int) -> PipelineConfig:
+    return PipelineConfig(execution=ExecutionConfig(threads=count))
+
+
+def _throughput(video: Path, folder: Path) -> dict[int, tuple[list[float], dict[str, float]]]:
+    """Frames/s and ms per stage on one thread and on two (``ExecutionConfig.threads``), the
+    passes interleaved, OpenCV and BLAS pinned to one thread each."""
+    rates: dict[int, list[float]] = {c: [] for c in THREADS}
+    stages: dict[int, dict[str, list[float]]] = {c: {s: [] for s in STAGES} for c in THREADS}
+    with threads(1):
+        Pipeline(_config(1)).run(video, folder / "warmup", progress=False)
+        for i in range(REPEAT):
+            for count in THREADS:
+                result = Pipeline(_config(count)).run(video, folder / f"run{count}_{i}", progress=False)
+                rates[count].append(result.throughput)
+                for s in STAGES:
+                    stages[count][s].append(1000 * result.timings.get(s, 0.0) / result.frames)
+    return {c: (rates[c], {s: statistics.median(v) for s, v in stages[c].items()}) for c in THREADS}
 
 
 def _profile(video: Path, folder: Path) -> str:
@@ -67,7 +77,7 @@ def _profile(video: Path, folder: Path) -> str:
     with threads(1):
         profiler = cProfile.Profile()
         profiler.enable()
-        Pipeline().run(video, folder / "profile", progress=False)
+        Pipeline(_config(1)).run(video, folder / "profile", progress=False)
         profiler.disable()
     text = io.StringIO()
     pstats.Stats(profiler, stream=text).sort_stats("tottime").print_stats(PROFILE_ENTRIES)
@@ -80,11 +90,15 @@ def _resolutions(folder: Path) -> list[list]:
     rows = []
     for w, h in RESOLUTIONS:
         video = _write(folder / f"scene_{w}x{h}.mp4", SceneConfig(size=(w, h), n_frames=RESOLUTION_FRAMES, camera="shake", n_objects=4, entering=1, rng=5))
+        rates: dict[int, list[float]] = {c: [] for c in THREADS}
         with threads(1):
-            Pipeline().run(video, folder / f"warm_{w}", progress=False)
-            rates = [Pipeline().run(video, folder / f"res_{w}_{i}", progress=False).throughput for i in range(RESOLUTION_REPEAT)]
+            Pipeline(_config(1)).run(video, folder / f"warm_{w}", progress=False)
+            for i in range(RESOLUTION_REPEAT):
+                for count in THREADS:
+                    rates[count].append(Pipeline(_config(count)).run(video, folder / f"res_{w}_{count}_{i}", progress=False).throughput)
         working = PipelineConfig().detector.working_width
-        rows.append([f"{w}x{h}", f"{min(w, working or w)} px wide", RESOLUTION_REPEAT, statistics.median(rates), min(rates), max(rates)])
+        one, two = statistics.median(rates[1]), statistics.median(rates[2])
+        rows.append([f"{w}x{h}", f"{min(w, working or w)} px wide", RESOLUTION_REPEAT, one, min(rates[1]), two, min(rates[2]), f"{two / one:.2f}"])
     return rows
 
 
@@ -94,15 +108,17 @@ def run() -> str:
         folder = Path(tmp)
         scene = SceneConfig(n_frames=THROUGHPUT_FRAMES, camera="shake", n_objects=5, entering=2, rng=1)
         video = _write(folder / "scene.mp4", scene)
-        one, stages_one = _throughput(video, folder, 1)
-        default, stages_default = _throughput(video, folder, None)
+        passes = _throughput(video, folder)
+        (one, stages_one), (two, stages_two) = passes[1], passes[2]
         out.append(f"### Throughput, 640x480, {THROUGHPUT_FRAMES} frames (camera shake, 5 objects, 2 entering), everything written\n")
+        out.append(f"One thread (`execution.threads = 1`) and two (the default where there are two cores: the next frame's motion measured on a second thread), {REPEAT} passes each, interleaved; OpenCV and BLAS on one thread.\n")
         out.append(markdown_table(
             ["threads", "runs", "median frames/s", "min", "max"],
-            [["1", len(one), statistics.median(one), min(one), max(one)], ["default", len(default), statistics.median(default), min(default), max(default)]],
+            [[str(c), len(r), statistics.median(r), min(r), max(r)] for c, r in ((1, one), (2, two))],
         ))
-        out.append("\nTime per stage (ms per frame, median over runs; `finish` is the map fit, plots and report at the end, spread over the frames):\n")
-        out.append(markdown_table(["stage", "1 thread", "default threads"], [[s, stages_one[s], stages_default[s]] for s in STAGES]))
+        out.append(f"\nTwo threads / one: {statistics.median(two) / statistics.median(one):.2f}.\n")
+        out.append("\nTime per stage (ms per frame, median over runs; `finish` is the map fit, plots and report at the end, spread over the frames; on two threads flow and background run on the second one, alongside the rest):\n")
+        out.append(markdown_table(["stage", "1 thread", "2 threads"], [[s, stages_one[s], stages_two[s]] for s in STAGES]))
         out.append(f"\nThe profile of one run (one thread, the {PROFILE_ENTRIES} entries with the most own time):\n")
         out.append(_profile(video, folder))
         # before the other sizes' runs: the peak (VmHWM) is the process's
@@ -116,17 +132,17 @@ def run() -> str:
 
         with threads(1):
             started = time.perf_counter()
-            result = Pipeline().run(long_video, folder / "long", progress=progress)
+            result = Pipeline(_config(2)).run(long_video, folder / "long", progress=progress)
             seconds = time.perf_counter() - started
         growth = peaks[MEMORY_FRAMES[1]] / peaks[MEMORY_FRAMES[0]] - 1
-        out.append(f"\n### Memory over one run of {MEMORY_FRAMES[-1]} frames ({MEMORY_SIZE[0]}x{MEMORY_SIZE[1]}, objects starting over 2000 frames)\n")
+        out.append(f"\n### Memory over one run of {MEMORY_FRAMES[-1]} frames ({MEMORY_SIZE[0]}x{MEMORY_SIZE[1]}, objects starting over 2000 frames; two threads)\n")
         out.append(markdown_table(
             ["peak RSS after 300 frames (MiB)", "after 3000 (MiB)", "growth", "declarations", "tracks", "run (s)"],
             [[peaks[300], peaks[3000], f"{100 * growth:+.1f} %", len(result.events), len(set(result.tracks.ids.tolist())), seconds]],
         ))
 
-        out.append(f"\n### Throughput by resolution ({RESOLUTION_FRAMES} frames, camera shake, 4 objects, 1 entering; one thread, everything written)\n")
-        out.append(markdown_table(["size", "detector works at", "runs", "median frames/s", "min", "max"], _resolutions(folder)))
+        out.append(f"\n### Throughput by resolution ({RESOLUTION_FRAMES} frames, camera shake, 4 objects, 1 entering; everything written; passes interleaved)\n")
+        out.append(markdown_table(["size", "detector works at", "runs", "1 thread: median frames/s", "min", "2 threads: median frames/s", "min", "2 / 1"], _resolutions(folder)))
 
         rows = []
         root = None
@@ -139,11 +155,13 @@ def run() -> str:
             sources += [(f"DAVIS {p.name}", p / "frames") for p in sorted((root / "change" / "davis2016").iterdir()) if (p / "frames").is_dir()]
             with threads(1):
                 for name, source in sources:
-                    result = Pipeline(PipelineConfig()).run(source, folder / name.replace("/", "_").replace(" ", "_"), progress=False)
+                    runs = {c: Pipeline(_config(c)).run(source, folder / f"{c}_{name.replace('/', '_').replace(' ', '_')}", progress=False) for c in THREADS}
+                    result = runs[2]
                     missing = [f for f in ("events.json", "tracks.txt", "overlay.mp4", "statistics.png", "map.png", "map.npz", "run.json", "report.html") if f not in result.files]
-                    rows.append([name, f"{result.size[0]}x{result.size[1]}", result.frames, result.throughput, len(result.events), len(set(result.tracks.ids.tolist())), "all" if not missing else "missing " + ", ".join(missing)])
-            out.append("\n### Shared real videos (one thread)\n")
-            out.append(markdown_table(["source", "size", "frames", "frames/s", "declarations", "tracks", "outputs"], rows))
+                    same = all((runs[1].out_dir / f).read_text() == (runs[2].out_dir / f).read_text() for f in ("events.json", "tracks.txt"))
+                    rows.append([name, f"{result.size[0]}x{result.size[1]}", result.frames, runs[1].throughput, result.throughput, len(result.events), len(set(result.tracks.ids.tolist())), "all" if not missing else "missing " + ", ".join(missing), "yes" if same else "NO"])
+            out.append("\n### Shared real videos\n")
+            out.append(markdown_table(["source", "size", "frames", "1 thread: frames/s", "2 threads: frames/s", "declarations", "tracks", "outputs", "events and tracks the same"], rows))
         else:
             out.append("\n(real videos skipped: KINETRACK_DATA is not set)")
     return "\n".join(out)

@@ -63,6 +63,31 @@ def test_frames_dropped_between_updates_keep_the_frame_numbers_of_the_source():
         detector.update(video.frames[0], elapsed=0)
 
 
+def _states(detector, frames, upcoming):
+    out = []
+    for t, frame in enumerate(frames):
+        state = detector.update(frame, upcoming=upcoming(t))
+        out.append((state.max_log_likelihood_ratio, state.candidates, [(d.frame, d.change_frame, d.box.tolist(), d.mask.sum()) for d in state.declarations], np.asarray(state.objects).tolist()))
+    return out
+
+
+@pytest.mark.parametrize("config", [DetectorConfig(), DetectorConfig(background_cells=8)], ids=["motion ahead", "flow ahead"])
+def test_the_motion_measured_ahead_on_a_worker_changes_nothing(config):
+    """``update(upcoming=)`` measures the next pair's motion on a worker thread (only the flow
+    where the background's field needs this frame's objects): every state is the one of the
+    plain run, and a next call given another frame than the one announced measures its own."""
+    video = render(SceneConfig(size=(320, 240), camera="shake", n_frames=16, n_objects=2, start_frames=(4, 9), rng=3))
+    frames = list(video.frames)
+    plain = _states(MinimumDelayDetector(config), frames, lambda t: None)
+    assert any(s[2] for s in plain)  # something to compare: declarations
+    ahead = _states(MinimumDelayDetector(config), frames, lambda t: frames[t + 1] if t + 1 < len(frames) else None)
+    assert ahead == plain
+    # announced a copy, given the original (or the other way round): not the same array, so
+    # the worker's result is dropped and the frame's own motion measured; the states agree
+    wrong = _states(MinimumDelayDetector(config), frames, lambda t: frames[t + 1].copy() if t + 1 < len(frames) and t % 3 == 0 else None)
+    assert wrong == plain
+
+
 def test_nothing_is_declared_where_it_is_ignored():
     """An ``ignore`` mask over the whole path of the one mover: no declaration; the same mask
     moved off its path changes nothing; a mask of another shape is refused."""

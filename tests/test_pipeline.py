@@ -13,6 +13,7 @@ from kinetrack.detection import DetectorConfig
 from kinetrack.evaluation import roc_auc
 from kinetrack.mapping import OccupancyMap
 from kinetrack.pipeline import (
+    ExecutionConfig,
     ObjectTracks,
     Pipeline,
     PipelineConfig,
@@ -54,6 +55,8 @@ def test_config_round_trips_through_toml(tmp_path):
         ({"tracking.max_age": 2.5}, "tracking.max_age must be an integer"),
         ({"output.overlay": 1}, "output.overlay must be true or false"),
         ({"mapping.every": 0}, "mapping.every must be a positive int"),
+        ({"execution.threads": 0}, "execution.threads must be None"),
+        ({"execution.threads": True}, "execution.threads must be an integer"),
     ],
 )
 def test_bad_settings_name_the_key(settings, message):
@@ -88,6 +91,35 @@ def test_a_run_declares_the_mover_not_the_still_object(run, scene):
     event = run.events[0]
     assert onset < event.frame <= onset + 4 and abs(event.change_frame - onset) <= 2
     assert run.scores["detection_rate"] == 1.0 and run.scores["false_alarms"] == 0
+
+
+def test_one_thread_and_two_write_the_same_run(run, scene, tmp_path):
+    """The default run reads the next frame ahead and measures its motion on a second thread
+    (ExecutionConfig); on one thread every output is the same."""
+    assert ExecutionConfig(threads=2).read_ahead and not ExecutionConfig(threads=1).read_ahead
+    one = Pipeline(resolve_config(overrides={"output.stabilized": True, "execution.threads": 1})).run(scene, tmp_path, progress=False, truth=scene.truth)
+    two = run.out_dir  # threads=2: the fixture's run, where the test machines have two cores
+    for name in ("events.json", "tracks.txt"):
+        assert (one.out_dir / name).read_text() == (two / name).read_text(), name
+    assert one.scores == run.scores
+
+
+def test_a_frame_that_cannot_be_read_ahead_stops_the_run_after_the_one_before(tmp_path):
+    """Reading ahead, the frame after this one is read before this one is processed: its
+    failure (here a frame of another size) is raised once this one is done, so a run keeps
+    every frame it could read, as on one thread."""
+    from kinetrack.video import write_image
+
+    frames = render(SceneConfig(size=(160, 120), n_frames=8, n_objects=0, rng=1)).frames
+    folder = tmp_path / "mixed"
+    folder.mkdir()
+    for i, image in enumerate(frames):
+        write_image(folder / f"{i:03d}.png", image if i < 6 else image[:100])
+    for threads in (1, 2):
+        with pytest.raises(ValueError, match="every frame must have the size of the first"):
+            Pipeline(resolve_config(overrides={**QUIET, "execution.threads": threads})).run(str(folder), tmp_path / f"out{threads}", progress=False)
+        meta = json.loads((tmp_path / f"out{threads}" / "run.json").read_text())
+        assert meta["frames"] == 6 and meta["failed_stage"] == "read", threads
 
 
 def test_tracks_follow_the_declared_object(run, scene):

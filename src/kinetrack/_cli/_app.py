@@ -339,11 +339,11 @@ def _source(text: str) -> str | int:
 
 def _resolve(config: Path | None, **flags: Any) -> PipelineConfig:
     """The one place where defaults, the TOML file and flags meet (flags win)."""
-    names = {"threshold": "detector.threshold", "max_frames": "output.max_frames", "stabilized": "output.stabilized", "overlay": "output.overlay", "report": "output.report"}
+    names = {"threshold": "detector.threshold", "max_frames": "output.max_frames", "stabilized": "output.stabilized", "overlay": "output.overlay", "report": "output.report", "threads": "execution.threads"}
     return resolve_config(config, overrides={names[k]: v for k, v in flags.items() if v is not None})
 
 
-_CONFIG_HELP = "TOML file with [detector], [tracking], [mapping], [output] tables (see `kinetrack config --show`)."
+_CONFIG_HELP = "TOML file with [detector], [tracking], [mapping], [output], [execution] tables (see `kinetrack config --show`)."
 
 
 def _print_run(result: RunResult, console: Console) -> None:
@@ -368,11 +368,12 @@ def run_command(
     far: Annotated[float | None, typer.Option(help="Instead of b: false declarations per frame allowed on a scene with nothing moving (calibrated on a synthetic null scene).")] = None,
     max_frames: Annotated[int | None, typer.Option(help="Stop after this many frames.")] = None,
     stabilized: Annotated[bool | None, typer.Option("--stabilized/--no-stabilized", help="Also write stabilized.mp4.")] = None,
+    threads: Annotated[int | None, typer.Option(help="1: one thread; 2: the next frame's motion is measured on a second one (same outputs). Default: 2 where there are two cores.")] = None,
 ) -> None:
     """Detect, track and map what moves in SOURCE; write events, tracks, videos, map and report."""
     if threshold is not None and far is not None:
         raise ValueError("give --threshold or --far, not both")
-    settings = _resolve(config, threshold=threshold, max_frames=max_frames, stabilized=stabilized)
+    settings = _resolve(config, threshold=threshold, max_frames=max_frames, stabilized=stabilized, threads=threads)
     if far is not None:
         settings = _calibrated(settings, source, far)
     with _progress("kinetrack run", 0) as progress:

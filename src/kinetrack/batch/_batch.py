@@ -9,11 +9,11 @@ import json
 import os
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 from kinetrack._files import atomic_path
-from kinetrack.pipeline import Pipeline, PipelineConfig, remove_stale_temporaries
+from kinetrack.pipeline import ExecutionConfig, Pipeline, PipelineConfig, remove_stale_temporaries
 
 __all__ = ["BatchResult", "VideoOutcome", "is_complete", "run_batch"]
 
@@ -113,6 +113,8 @@ def _folders(sources: list[str]) -> list[str]:
 def _process(source: str, out_dir: str, config: PipelineConfig) -> VideoOutcome:
     """One task: run the pipeline, and turn any failure into an outcome (isolation)."""
     started = time.perf_counter()
+    if config.execution.threads is None:  # a video per core: a second thread each would only contend
+        config = replace(config, execution=ExecutionConfig(threads=1))
     try:
         result = Pipeline(config).run(source, out_dir, progress=False)
     except Exception as error:

@@ -21,6 +21,7 @@ from __future__ import annotations
 import functools
 import time
 from collections import deque
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import cv2
@@ -535,7 +536,11 @@ class MinimumDelayDetector:
         self._settling = 0  # frames left after a scene change in which no evidence is kept
         self._prechange: PreChangeStatistics | None = None
         self.timings: dict[str, float] = {"flow": 0.0, "background": 0.0, "evidence": 0.0}
-        """Seconds spent so far in each step of :meth:`update`."""
+        """Seconds spent so far in each step of :meth:`update`, on whichever thread ran it (with
+        ``upcoming``, flow and background run ahead on a worker: the steps' sum is then more
+        than the time the frames took)."""
+        self._worker: ThreadPoolExecutor | None = None  # computes the next frame pair's flow (``upcoming``)
+        self._lookahead: tuple[np.ndarray, np.ndarray, Future] | None = None  # (the upcoming frame, its gray, its flow)
 
     def _prepare(self, frame: np.ndarray) -> np.ndarray:
         gray = to_gray(check_image(frame, "frame"))
@@ -576,7 +581,7 @@ class MinimumDelayDetector:
             colour = cv2.resize(colour, (shape[1], shape[0]), interpolation=cv2.INTER_AREA)
         return colour
 
-    def update(self, frame: np.ndarray, *, elapsed: int = 1) -> DetectorState:
+    def update(self, frame: np.ndarray, *, elapsed: int = 1, upcoming: np.ndarray | None = None) -> DetectorState:
         """Process the next frame: its motion, the per-pixel evidence, its accumulation along
         the background's warps, the scene-change check, the followed objects, the declarations.
 
@@ -590,6 +595,15 @@ class MinimumDelayDetector:
             ``change_frame`` of a declaration) count the source's frames from the first one
             given, so that a declaration's delay is in the stream's time. The evidence of a
             frame pair is the pair's, however far apart the two are.
+        upcoming : ndarray, shape (H, W) or (H, W, 3), optional
+            The frame the next call will give, where the caller already has it (a file read
+            ahead): the motion from this frame to it (flow, background, brightness residual;
+            only the flow where ``background_cells`` or ``parallax`` is on, whose field needs
+            the objects this frame ends up following) is computed on a worker thread while this
+            one is processed, and the next call, given that same array, uses it. The outputs are
+            those without it (DIS and OpenCV release the GIL: with two cores, DAVIS hike went
+            from 14 to 19-20 frames/s, 2026-12-18). A next call given another array computes
+            its motion itself.
 
         Returns
         -------
@@ -597,7 +611,20 @@ class MinimumDelayDetector:
         """
         if isinstance(elapsed, bool) or not isinstance(elapsed, (int, np.integer)) or elapsed < 1:
             raise ValueError(f"elapsed must be an integer >= 1 (source frames since the previous one); got {elapsed!r}")
-        gray = self._prepare(frame)
+        ahead, self._lookahead = self._lookahead, None
+        if ahead is not None and ahead[0] is frame:
+            gray, computing = ahead[1], ahead[2]
+        else:
+            gray, computing = self._prepare(frame), None
+        if upcoming is not None:
+            following = self._prepare(upcoming)
+            if self._worker is None:
+                self._worker = ThreadPoolExecutor(1, thread_name_prefix="kinetrack flow")
+            if self.config.background_cells or self.config.parallax:  # their field needs the objects this frame will follow: only the flow goes ahead
+                job = self._worker.submit(dense, gray, following, method=self.config.flow_method)
+            else:
+                job = self._worker.submit(self._measure_motion, gray, following, None)
+            self._lookahead = (upcoming, following, job)
         self._frame = 0 if self._previous is None else self._frame + int(elapsed)
         if self._previous is None:
             self._previous = gray
@@ -608,7 +635,10 @@ class MinimumDelayDetector:
                 expected = 2.0 + (1.0 if self.config.photometric else 0.0)  # chi-square means: flow 2, brightness 1
                 self._prechange = PreChangeStatistics(gray.shape, expected, self.config.prechange_frames)
             return DetectorState(frame=self._frame, background=None, candidates=0, max_log_likelihood_ratio=0.0)
-        motion = self._measure_motion(self._previous, gray, self._declared)
+        if computing is not None and not (self.config.background_cells or self.config.parallax):
+            motion = computing.result()
+        else:
+            motion = self._measure_motion(self._previous, gray, self._declared, computing)
         t0 = time.perf_counter()
         llr, seen = self._pixel_evidence(motion)
         evidence, start = self._accumulate(motion, llr, seen)
@@ -699,16 +729,18 @@ class MinimumDelayDetector:
             obj.paste(declared)
         return declared, inside_objects(self._objects, shape)
 
-    def _measure_motion(self, previous: np.ndarray, gray: np.ndarray, declared: np.ndarray) -> _Motion:
+    def _measure_motion(self, previous: np.ndarray, gray: np.ndarray, declared: np.ndarray | None, ahead: Future | None = None) -> _Motion:
         """Flow from the ``previous`` frame, the background's homography and the flow it
         predicts (with the smooth field the homography leaves over, the ``declared`` objects
-        left out of it), the flow residual's noise scale, and the brightness residual of the
-        background's warp. Reads nothing else of the detector's state but its pixel grid, and
-        writes only its timings (a worker thread could run it ahead; measured 2026-12-18, it does not pay: the
-        homography's RANSAC holds the GIL, two threads of it take 2.1 times one)."""
+        left out of it; None where no field is fitted), the flow residual's noise scale, and the
+        brightness residual of the background's warp; the flow is ``ahead``'s where a worker
+        thread computes it. Reads nothing else of the detector's state but its pixel grid, and
+        writes only its timings: without a field the worker runs all of it for the next frame
+        pair (``update(upcoming=)``) while the caller's thread does the rest of this frame's
+        work."""
         config = self.config
         t0 = time.perf_counter()
-        flow = dense(previous, gray, method=config.flow_method)
+        flow = dense(previous, gray, method=config.flow_method) if ahead is None else ahead.result()
         t1 = time.perf_counter()
         background = estimate_background(previous, flow)
         t2 = time.perf_counter()

@@ -8,6 +8,7 @@ first frame.
 """
 
 from kinetrack.pipeline._config import (
+    ExecutionConfig,
     MapConfig,
     OutputConfig,
     PipelineConfig,
@@ -31,6 +32,7 @@ from kinetrack.pipeline._tracks import ObjectTracks, TrackedObject
 __all__ = [
     "Anchor",
     "Event",
+    "ExecutionConfig",
     "FrameRecord",
     "MapConfig",
     "NewObject",

@@ -13,7 +13,7 @@ from typing import Any, Literal
 from kinetrack._files import read_toml
 from kinetrack.detection import DetectorConfig
 
-__all__ = ["MapConfig", "OutputConfig", "PipelineConfig", "TrackConfig", "config_to_toml", "resolve_config"]
+__all__ = ["ExecutionConfig", "MapConfig", "OutputConfig", "PipelineConfig", "TrackConfig", "config_to_toml", "resolve_config"]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -120,12 +120,39 @@ class OutputConfig:
 
 
 @dataclass(frozen=True, kw_only=True)
+class ExecutionConfig:
+    """How a run uses the machine (never what it computes: the outputs are the same).
+
+    Parameters
+    ----------
+    threads : int or None
+        1: everything on the caller's thread (the reference of the speed benchmarks). 2 or
+        more: the next frame is read ahead and its motion (flow, background, brightness
+        residual) measured on a second thread while this frame's evidence, objects and
+        outputs are worked out (:meth:`kinetrack.detection.MinimumDelayDetector.update`,
+        ``upcoming``); no more than 2 are used. None: 2 where the machine has two cores or
+        more (``kinetrack batch``, which runs a video per core, gives each 1).
+    """
+
+    threads: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.threads is not None and not (isinstance(self.threads, int) and not isinstance(self.threads, bool) and self.threads >= 1):
+            raise ValueError(f"execution.threads must be None (the cores there are) or an int >= 1; got {self.threads!r}")
+
+    @property
+    def read_ahead(self) -> bool:
+        """Whether the next frame's motion is measured on a second thread."""
+        return (os.cpu_count() or 1) >= 2 if self.threads is None else self.threads >= 2
+
+
+@dataclass(frozen=True, kw_only=True)
 class PipelineConfig:
     """Every setting of a run, one section per stage.
 
     Sections: ``detector`` (:class:`kinetrack.detection.DetectorConfig`), ``tracking``
     (:class:`TrackConfig`), ``mapping`` (:class:`MapConfig`), ``output``
-    (:class:`OutputConfig`).
+    (:class:`OutputConfig`), ``execution`` (:class:`ExecutionConfig`).
 
     Examples
     --------
@@ -142,6 +169,7 @@ class PipelineConfig:
     tracking: TrackConfig = field(default_factory=TrackConfig)
     mapping: MapConfig = field(default_factory=MapConfig)
     output: OutputConfig = field(default_factory=OutputConfig)
+    execution: ExecutionConfig = field(default_factory=ExecutionConfig)
 
 
 def _field_types(cls: type) -> dict[str, Any]:
@@ -212,7 +240,7 @@ def resolve_config(file: str | os.PathLike[str] | None = None, *, overrides: dic
     Parameters
     ----------
     file : path-like, optional
-        TOML with ``[detector]``, ``[tracking]``, ``[mapping]``, ``[output]`` tables (and
+        TOML with ``[detector]``, ``[tracking]``, ``[mapping]``, ``[output]``, ``[execution]`` tables (and
         ``[zones]``, ``[mask]`` for ``kinetrack watch``, which this leaves alone).
     overrides : dict, optional
         ``{"section.name": value}``, e.g. from command-line flags; ``None`` values are ignored

@@ -114,7 +114,7 @@ class StreamingPass:
         self.tracker = ObjectTracks(config.tracking)
         self.chain: PlaneChain | None = None
 
-    def step(self, image: np.ndarray, index: int, *, elapsed: int = 1) -> FrameRecord:
+    def step(self, image: np.ndarray, index: int, *, elapsed: int = 1, upcoming: np.ndarray | None = None) -> FrameRecord:
         """Process the next frame (``index``: its index in the source).
 
         Parameters
@@ -126,13 +126,16 @@ class StreamingPass:
             Source frames since the previous frame given (more than 1 where a live reader
             dropped frames): the detector counts its frames so
             (:meth:`kinetrack.detection.MinimumDelayDetector.update`).
+        upcoming : ndarray, optional
+            The frame the next step will get, where the caller has it: the detector measures
+            the motion to it on a worker thread meanwhile (same outputs).
 
         Returns
         -------
         FrameRecord
         """
         t0 = time.perf_counter()
-        state = self.detector.update(image, elapsed=elapsed)
+        state = self.detector.update(image, elapsed=elapsed, upcoming=upcoming)
         reanchored = False
         if self.chain is None:
             self.chain = PlaneChain(self.size, index)

@@ -231,21 +231,42 @@ class Pipeline:
         failed_stage: str | None = None
         started = time.perf_counter()
         frames = iter(video)
+        limit = config.output.max_frames
+        read_ahead = config.execution.read_ahead
+        if read_ahead and cv2.getNumThreads() > 1:
+            # OpenCV's pool and the second thread would contend for the cores: OpenCV gets one
+            # thread for the run (measured on 2 cores, DAVIS hike: 15 frames/s with its pool,
+            # 20 without it; 12.5 on one thread)
+            stack.callback(cv2.setNumThreads, cv2.getNumThreads())
+            cv2.setNumThreads(1)
+        queued: list[Any] = []  # the next frame, read ahead (ExecutionConfig.threads)
+        deferred: BaseException | None = None  # reading it failed: raised once this frame is done
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", CorruptFrameWarning)  # recorded in video.problems
-                while config.output.max_frames is None or len(indices) < config.output.max_frames:
+                while limit is None or len(indices) < limit:
                     t0 = time.perf_counter()
-                    frame = next(frames, None)
+                    frame = queued.pop() if queued else next(frames, None)
+                    if frame is not None and read_ahead and (limit is None or len(indices) + 1 < limit):
+                        try:
+                            upcoming = next(frames, None)
+                        except Exception as caught:  # noqa: BLE001 - whatever it is, raised after this frame (the loop's handler records it)
+                            upcoming, deferred = None, caught
+                        if upcoming is not None:
+                            queued.append(upcoming)
                     timings["read"] += time.perf_counter() - t0
                     if frame is None:
                         break
-                    if len(video.problems) > seen_problems:
-                        _check_sizes(video.problems[seen_problems:], video.description)
-                        seen_problems = len(video.problems)
+                    # the problems met before this frame (reading ahead may have met later ones)
+                    due = seen_problems
+                    while due < len(video.problems) and video.problems[due].index < frame.index:
+                        due += 1
+                    if due > seen_problems:
+                        _check_sizes(video.problems[seen_problems:due], video.description)
+                        seen_problems = due
                     image = frame.image
                     stage = "detection"
-                    record = stage_pass.step(image, frame.index)
+                    record = stage_pass.step(image, frame.index, upcoming=queued[0].image if queued else None)
                     if segments is None and config.mapping.enabled and not indices:
                         segments = _MapSegments(frame.index)
                     elif segments is not None and record.reanchored:
@@ -286,6 +307,8 @@ class Pipeline:
                     if progress is not None:
                         progress(len(indices), total)
                     stage = "read"
+                    if deferred is not None:
+                        raise deferred
         except (Exception, KeyboardInterrupt) as caught:
             error, failed_stage = caught, stage
         if error is None:
