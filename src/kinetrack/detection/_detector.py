@@ -18,6 +18,7 @@ The steps live in rooms of their own: ``_evidence`` (per-pixel log-likelihood ra
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import time
 from collections import deque
@@ -488,10 +489,11 @@ class _Motion:
     predicted: np.ndarray
     residual: np.ndarray
     sigma: float
-    difference: np.ndarray
-    gradient2: np.ndarray
-    sigma_n: float
-    warp_variance: float
+    field: np.ndarray | None = None  # the smooth field the homography leaves over, if fitted
+    difference: np.ndarray | None = None  # None until :meth:`MinimumDelayDetector._with_brightness`
+    gradient2: np.ndarray | None = None
+    sigma_n: float = 0.0
+    warp_variance: float = 0.0
 
 
 class MinimumDelayDetector:
@@ -623,7 +625,7 @@ class MinimumDelayDetector:
             if self.config.background_cells or self.config.parallax:  # their field needs the objects this frame will follow: only the flow goes ahead
                 job = self._worker.submit(dense, gray, following, method=self.config.flow_method)
             else:
-                job = self._worker.submit(self._measure_motion, gray, following, None)
+                job = self._worker.submit(self._measure_motion, gray, following, None, None, False)
             self._lookahead = (upcoming, following, job)
         self._frame = 0 if self._previous is None else self._frame + int(elapsed)
         if self._previous is None:
@@ -636,7 +638,7 @@ class MinimumDelayDetector:
                 self._prechange = PreChangeStatistics(gray.shape, expected, self.config.prechange_frames)
             return DetectorState(frame=self._frame, background=None, candidates=0, max_log_likelihood_ratio=0.0)
         if computing is not None and not (self.config.background_cells or self.config.parallax):
-            motion = computing.result()
+            motion = self._with_brightness(computing.result())
         else:
             motion = self._measure_motion(self._previous, gray, self._declared, computing)
         t0 = time.perf_counter()
@@ -729,15 +731,17 @@ class MinimumDelayDetector:
             obj.paste(declared)
         return declared, inside_objects(self._objects, shape)
 
-    def _measure_motion(self, previous: np.ndarray, gray: np.ndarray, declared: np.ndarray | None, ahead: Future | None = None) -> _Motion:
+    def _measure_motion(self, previous: np.ndarray, gray: np.ndarray, declared: np.ndarray | None, ahead: Future | None = None, brightness: bool = True) -> _Motion:
         """Flow from the ``previous`` frame, the background's homography and the flow it
         predicts (with the smooth field the homography leaves over, the ``declared`` objects
         left out of it; None where no field is fitted), the flow residual's noise scale, and the
         brightness residual of the background's warp; the flow is ``ahead``'s where a worker
         thread computes it. Reads nothing else of the detector's state but its pixel grid, and
-        writes only its timings: without a field the worker runs all of it for the next frame
-        pair (``update(upcoming=)``) while the caller's thread does the rest of this frame's
-        work."""
+        writes only its timings: without a field the worker runs it for the next frame pair
+        (``update(upcoming=)``) while the caller's thread does the rest of this frame's work,
+        the brightness residual left to the caller (``brightness=False``,
+        :meth:`_with_brightness`: it balances the two threads' work, measured 2026-12-18 on
+        640x480: flow 13-17 ms, homography 10, brightness 4, evidence and outputs 24)."""
         config = self.config
         t0 = time.perf_counter()
         flow = dense(previous, gray, method=config.flow_method) if ahead is None else ahead.result()
@@ -764,10 +768,18 @@ class MinimumDelayDetector:
         # residual has a heavy tail (parallax, flow errors at edges) is not scored as motion
         q50, q90 = np.quantile(residual, (0.5, 0.9))
         sigma = max(float(q50) / 1.1774, float(q90) / 2.146, config.min_sigma)
-        difference, gradient2, sigma_n = brightness_difference(gray, previous, background.H, config.min_intensity_sigma, field)
-        warp_variance = sigma * sigma * warp_variance_scale(difference, gradient2, sigma_n, sigma)
         self.timings["background"] += time.perf_counter() - t2
-        return _Motion(gray=gray, previous=previous, flow=flow, background=background, predicted=predicted, residual=residual, sigma=sigma, difference=difference, gradient2=gradient2, sigma_n=sigma_n, warp_variance=warp_variance)
+        motion = _Motion(gray=gray, previous=previous, flow=flow, background=background, predicted=predicted, residual=residual, sigma=sigma, field=field)
+        return self._with_brightness(motion) if brightness else motion
+
+    def _with_brightness(self, m: _Motion) -> _Motion:
+        """``m`` with the brightness residual of the background's warp, its squared gradient,
+        noise scale and the warp's variance."""
+        t0 = time.perf_counter()
+        difference, gradient2, sigma_n = brightness_difference(m.gray, m.previous, m.background.H, self.config.min_intensity_sigma, m.field)
+        warp_variance = m.sigma * m.sigma * warp_variance_scale(difference, gradient2, sigma_n, m.sigma)
+        self.timings["background"] += time.perf_counter() - t0
+        return dataclasses.replace(m, difference=difference, gradient2=gradient2, sigma_n=sigma_n, warp_variance=warp_variance)
 
     def _parallax(self, field: np.ndarray, vectors: np.ndarray, predicted: np.ndarray, declared: np.ndarray) -> np.ndarray | None:
         """The smooth ``field`` along the epipolar lines of the epipole that the homography's
