@@ -290,7 +290,7 @@ def _sheet(name: str, frames, fs, boxes, masks, kinds) -> Path | None:
     return write_image(RESULTS_DIR / f"{name}.png", sheet)
 
 
-DAVIS_B_SWEEP = (1000.0, 2500.0, 10000.0, 40000.0)  # the dev set's sweep, shorter than the synthetic one: each knob is a pass over 2200 frames
+DAVIS_B_SWEEP = (1000.0, 2500.0, 5000.0, 10000.0, 40000.0)  # the dev set's sweep, shorter than the synthetic one: each knob is a pass over 2200 frames
 DAVIS_K_SWEEP = (1, 3, 8)
 DAVIS_PLOT = Path(__file__).with_name("detection_delay_far_davis.png")
 OTHERS = Path(__file__).with_name("detection_others_davis.md")

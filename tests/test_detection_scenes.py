@@ -59,13 +59,18 @@ def _declarations(frames, config: DetectorConfig | None = None):
 
 def test_movers_side_by_side_with_different_motions_are_two():
     """Two patches 4 px apart, one going up and one going down: two declarations, each on its
-    own mover (vtest.avi's walkers side by side)."""
+    own mover (vtest.avi's walkers side by side). At the default b = 5000 they come a frame
+    later than at 2500 and each box reaches some 10 px over the 4 px gap into the other mover
+    (IoU 0.09 with it, 0.58-0.62 with its own); at 2500 they did not touch it (0.50-0.72)."""
     frames, boxes = _patches([lambda t: (120.0, 100 - 1.5 * max(t - 5, 0)), lambda t: (164.0, 100 + 1.5 * max(t - 5, 0))], 40)
-    declarations = _declarations(frames)
-    assert len(declarations) == 2
-    overlaps = np.array([iou_matrix(d.box[None], boxes[d.frame])[0] for d in declarations])
-    assert ((overlaps > 0).sum(axis=1) == 1).all()  # each declaration on one mover
-    assert set(overlaps.argmax(axis=1)) == {0, 1}  # and one on each
+    for config in (None, DetectorConfig(threshold=2500.0)):
+        declarations = _declarations(frames, config)
+        assert len(declarations) == 2
+        overlaps = np.array([iou_matrix(d.box[None], boxes[d.frame])[0] for d in declarations])
+        assert set(overlaps.argmax(axis=1)) == {0, 1}  # one on each
+        assert (overlaps.max(axis=1) >= 0.4).all() and (np.sort(overlaps, axis=1)[:, 0] < 0.2).all()  # each on its own mover
+        if config is not None:
+            assert ((overlaps > 0).sum(axis=1) == 1).all()  # not touching the other at all
 
 
 def test_the_first_box_is_the_object_not_the_flows_halo():

@@ -198,6 +198,12 @@ class DetectorConfig:
     protocol, given as declared / mean delay / false alarms / others per video; CDnet highway
     and the synthetic suite as in benchmarks/RESULTS.md):
 
+    ``threshold``: 5000 since 2026-12-18, measured against 2500 with everything else at its
+    default: dev set 27/30 declared, delay 11.4, FA 64, FAR 0.70, 5.2 others per video against
+    27/30, 12.1, 76, 0.74, 6.0; CDnet highway precision 0.94, recall 15/49 against 0.88, 14/49
+    (10 000: 0.93, 13/49); the synthetic suite (benchmark sweep, all 48 videos) FAR 0.18,
+    detection rate 0.83, delay 9.6 against 0.21, 0.83, 9.2.
+
     ``flow_method``: "opencv" (OpenCV's DIS, the same method at half the time) was measured on
     the dev set (2026-12-18): 23/30 declared, delay 19.1, FA 66, 6.8 others per video against
     27/30, 11.4, 58, 7.4 with "fast" (its first boxes at frame 1 are wider: flamingo IoU 0.43
@@ -340,7 +346,7 @@ class DetectorConfig:
     yet.
     """
 
-    threshold: float = 2500.0
+    threshold: float = 5000.0
     drift: float = 4.0
     saturation: float = 50.0
     min_area: int = 30
