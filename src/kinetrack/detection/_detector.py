@@ -500,6 +500,7 @@ class _Motion:
     gradient2: np.ndarray | None = None
     sigma_n: float = 0.0
     warp_variance: float = 0.0
+    seconds: tuple[float, float] = (0.0, 0.0)  # the flow's and the background's time, added to the timings by the caller's thread
 
 
 class MinimumDelayDetector:
@@ -647,6 +648,8 @@ class MinimumDelayDetector:
             motion = self._with_brightness(computing.result())
         else:
             motion = self._measure_motion(self._previous, gray, self._declared, computing)
+        self.timings["flow"] += motion.seconds[0]
+        self.timings["background"] += motion.seconds[1]
         t0 = time.perf_counter()
         llr, seen = self._pixel_evidence(motion)
         evidence, start = self._accumulate(motion, llr, seen)
@@ -742,8 +745,8 @@ class MinimumDelayDetector:
         predicts (with the smooth field the homography leaves over, the ``declared`` objects
         left out of it; None where no field is fitted), the flow residual's noise scale, and the
         brightness residual of the background's warp; the flow is ``ahead``'s where a worker
-        thread computes it. Reads nothing else of the detector's state but its pixel grid, and
-        writes only its timings: without a field the worker runs it for the next frame pair
+        thread computes it. Reads nothing of the detector's state but its pixel grid and writes
+        none (its timings travel in the result, added by :meth:`update`): without a field the worker runs it for the next frame pair
         (``update(upcoming=)``) while the caller's thread does the rest of this frame's work,
         the brightness residual left to the caller (``brightness=False``,
         :meth:`_with_brightness`: it balances the two threads' work, measured 2026-12-18 on
@@ -753,9 +756,6 @@ class MinimumDelayDetector:
         flow = dense(previous, gray, method=config.flow_method) if ahead is None else ahead.result()
         t1 = time.perf_counter()
         background = estimate_background(previous, flow)
-        t2 = time.perf_counter()
-        self.timings["flow"] += t1 - t0
-        self.timings["background"] += t2 - t1
         h, w = gray.shape
         grid = self._grid
         predicted = cv2.perspectiveTransform(grid.reshape(-1, 1, 2), background.H).reshape(h, w, 2) - grid
@@ -774,8 +774,8 @@ class MinimumDelayDetector:
         # residual has a heavy tail (parallax, flow errors at edges) is not scored as motion
         q50, q90 = np.quantile(residual, (0.5, 0.9))
         sigma = max(float(q50) / 1.1774, float(q90) / 2.146, config.min_sigma)
-        self.timings["background"] += time.perf_counter() - t2
-        motion = _Motion(gray=gray, previous=previous, flow=flow, background=background, predicted=predicted, residual=residual, sigma=sigma, field=field)
+        seconds = (t1 - t0, time.perf_counter() - t1)
+        motion = _Motion(gray=gray, previous=previous, flow=flow, background=background, predicted=predicted, residual=residual, sigma=sigma, field=field, seconds=seconds)
         return self._with_brightness(motion) if brightness else motion
 
     def _with_brightness(self, m: _Motion) -> _Motion:
