@@ -548,8 +548,8 @@ class MinimumDelayDetector:
         """Seconds spent so far in each step of :meth:`update`, on whichever thread ran it (with
         ``upcoming``, flow and background run ahead on a worker: the steps' sum is then more
         than the time the frames took)."""
-        self._worker: ThreadPoolExecutor | None = None  # computes the next frame pair's flow (``upcoming``)
-        self._lookahead: tuple[np.ndarray, np.ndarray, Future] | None = None  # (the upcoming frame, its gray, its flow)
+        self._worker: ThreadPoolExecutor | None = None  # measures the next frame pair's motion (``upcoming``)
+        self._lookahead: tuple[np.ndarray, np.ndarray, Future] | None = None  # (the upcoming frame, its gray, its motion or flow to come)
 
     def _prepare(self, frame: np.ndarray) -> np.ndarray:
         gray = to_gray(check_image(frame, "frame"))
@@ -606,13 +606,13 @@ class MinimumDelayDetector:
             frame pair is the pair's, however far apart the two are.
         upcoming : ndarray, shape (H, W) or (H, W, 3), optional
             The frame the next call will give, where the caller already has it (a file read
-            ahead): the motion from this frame to it (flow, background, brightness residual;
-            only the flow where ``background_cells`` or ``parallax`` is on, whose field needs
-            the objects this frame ends up following) is computed on a worker thread while this
-            one is processed, and the next call, given that same array, uses it. The outputs are
-            those without it (DIS and OpenCV release the GIL: with two cores, DAVIS hike went
-            from 14 to 19-20 frames/s, 2026-12-18). A next call given another array computes
-            its motion itself.
+            ahead): the motion from this frame to it (flow and background homography; only the
+            flow where ``background_cells`` or ``parallax`` is on, whose field needs the objects
+            this frame ends up following) is computed on a worker thread while this one is
+            processed, and the next call, given that same array, uses it. The outputs are those
+            without it (DIS and OpenCV release the GIL: with two cores, DAVIS hike went from 14.8
+            to 24-25 frames/s, 2026-12-18). A next call given another array computes its motion
+            itself.
 
         Returns
         -------
@@ -746,11 +746,12 @@ class MinimumDelayDetector:
         left out of it; None where no field is fitted), the flow residual's noise scale, and the
         brightness residual of the background's warp; the flow is ``ahead``'s where a worker
         thread computes it. Reads nothing of the detector's state but its pixel grid and writes
-        none (its timings travel in the result, added by :meth:`update`): without a field the worker runs it for the next frame pair
-        (``update(upcoming=)``) while the caller's thread does the rest of this frame's work,
-        the brightness residual left to the caller (``brightness=False``,
-        :meth:`_with_brightness`: it balances the two threads' work, measured 2026-12-18 on
-        640x480: flow 13-17 ms, homography 10, brightness 4, evidence and outputs 24)."""
+        none (its timings travel in the result, added by :meth:`update`): without a field the
+        worker runs it for the next frame pair (``update(upcoming=)``) while the caller's thread
+        does the rest of this frame's work, the brightness residual left to the caller
+        (``brightness=False``, :meth:`_with_brightness`: it balances the two threads' work,
+        measured 2026-12-18 on 640x480: flow 13-17 ms, homography 10, brightness 4, evidence and
+        outputs 24)."""
         config = self.config
         t0 = time.perf_counter()
         flow = dense(previous, gray, method=config.flow_method) if ahead is None else ahead.result()

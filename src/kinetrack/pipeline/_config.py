@@ -127,9 +127,9 @@ class ExecutionConfig:
     ----------
     threads : int or None
         1: everything on the caller's thread (the reference of the speed benchmarks). 2 or
-        more: the next frame is read ahead and its motion (flow, background, brightness
-        residual) measured on a second thread while this frame's evidence, objects and
-        outputs are worked out (:meth:`kinetrack.detection.MinimumDelayDetector.update`,
+        more: the next frame is read ahead and its motion (flow and background homography)
+        measured on a second thread while this frame's brightness residual, evidence, objects
+        and outputs are worked out (:meth:`kinetrack.detection.MinimumDelayDetector.update`,
         ``upcoming``); no more than 2 are used. None: 2 where the machine has two cores or
         more (``kinetrack batch``, which runs a video per core, gives each 1).
     """
