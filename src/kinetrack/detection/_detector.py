@@ -551,6 +551,13 @@ class MinimumDelayDetector:
         self._worker: ThreadPoolExecutor | None = None  # measures the next frame pair's motion (``upcoming``)
         self._lookahead: tuple[np.ndarray, np.ndarray, Future] | None = None  # (the upcoming frame, its gray, its motion or flow to come)
 
+    @property
+    def _field_needs_objects(self) -> bool:
+        """Whether the background's motion has a smooth field (``background_cells``,
+        ``parallax``), fitted without the objects this frame ends up following: then only the
+        flow of the next pair can be measured ahead."""
+        return bool(self.config.background_cells or self.config.parallax)
+
     def _prepare(self, frame: np.ndarray) -> np.ndarray:
         gray = to_gray(check_image(frame, "frame"))
         if self._full_size is None:
@@ -629,7 +636,7 @@ class MinimumDelayDetector:
             following = self._prepare(upcoming)
             if self._worker is None:
                 self._worker = ThreadPoolExecutor(1, thread_name_prefix="kinetrack flow")
-            if self.config.background_cells or self.config.parallax:  # their field needs the objects this frame will follow: only the flow goes ahead
+            if self._field_needs_objects:  # only the flow goes ahead
                 job = self._worker.submit(dense, gray, following, method=self.config.flow_method)
             else:
                 job = self._worker.submit(self._measure_motion, gray, following, None, None, False)
@@ -644,7 +651,7 @@ class MinimumDelayDetector:
                 expected = 2.0 + (1.0 if self.config.photometric else 0.0)  # chi-square means: flow 2, brightness 1
                 self._prechange = PreChangeStatistics(gray.shape, expected, self.config.prechange_frames)
             return DetectorState(frame=self._frame, background=None, candidates=0, max_log_likelihood_ratio=0.0)
-        if computing is not None and not (self.config.background_cells or self.config.parallax):
+        if computing is not None and not self._field_needs_objects:
             motion = self._with_brightness(computing.result())
         else:
             motion = self._measure_motion(self._previous, gray, self._declared, computing)
@@ -761,7 +768,7 @@ class MinimumDelayDetector:
         grid = self._grid
         predicted = cv2.perspectiveTransform(grid.reshape(-1, 1, 2), background.H).reshape(h, w, 2) - grid
         field = None
-        if config.background_cells or config.parallax:
+        if self._field_needs_objects:
             leftover = flow - predicted
             field = background_field(leftover, declared, config.background_cells or PARALLAX_CELLS, config.min_sigma)
             if field is not None and config.parallax:

@@ -239,21 +239,19 @@ class Pipeline:
             # 20 without it; 12.5 on one thread)
             stack.callback(cv2.setNumThreads, cv2.getNumThreads())
             cv2.setNumThreads(1)
-        queued: list[Any] = []  # the next frame, read ahead (ExecutionConfig.threads)
+        upcoming: Any = None  # the next frame, read ahead (ExecutionConfig.threads)
         deferred: BaseException | None = None  # reading it failed: raised once this frame is done
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", CorruptFrameWarning)  # recorded in video.problems
                 while limit is None or len(indices) < limit:
                     t0 = time.perf_counter()
-                    frame = queued.pop() if queued else next(frames, None)
+                    frame, upcoming = (upcoming, None) if upcoming is not None else (next(frames, None), None)
                     if frame is not None and read_ahead and (limit is None or len(indices) + 1 < limit):
                         try:
                             upcoming = next(frames, None)
                         except Exception as caught:  # noqa: BLE001 - whatever it is, raised after this frame (the loop's handler records it)
-                            upcoming, deferred = None, caught
-                        if upcoming is not None:
-                            queued.append(upcoming)
+                            deferred = caught
                     timings["read"] += time.perf_counter() - t0
                     if frame is None:
                         break
@@ -266,7 +264,7 @@ class Pipeline:
                         seen_problems = due
                     image = frame.image
                     stage = "detection"
-                    record = stage_pass.step(image, frame.index, upcoming=queued[0].image if queued else None)
+                    record = stage_pass.step(image, frame.index, upcoming=None if upcoming is None else upcoming.image)
                     if segments is None and config.mapping.enabled and not indices:
                         segments = _MapSegments(frame.index)
                     elif segments is not None and record.reanchored:
