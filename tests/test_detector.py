@@ -359,6 +359,33 @@ def test_a_followed_object_does_not_spread_through_noise():
     assert objects[0].mask.sum() >= 0.9 * 800
 
 
+def test_a_car_in_the_next_lane_is_not_a_part_of_the_followed_one_through_the_flows_halo():
+    """Two cars move alike, side by side, over textured static ground that dense flow smooths
+    their motion into (its halo): by the flow the ground between them moves with them and the
+    second is the first's part (CDnet highway: the next lane's car never declared); by the
+    brightness, where the texture tells the motions apart, it is not. Over ground that moves
+    with them (one object whose residual broke where it is flat) it still is."""
+    from kinetrack.detection._regions import FollowedObject, same_motion
+
+    rng = np.random.default_rng(3)
+    previous = cv2.GaussianBlur(rng.random((80, 120)).astype(np.float32), (3, 3), 0)
+    shift = np.array([0.0, 2.0])  # both move 2 px down
+    gray = previous.copy()
+    gray[22:42, 20:40] = previous[20:40, 20:40]
+    gray[22:42, 52:72] = previous[20:40, 52:72]
+    flow = np.zeros((80, 120, 2))
+    flow[15:50, 15:80, 1] = 2.0  # the halo spans the gap between them
+    predicted = np.zeros_like(flow)
+    car = FollowedObject(np.ones((20, 20), bool), 20, 20, shift=shift.copy())
+    beside = np.zeros((80, 120), bool)
+    beside[20:40, 52:72] = True
+    sigma_n = 0.01
+    assert same_motion(beside, shift, [car], flow, predicted, 0.3) == 0  # the flow alone: a part
+    assert same_motion(beside, shift, [car], flow, predicted, 0.3, (gray, previous, gray - previous, sigma_n)) is None
+    gray[22:42, 40:52] = previous[20:40, 40:52]  # the gap moves with them: one object
+    assert same_motion(beside, shift, [car], flow, predicted, 0.3, (gray, previous, gray - previous, sigma_n)) == 0
+
+
 def test_a_region_sliding_out_of_the_view_is_leaving():
     from kinetrack.detection._regions import leaving_view
 

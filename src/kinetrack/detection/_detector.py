@@ -179,6 +179,11 @@ class DetectorConfig:
         A region reaching the threshold next to a followed object (within its size) that moves
         with it (:func:`same_motion`) is a part of that object: the object grows, nothing is
         declared.
+    join_by_brightness : bool
+        Where a region and a followed object have a gap between them, judge whether the gap
+        moves with them (:func:`joined`, for ``merge_parts``) by its brightness where its
+        texture can tell the two motions apart, by the flow only where it cannot: the flow's
+        halo on flat ground moves with a mover, the ground does not.
     motion_segmentation : bool
         Cut a declared region down to the pixels its own motion explains better than the
         background does (:func:`segment_by_motion`), colour refinement starting from all of it.
@@ -307,7 +312,9 @@ class DetectorConfig:
     motocross-bumps' rider, filling the view at the end, declared in 8 parts against 3); CDnet
     highway precision 0.88, recall 14/49 either way; the synthetic suite's plane half FAR 0.04,
     detection rate 0.94, delay 5.2 as with neither, its realistic half 0.36, 0.71, 13.1 against
-    0.33, 0.71, 13.1.
+    0.33, 0.71, 13.1. The motions compared are those of the regions' pixels that move against the
+    background, not of all their pixels, trails and halos included:
+    5.2 -> 5.0 others per video, FA 64 either way, CDnet the same (2026-12-18).
 
     ``merge_parts``: On the dev set, with the objects kept while lost (LOST_FRAMES) and the
     background field on, false alarms went from 178 to 78 and others from 22.6 to 7.2 per video;
@@ -325,6 +332,16 @@ class DetectorConfig:
     only over pixels that move with it was measured too and left out: 20/30, delay 25.7, FA 76,
     6.6 others, CDnet 18/49, and vtest.avi's boxes no smaller (its walkers move at 0.5-1.5
     px/frame, within the flow's noise of each other).
+
+    ``join_by_brightness``: Measured 2026-12-18 with everything else at its default: CDnet
+    highway precision 0.91, object recall 19/49 (19/33 of the objects seen 10 frames or more)
+    against 0.94, 15/49 (15/33) by the flow alone: the car in the next lane, or the next car in
+    the lane, is no longer taken for a part of the one followed beside it through the halo
+    between them. Dev set: 27/30 declared, delay 11.4, FA 65, 5.6 others per video against
+    27/30, 11.4, 64, 5.0 (the others it adds are mallard-water's ripples, 47 -> 62; over the
+    other 29 videos they went from 103 to 107, dance-jump's spectators 10 -> 13). The same judgement for grouping the regions of one frame
+    (``group_by_motion``) or the pieces of one region (``split_movers``) added others on the
+    dev set (5.7 per video with both) and no CDnet recall: left out.
 
     ``motion_segmentation``: It fixed the too-large first boxes of motorbike, tennis and
     soccerball on the dev set but cut train, kite-walk and swing (parts that move apart): 20/30
@@ -365,6 +382,7 @@ class DetectorConfig:
     local_cells: int = LOCAL_CELLS
     group_by_motion: bool = True
     merge_parts: bool = True
+    join_by_brightness: bool = True
     motion_segmentation: bool = False
     prechange_frames: int = 0
     split_movers: bool = False
@@ -943,7 +961,8 @@ class MinimumDelayDetector:
             return None  # a flow error, not a moving object: its evidence is spent all the same
         if leaving_view(now, shift, band):
             return None  # on its way out of the view at the band: there is nothing left to follow
-        part = same_motion(now, shift, self._objects, m.flow, m.predicted, m.sigma) if config.merge_parts else None
+        brightness = (m.gray, m.previous, m.difference, m.sigma_n) if config.join_by_brightness else None
+        part = same_motion(now, shift, self._objects, m.flow, m.predicted, m.sigma, brightness) if config.merge_parts else None
         if part is not None:  # a part of a followed object that its mask did not hold: it grows
             self._objects[part] = union(self._objects[part], FollowedObject.tight(now, 0, 0))
             self._objects[part].lost = 0

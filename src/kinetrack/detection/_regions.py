@@ -9,6 +9,8 @@ from collections.abc import Iterator
 import cv2
 import numpy as np
 
+from kinetrack.image import sample_bilinear
+
 __all__ = [
     "BORDER_MARGIN_PX",
     "FollowedObject",
@@ -33,6 +35,8 @@ NEAR_MARGIN = 1.0  # a region this close to a followed object (fraction of its s
 CLEAR_MOTION = 1.0  # noise scales of the flow: a motion farther from the background's is the flow's to tell (as in :func:`joined`)
 AGREE_FRACTION = 0.5  # two motions agree when they differ by less than this fraction of the larger (against the background)
 JOIN_FRACTION = 0.5  # a region and an object are one when this much of the gap between them moves with them
+TELL_SIGMAS = 3.0  # brightness noise scales: a pixel tells two motions apart when their predictions of it differ by more
+TELL_MIN_PX = 10  # pixels of a bridge that must tell the motions apart for its brightness to decide
 REVIVE_FRACTION = 0.5  # a lost object is taken up again when residual marks this much of its mask
 LOST_FRAMES = 25  # frames a followed object without residual is kept (carried by its flow) before it is forgotten
 ADJACENT_FRACTION = 0.5  # a region more than this much touching a declared object is its fringe
@@ -117,7 +121,7 @@ def candidate_regions(mask: np.ndarray, declared: np.ndarray, inside: np.ndarray
     than ``min_area``, fringes of declared objects (mostly touching their masks), and parts of
     declared objects (mostly inside their grown boxes), whose ``evidence`` is spent (set to 0)."""
     h, w = mask.shape
-    count, labels, stats, _ = cv2.connectedComponentsWithStats((mask & ~declared).astype(np.uint8), connectivity=8)
+    _, labels, stats, _ = cv2.connectedComponentsWithStats((mask & ~declared).astype(np.uint8), connectivity=8)
     g = FOLLOW_GROWTH_PX
     for label in (np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] >= min_area) + 1).tolist():
         x, y, bw, bh = (int(v) for v in stats[label, :4])
@@ -381,7 +385,9 @@ def segment_by_motion(now: np.ndarray, flow: np.ndarray, predicted: np.ndarray, 
     return mask, np.median(f[keep], axis=0)
 
 
-def same_motion(now: np.ndarray, shift: np.ndarray, objects: list[FollowedObject], flow: np.ndarray, predicted: np.ndarray, sigma: float) -> int | None:
+def same_motion(
+    now: np.ndarray, shift: np.ndarray, objects: list[FollowedObject], flow: np.ndarray, predicted: np.ndarray, sigma: float, brightness: tuple[np.ndarray, np.ndarray, np.ndarray, float] | None = None
+) -> int | None:
     """The followed object that a region ``now`` moving by ``shift`` (its median flow) is a part
     of, if any: one whose box, grown by NEAR_MARGIN of its size, holds most of the region, whose
     motion agrees with the region's (they differ by less than AGREE_FRACTION of the larger of
@@ -394,7 +400,9 @@ def same_motion(now: np.ndarray, shift: np.ndarray, objects: list[FollowedObject
     lane). Nearness alone, without the join: CDnet highway recall 23/49 -> 12/49 (17/49 with
     it); touching alone ("within 8 px of its mask"): on 8 dev-set videos (boat,
     motocross-bumps, bmx-bumps, dog-agility, breakdance-flare, train, hike, kite-walk) 58 false
-    alarms and 13.2 others per video, against 30 and 7.2 within its size."""
+    alarms and 13.2 others per video, against 30 and 7.2 within its size. ``brightness``
+    (frames t and t-1, the background warp's brightness residual and its noise scale) lets the
+    image judge the join where it can (:func:`joined`)."""
     ys, xs = np.nonzero(now)
     own = np.median(predicted[ys, xs], axis=0)  # the background's motion under the region
     for i, o in enumerate(objects):
@@ -404,12 +412,14 @@ def same_motion(now: np.ndarray, shift: np.ndarray, objects: list[FollowedObject
             continue
         if not agree(shift, own, o.shift, _median_under(o, predicted), sigma):
             continue
-        if joined(now, o, 0.5 * (shift + o.shift), flow, predicted, sigma):
+        if joined(now, o, 0.5 * (shift + o.shift), flow, predicted, sigma, brightness):
             return i
     return None
 
 
-def joined(now: np.ndarray, obj: FollowedObject, shift: np.ndarray, flow: np.ndarray, predicted: np.ndarray, sigma: float) -> bool:
+def joined(
+    now: np.ndarray, obj: FollowedObject, shift: np.ndarray, flow: np.ndarray, predicted: np.ndarray, sigma: float, brightness: tuple[np.ndarray, np.ndarray, np.ndarray, float] | None = None
+) -> bool:
     """Whether region ``now`` and a followed object are joined by pixels moving with them: the
     bridge between them (the convex hull of both, less both grown by FOLLOW_GROWTH_PX) is
     empty (they touch), or more than JOIN_FRACTION of its pixels have a flow nearer ``shift``
@@ -419,6 +429,14 @@ def joined(now: np.ndarray, obj: FollowedObject, shift: np.ndarray, flow: np.nda
     ``sigma`` the flow cannot tell, and nearness decides (True): dense flow underestimates slow
     objects, whose residual is mostly photometric (and vtest.avi's walkers, at 0.5-1.5
     px/frame, are merged so).
+
+    With ``brightness``, the bridge's pixels vote by what they show, where they can: a pixel
+    whose brightness the two motions predict differently (by more than TELL_SIGMAS noise
+    scales) moves with the pair when ``I_t(x) - I_{t-1}(x - shift)`` is the smaller of the two
+    residuals, the background warp's being the other; the flow decides only where fewer than
+    TELL_MIN_PX pixels can tell. Dense flow spreads a mover's motion over the flat ground
+    around it (its halo), so by the flow the asphalt between two cars of adjacent lanes moves
+    with them; its texture does not (CDnet highway, 2026-12-18: object recall 15/49 -> 19/49).
 
     Parameters
     ----------
@@ -431,10 +449,33 @@ def joined(now: np.ndarray, obj: FollowedObject, shift: np.ndarray, flow: np.nda
         The flow and the background's flow.
     sigma : float
         The flow residual's noise scale, px.
+    brightness : tuple, optional
+        ``(gray, previous, difference, sigma_n)``: frames t and t-1 (H x W, float), the
+        background warp's brightness residual ``I_t(x) - I_{t-1}(H^-1 x)`` in frame t and its
+        noise scale.
 
     Returns
     -------
     bool
+
+    Examples
+    --------
+    A static, textured gap between a region and an object that the flow's halo makes move
+    with them: the flow joins them, their brightness does not.
+
+    >>> rng = np.random.default_rng(1)
+    >>> previous = rng.random((40, 60)).astype(np.float32)
+    >>> gray = previous.copy()
+    >>> gray[10:30, 5:15] = previous[10:30, 3:13]  # both move 2 px to the right
+    >>> gray[10:30, 45:55] = previous[10:30, 43:53]
+    >>> flow = np.zeros((40, 60, 2)); flow[5:35, 3:57, 0] = 2.0  # the halo fills the gap
+    >>> now = np.zeros((40, 60), bool); now[10:30, 5:15] = True
+    >>> obj = FollowedObject(np.ones((20, 10), bool), 45, 10)
+    >>> shift, predicted = np.array([2.0, 0.0]), np.zeros((40, 60, 2))
+    >>> joined(now, obj, shift, flow, predicted, 0.3)
+    True
+    >>> joined(now, obj, shift, flow, predicted, 0.3, (gray, previous, gray - previous, 0.01))
+    False
     """
     h, w = now.shape
     ys, xs = np.nonzero(now)
@@ -454,6 +495,16 @@ def joined(now: np.ndarray, obj: FollowedObject, shift: np.ndarray, flow: np.nda
     f, p = flow[y0:y1, x0:x1][bridge], predicted[y0:y1, x0:x1][bridge]
     if float(np.linalg.norm(shift - np.median(p, axis=0))) <= sigma:
         return True
+    if brightness is not None:
+        gray, previous, difference, sigma_n = brightness
+        by, bx = np.nonzero(bridge)
+        by, bx = by + y0, bx + x0
+        seen = gray[by, bx]
+        background = seen - difference[by, bx]  # I_{t-1}(H^-1 x): the background's prediction
+        own = sample_bilinear(previous, np.clip(bx - shift[0], 0, w - 1), np.clip(by - shift[1], 0, h - 1))
+        tell = np.abs(own - background) > TELL_SIGMAS * sigma_n
+        if tell.sum() >= TELL_MIN_PX:
+            return bool((np.abs(seen[tell] - own[tell]) < np.abs(seen[tell] - background[tell])).mean() > JOIN_FRACTION)
     return bool((np.linalg.norm(f - shift, axis=1) < np.linalg.norm(f - p, axis=1)).mean() > JOIN_FRACTION)
 
 
@@ -555,13 +606,14 @@ def _moves_with(item, group: list, box: list, shape: tuple[int, int], flow: np.n
     _, x0, y0, x1, y1, region = item
     ys, xs = np.nonzero(region)
     ys, xs = ys + y0, xs + x0
-    v, p = np.median(flow[ys, xs], axis=0), np.median(predicted[ys, xs], axis=0)
+    v, p = _moving_motion(ys, xs, flow, predicted, sigma)
     gx0, gy0, gx1, gy1 = box
     mask = np.zeros((gy1 - gy0, gx1 - gx0), bool)
     for _, ix0, iy0, ix1, iy1, part in group:
         mask[iy0 - gy0 : iy1 - gy0, ix0 - gx0 : ix1 - gx0] |= part
     obj = FollowedObject(mask, gx0, gy0)
-    u, q = _median_under(obj, flow), _median_under(obj, predicted)
+    gys, gxs = np.nonzero(mask)
+    u, q = _moving_motion(gys + gy0, gxs + gx0, flow, predicted, sigma)
     clear = CLEAR_MOTION * sigma
     if float(np.linalg.norm(v - p)) <= clear or float(np.linalg.norm(u - q)) <= clear:
         return False  # the flow cannot tell their motions from the background's: nearness alone decides
@@ -583,6 +635,21 @@ def _moves_with(item, group: list, box: list, shape: tuple[int, int], flow: np.n
     now = np.zeros(shape, bool)
     now[y0:y1, x0:x1] = region
     return joined(now, obj, shift, flow, predicted, sigma)
+
+
+def _moving_motion(ys: np.ndarray, xs: np.ndarray, flow: np.ndarray, predicted: np.ndarray, sigma: float) -> tuple[np.ndarray, np.ndarray]:
+    """The motion of the pixels ``(ys, xs)`` of a region and the background's there: the
+    medians of the flow and the background's flow over those of them that move against the
+    background (flow residual above 2 ``sigma``, as in :func:`segment_by_motion`) when they are
+    at least a tenth of them, over all of them otherwise. An evidence region also holds the
+    trail its mover left and the flow's halo around it, which move with the background: their
+    median drags the region's motion towards the background's (DAVIS paragliding, frame 1: the
+    pilot's region 3.2 px/frame against the background, his pixels that move 8.0, his wing 9.5)."""
+    f, p = flow[ys, xs], predicted[ys, xs]
+    moving = np.linalg.norm(f - p, axis=1) > 2.0 * sigma
+    if moving.sum() >= max(10, 0.1 * len(ys)):
+        f, p = f[moving], p[moving]
+    return np.median(f, axis=0), np.median(p, axis=0)
 
 
 def leaving_view(now: np.ndarray, shift: np.ndarray, band: int) -> bool:
