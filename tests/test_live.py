@@ -162,6 +162,37 @@ def test_a_slow_consumer_drops_the_oldest_frames_instead_of_queueing_them(scene)
         assert [f.sequence for f in reader] == list(range(SCENE.n_frames)) and reader.dropped == 0
 
 
+def test_one_thread_and_two_watch_a_file_alike(tmp_path):
+    """With two threads each frame waits for the next one, whose motion is measured on the
+    second thread meanwhile: on a file read without drops the events are those of one thread,
+    and so is every frame processed; with max_frames, no frame past it is read ahead."""
+    from kinetrack.pipeline import ExecutionConfig, OutputConfig, PipelineConfig
+
+    scene = SceneConfig(camera="shake", size=(320, 240), n_frames=40, n_objects=2, start_frames=(8, 15), rng=4)
+    events, summaries = {}, {}
+    for threads in (1, 2):
+        config = PipelineConfig(execution=ExecutionConfig(threads=threads))
+        with StreamReader(scene) as reader:
+            summaries[threads] = LiveRunner(config).run(reader, tmp_path / str(threads))
+        events[threads] = [(e["frame"], e["change_frame"], e["box"], e["track"]) for e in _lines((tmp_path / str(threads) / "events.jsonl").read_text())]
+    assert summaries[1].frames == summaries[2].frames == scene.n_frames
+    assert len(events[1]) >= 2 and events[1] == events[2]
+    config = PipelineConfig(execution=ExecutionConfig(threads=2), output=OutputConfig(max_frames=12))
+    with StreamReader(scene) as reader:
+        summary = LiveRunner(config).run(reader, tmp_path / "max")
+    assert summary.stopped_by == "max_frames" and summary.frames == 12
+    from typer.testing import CliRunner
+
+    from kinetrack._cli import app
+    from kinetrack.video import write_image
+
+    for t, image in enumerate(render(scene).frames[:8]):
+        write_image(tmp_path / "scene" / f"{t:03d}.png", image)
+    done = CliRunner().invoke(app, ["--quiet", "watch", str(tmp_path / "scene"), "--out", str(tmp_path / "cli"), "--threads", "1", "--max-frames", "5"])
+    assert done.exit_code == 0, done.output
+    assert json.loads((tmp_path / "cli" / "run.json").read_text())["config"]["execution"]["threads"] == 1
+
+
 def test_a_lost_stream_is_reconnected_the_outage_reported_and_events_go_on(scene, tmp_path):
     """The stream stops after 20 frames and comes back a second later on the same port with
     another scene (its object starts moving at its frame 10): the reader reconnects, the

@@ -429,6 +429,7 @@ def watch_command(
     duration: Annotated[float | None, typer.Option(help="Stop after this many seconds.")] = None,
     max_frames: Annotated[int | None, typer.Option(help="Stop after this many processed frames.")] = None,
     reconnect: Annotated[bool, typer.Option("--reconnect/--no-reconnect", help="Reopen a lost stream, with backoff.")] = True,
+    threads: Annotated[int | None, typer.Option(help="1: one thread, each frame processed as soon as it is taken (the lowest latency); 2: each frame waits for the next, whose motion is measured on a second thread meanwhile (more frames processed, fewer dropped). Default: 2 where there are two cores.")] = None,
 ) -> None:
     """Watch SOURCE live: print each moving object as a JSON line the moment it is declared."""
     import signal
@@ -448,7 +449,7 @@ def watch_command(
         read_zones,
     )
 
-    settings = _resolve(config, threshold=threshold, max_frames=max_frames)
+    settings = _resolve(config, threshold=threshold, max_frames=max_frames, threads=threads)
     zones, polygons = read_zones(config) if config is not None else (None, [])
     if serve is not None:
         host, _, port = serve.rpartition(":")

@@ -11,6 +11,7 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
+import cv2
 import numpy as np
 
 import kinetrack
@@ -24,6 +25,8 @@ from kinetrack.video import write_image
 __all__ = ["LiveRunner", "LiveSummary"]
 
 MAX_LATENCIES = 100_000  # event latencies kept for run.json's quantiles (a long watch keeps the last ones)
+AHEAD_WAIT_FRAMES = 1.5  # with two threads, how long (in the stream's frame intervals) a frame waits for the next one to come
+AHEAD_WAIT_MAX_S = 0.1  # ... and at most this long (a stream that reports no or a wrong rate)
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -40,7 +43,8 @@ class LiveSummary:
     frames : int
         Frames processed.
     frames_read : int
-        Frames read from the source (processed + dropped).
+        Frames read from the source: processed + dropped, and at a stop those taken or waiting
+        but not processed yet.
     dropped : int
         Frames dropped because processing was behind the stream.
     reconnects : int
@@ -80,6 +84,13 @@ class LiveRunner:
     ``mask`` (its PNG in ``out_dir``, written just after the event is emitted), and ``clip``
     with a :class:`ClipSink`. Every event also goes to ``out_dir/events.jsonl`` (begun afresh by
     each run, like ``run.json``).
+
+    With two threads (``config.execution``, the default where there are two cores), each frame
+    is processed once the next one has come (waiting at most AHEAD_WAIT_FRAMES of the stream's
+    frame intervals, AHEAD_WAIT_MAX_S), so that the next frame's motion is measured on the
+    second thread meanwhile (as :class:`kinetrack.pipeline.Pipeline` does on a file): the
+    frames processed per second go up, and with them the frames of a stream that are not
+    dropped; each event waits for the frame after its own, part of its latency.
 
     Parameters
     ----------
@@ -162,6 +173,12 @@ class LiveRunner:
         first: int | None = None  # the reader's number of the first frame processed
         started = time.monotonic()
         self._stop.clear()
+        read_ahead = self.config.execution.read_ahead
+        wait = min(AHEAD_WAIT_FRAMES / reader.fps, AHEAD_WAIT_MAX_S) if reader.fps > 0 else AHEAD_WAIT_MAX_S
+        threads = cv2.getNumThreads()
+        if read_ahead:
+            cv2.setNumThreads(1)  # OpenCV's pool would contend with the second thread (as in Pipeline.run)
+        upcoming: LiveFrame | None = None  # the next frame, taken before this one is processed
         try:
             while True:
                 if self._stop.is_set():
@@ -173,7 +190,9 @@ class LiveRunner:
                 if max_frames is not None and frames >= max_frames:
                     stopped_by = "max_frames"
                     break
-                frame = reader.get(timeout=0.2)
+                frame, upcoming = (upcoming, None) if upcoming is not None else (reader.get(timeout=0.2), None)
+                if frame is not None and read_ahead and (max_frames is None or frames + 1 < max_frames):
+                    upcoming = reader.get(timeout=wait)
                 if frame is None:
                     if reader.ended:
                         if reader.error is not None:
@@ -184,7 +203,7 @@ class LiveRunner:
                     first = frame.sequence
                 # the detector is told the frames dropped since the last one: it counts the
                 # stream's frames from the first it was given
-                record = stage.step(frame.image, frame.sequence, elapsed=1 + frame.dropped_before if frames else 1)
+                record = stage.step(frame.image, frame.sequence, elapsed=1 + frame.dropped_before if frames else 1, upcoming=None if upcoming is None else upcoming.image)
                 frames += 1
                 for found in record.new_objects:
                     events += 1
@@ -200,6 +219,8 @@ class LiveRunner:
             stopped_by = "stop"
         except Exception as caught:  # noqa: BLE001 - written down in run.json, then raised
             stopped_by, error, raised = "error", f"{type(caught).__name__}: {caught}", caught
+        finally:
+            cv2.setNumThreads(threads)
         elapsed = time.monotonic() - started
         summary = LiveSummary(
             out_dir=out, source=reader.description, stopped_by=stopped_by, frames=frames, frames_read=reader.frames_read, dropped=reader.dropped,
