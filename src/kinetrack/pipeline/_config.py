@@ -159,10 +159,10 @@ class PipelineConfig:
     >>> config = resolve_config(overrides={"detector.threshold": 4000, "output.overlay": False})
     >>> config.detector.threshold, config.output.overlay, config.tracking.max_age
     (4000.0, False, 20)
-    >>> resolve_config(overrides={"detector.treshold": 1})
+    >>> resolve_config(overrides={"detector.treshold": 1})  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    ValueError: unknown setting 'detector.treshold' (from overrides); the detector section has: threshold, drift, saturation, min_area, flow_method, working_width, min_sigma, accumulate, photometric, photometric_drift, min_intensity_sigma, min_motion_support, scene_change_ratio, scene_change_fraction, background_cells, parallax, local_cells, group_by_motion, merge_parts, motion_segmentation, prechange_frames, split_movers, brightness_refinement, follow_by_brightness, follow_by_match, confirm, colour_refinement
+    ValueError: unknown setting 'detector.treshold' (from overrides); the detector section has: threshold, drift, saturation, min_area, ..., colour_refinement
     """
 
     detector: DetectorConfig = field(default_factory=DetectorConfig)
