@@ -339,9 +339,10 @@ class DetectorConfig:
     the lane, is no longer taken for a part of the one followed beside it through the halo
     between them. Dev set: 27/30 declared, delay 11.4, FA 65, 5.6 others per video against
     27/30, 11.4, 64, 5.0 (the others it adds are mallard-water's ripples, 47 -> 62; over the
-    other 29 videos they went from 103 to 107, dance-jump's spectators 10 -> 13). The same judgement for grouping the regions of one frame
-    (``group_by_motion``) or the pieces of one region (``split_movers``) added others on the
-    dev set (5.7 per video with both) and no CDnet recall: left out.
+    other 29 videos they went from 103 to 107, dance-jump's spectators 10 -> 13). The same
+    judgement for grouping the regions of one frame too (``group_by_motion``): CDnet 0.92, 21/49,
+    but on ten dev-set videos 13.2 others per video against 13.0, and 5.7 on all 30 with the
+    pieces of one region (``split_movers``) judged so as well; left out, a candidate.
 
     ``motion_segmentation``: It fixed the too-large first boxes of motorbike, tennis and
     soccerball on the dev set but cut train, kite-walk and swing (parts that move apart): 20/30
