@@ -133,6 +133,35 @@ def real(methods, summary: dict) -> str:
     return markdown_table(["pair", "method", "tentative matches", "mean error px (median over seeds)", "worst seed"], rows)
 
 
+SPEED_PASSES = 9  # interleaved passes of the speed comparison (the machine is noisy)
+SPEED_METHODS = ("kinetrack magsac", "cv2 RANSAC", "cv2 USAC_MAGSAC")
+
+
+def speed(methods, summary: dict) -> str:
+    """The time of the default ``find_homography`` against OpenCV's RANSAC and USAC_MAGSAC at
+    1000 correspondences and 50 % outliers, interleaved: each pass times every method over the
+    same 100 scenes (its median), the methods' order rotating from pass to pass; the table
+    gives the median over the passes, and the ratios are the medians of the passes' ratios."""
+    data = [scene(seed, 0.5) for seed in range(SEEDS)]
+    per_pass: dict = {name: [] for name in SPEED_METHODS}
+    for p in range(SPEED_PASSES):
+        order = SPEED_METHODS[p % 3 :] + SPEED_METHODS[: p % 3]
+        for name in order:
+            times = []
+            for seed, (src, dst, _, _) in enumerate(data):
+                start = time.perf_counter()
+                methods[name](src, dst, seed)
+                times.append(1e3 * (time.perf_counter() - start))
+            per_pass[name].append(float(np.median(times)))
+    ours = np.array(per_pass["kinetrack magsac"])
+    rows = []
+    for name in SPEED_METHODS:
+        ratio = float(np.median(ours / np.array(per_pass[name])))
+        summary[("speed", name)] = (float(np.median(per_pass[name])), ratio)
+        rows.append([name, f"{np.median(per_pass[name]):.2f}", f"{min(per_pass[name]):.2f}-{max(per_pass[name]):.2f}", f"{ratio:.2f}"])
+    return markdown_table(["method", "median ms (median of the passes)", "range over the passes", "ours / it (median of the passes' ratios)"], rows)
+
+
 def verdict(summary: dict) -> str:
     """The issue's acceptance criteria, computed from this run."""
     ours, peer = summary[(0.5, "kinetrack magsac")], summary[(0.5, "cv2 USAC_MAGSAC")]
@@ -140,8 +169,9 @@ def verdict(summary: dict) -> str:
         f"- 50 % outliers, median error: ours {ours[0]:.4f} px vs USAC_MAGSAC {peer[0]:.4f} px: {'holds' if ours[0] <= peer[0] else 'DOES NOT HOLD'}",
         f"- 80 % outliers, successes: ours {summary[(0.8, 'kinetrack magsac')][1]}/{SEEDS} (needs >= 99): {'holds' if summary[(0.8, 'kinetrack magsac')][1] >= 99 else 'DOES NOT HOLD'}",
     ]
-    ratio = ours[2] / summary[(0.5, "cv2 RANSAC")][2]
-    lines.append(f"- 50 % outliers, time: ours {ours[2]:.2f} ms = {ratio:.2f} x cv2 RANSAC (needs <= 2), {ours[2] / peer[2]:.2f} x USAC_MAGSAC: {'holds' if ratio <= 2 else 'DOES NOT HOLD'}")
+    to_ransac, to_magsac = summary[("speed", "cv2 RANSAC")][1], summary[("speed", "cv2 USAC_MAGSAC")][1]
+    lines.append(f"- 50 % outliers, time (interleaved): ours {summary[('speed', 'kinetrack magsac')][0]:.2f} ms = {to_ransac:.2f} x cv2 RANSAC (needs <= 1), "
+                 f"{to_magsac:.2f} x USAC_MAGSAC (needs <= 1.5): {'holds' if to_ransac <= 1 and to_magsac <= 1.5 else 'DOES NOT HOLD'}")
     for name in ("adam", "city", "boat", "graf"):
         if (name, "kinetrack magsac") not in summary:
             continue
@@ -155,11 +185,13 @@ def run() -> str:
     summary: dict = {}
     with threads(1):
         synthetic_table = synthetic(methods, summary)
+        speed_table = speed(methods, summary)
         real_table = real(methods, summary)
     return (
         f"One thread for every library (OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS', 'unset')}, cv2.setNumThreads(1)). "
         f"Peers use a {PEER_THRESHOLD_PX} px threshold, ours sigma = 1 px (3.03 px).\n\n"
         f"### Synthetic, {N_POINTS} correspondences, noise {NOISE_PX} px, {SEEDS} seeds\n\n{synthetic_table}\n\n"
+        f"### Speed, 50 % outliers, interleaved ({SPEED_PASSES} passes over the {SEEDS} scenes)\n\n{speed_table}\n\n"
         f"### CMP homogr pairs (error on the annotated true correspondences)\n\n{real_table}\n\n"
         f"### Acceptance criteria\n\n{verdict(summary)}"
     )

@@ -383,7 +383,8 @@ def test_map_reports_a_missing_file_in_one_line(tmp_path):
 
 def test_compile_caches_every_kernel_the_pipeline_uses(tmp_path):
     """``kinetrack compile`` (make's install step) leaves numba's cache holding the flow's and
-    the Kalman filter's and the mean-shift tracker's kernels, so that a first run compiles nothing."""
+    the robust homography's, the Kalman filter's and the mean-shift tracker's kernels, so that a first run
+    compiles nothing."""
     import os
     import subprocess
     import sys
@@ -391,4 +392,4 @@ def test_compile_caches_every_kernel_the_pipeline_uses(tmp_path):
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
     subprocess.run([sys.executable, "-m", "kinetrack", "--quiet", "compile"], check=True, env=env, timeout=300)
     cached = {p.name.split(".")[1].split("-")[0] for p in tmp_path.rglob("*.nbi")}
-    assert {"_inverse_search", "_densify", "_refine", "_patch_cost", "predict_batch", "update_batch", "_track_level", "_tvl1_warp", "localise", "bin_columns", "pattern_arrays"} <= cached
+    assert {"_inverse_search", "_densify", "_refine", "_patch_cost", "predict_batch", "update_batch", "_track_level", "_tvl1_warp", "localise", "bin_columns", "pattern_arrays", "homography_totals", "homography_minimal", "homography_irls_step", "transfer_gauss_newton", "normalise_points", "repeated_rows"} <= cached

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from kinetrack.geometry import (
+    affine_transform,
     algebraic_error,
     camera_matrix_dlt,
     chain_homographies,
@@ -17,7 +18,6 @@ from kinetrack.geometry import (
     fundamental_matrix,
     homography_dlt,
     homography_inhomogeneous,
-    affine_transform,
     inlier_threshold,
     invert,
     ransac_trials,
@@ -280,3 +280,126 @@ def test_cmp_pairs_from_tentative_matches(data_root, name):
     assert result.ok
     error = np.linalg.norm(warp_points(result.H, pair.true_b) - pair.true_a, axis=1).mean()
     assert error < 3.5  # recorded 2026-12: adam 0.99, boat 2.3-3.0, city 0.68, graf 1.5 px
+
+
+# --- the compiled paths of the robust estimator (geometry._kernels) against numpy's ------------
+
+
+def _scene(seed: int = 3, n: int = 300, outliers: float = 0.4):
+    rng = np.random.default_rng(seed)
+    src = rng.uniform(0, 640, (n, 2))
+    dst = warp_points(H_TRUE, src) + rng.normal(0, 1.0, (n, 2))
+    bad = rng.random(n) < outliers
+    dst[bad] = rng.uniform(0, 640, (int(bad.sum()), 2))
+    return src, dst
+
+
+class _ProtocolOnly:
+    """A homography model that offers the engine only the RobustModel protocol: none of the
+    compiled shortcuts (total_losses, hypotheses, irls_step), so the numpy path runs."""
+
+    def __init__(self, model):
+        self._model = model
+        self.sample_size, self.n_points, self.codimension = model.sample_size, model.n_points, model.codimension
+        self.degenerate, self.fit_minimal, self.fit_weighted, self.residuals = model.degenerate, model.fit_minimal, model.fit_weighted, model.residuals
+        self.polish = model.polish
+
+
+@pytest.mark.parametrize("method", ["magsac", "lo-ransac", "msac", "ransac"])
+def test_the_compiled_engine_finds_what_the_numpy_path_finds(method):
+    from kinetrack.geometry import HomographyModel, ransac
+
+    src, dst = _scene()
+    fast = ransac(HomographyModel(src, dst), method=method, rng=5)
+    plain = ransac(_ProtocolOnly(HomographyModel(src, dst)), method=method, rng=5)
+    assert fast.ok and plain.ok
+    assert fast.iterations == plain.iterations
+    np.testing.assert_array_equal(fast.inliers, plain.inliers)
+    assert _relative(fast.model, plain.model) < 1e-9
+    assert fast.score == pytest.approx(plain.score, rel=1e-9)
+
+
+def test_batch_scores_match_the_losses_and_abandon_only_losers():
+    from kinetrack.geometry import HomographyModel
+    from kinetrack.geometry._ransac import _Scorer
+
+    src, dst = _scene()
+    model = HomographyModel(src, dst)
+    rng = np.random.default_rng(0)
+    samples = rng.integers(0, len(src), (64, 4))
+    hypotheses = model.fit_minimal(samples[~model.degenerate(samples)])
+    for method in ("magsac", "msac", "ransac"):
+        scorer = _Scorer(method, 1.0, 2)
+        full = scorer.loss(model.residuals(hypotheses)).sum(axis=1)
+        for bound in (np.inf, float(np.quantile(full, 0.3)), float(full.min()) / 2):
+            cut = model.total_losses(hypotheses, scorer.params, bound)
+            assert np.all(cut <= full * (1 + 1e-9))  # partial totals at most
+            complete = np.isclose(cut, full, rtol=1e-9)
+            assert np.all(cut[~complete] > min(bound, full.min()))  # abandoned only once above the best or the bound
+            if bound > full.min():
+                assert int(np.argmin(cut)) == int(np.argmin(full)) and complete[np.argmin(full)]
+
+
+def test_compiled_minimal_fits_are_those_of_the_usable_samples():
+    from kinetrack.geometry import HomographyModel
+
+    src, dst = _scene(n=50)
+    src[:3] = [[10, 10], [20, 20], [30, 30]]  # collinear: every sample holding the three is degenerate
+    model = HomographyModel(src, dst)
+    samples = np.random.default_rng(1).integers(0, len(src), (500, 4))
+    samples[:20, :3] = [0, 1, 2]
+    expected = model.fit_minimal(samples[~model.degenerate(samples)])
+    got = model.hypotheses(samples)
+    assert len(got) == len(expected) and len(got) < 480
+    for g, e in zip(got, expected):
+        assert _relative(g, e) < 1e-8
+
+
+def test_compiled_normal_matrix_irls_step_and_normalisation_match_numpy():
+    from kinetrack.geometry import HomographyModel
+    from kinetrack.geometry._dlt import homography_rows, similarity_normalization
+    from kinetrack.geometry._kernels import (
+        homography_normal_matrix,
+        normalise_points,
+        repeated_rows,
+    )
+    from kinetrack.geometry._ransac import _Scorer
+
+    src, dst = _scene()
+    w = np.random.default_rng(2).random(len(src))
+    w[:30] = 0.0
+    A = homography_rows(src, dst)
+    np.testing.assert_allclose(homography_normal_matrix(src, dst, w), (A * np.repeat(w, 2)[:, None]).T @ A, rtol=1e-10, atol=1e-6)
+    model = HomographyModel(src, dst)
+    scorer = _Scorer("magsac", 1.0, 2)
+    h, r2, total, weights = model.irls_step(w, scorer.params)
+    assert _relative(h, model.fit_weighted(w)) < 1e-9
+    np.testing.assert_allclose(r2, model.residuals(h[None])[0], rtol=1e-10)
+    assert total == pytest.approx(float(scorer.loss(r2).sum()), rel=1e-10)
+    np.testing.assert_allclose(weights, scorer.weights(r2), atol=1e-12)
+    points, T = normalise_points(src)
+    np.testing.assert_allclose(T, similarity_normalization(src), rtol=1e-12)
+    np.testing.assert_allclose(points, src @ T[:2, :2].T + T[:2, 2], rtol=1e-12, atol=1e-12)
+    samples = np.array([[0, 1, 2, 3], [4, 5, 4, 6], [7, 8, 9, 9], [1, 2, 3, 4]])
+    np.testing.assert_array_equal(repeated_rows(samples), [1, 2])
+
+
+def test_polish_reaches_the_least_squares_transfer_fit():
+    """Gauss-Newton on the transfer error: at its end the gradient J^T r vanishes, and on exact
+    data it returns the true homography."""
+    from kinetrack.geometry import HomographyModel
+    from kinetrack.geometry._kernels import transfer_normal_equations
+
+    rng = np.random.default_rng(4)
+    src = rng.uniform(0, 640, (200, 2))
+    dst = warp_points(H_TRUE, src) + rng.normal(0, 1.0, (200, 2))
+    model = HomographyModel(src, dst)
+    start = model.fit_weighted(np.ones(200))
+    polished = model.polish(start / start[2, 2], np.ones(200, bool))
+    h = (polished / polished[2, 2]).ravel()[:8]
+    cost, JtJ, Jtr = transfer_normal_equations(h, model._src, model._dst)
+    linear = transfer_normal_equations((start / start[2, 2]).ravel()[:8], model._src, model._dst)[0]
+    assert cost < linear and np.linalg.norm(Jtr) < 1e-6 * np.linalg.norm(JtJ)
+    exact = HomographyModel(src, warp_points(H_TRUE, src))
+    start = exact.fit_weighted(np.ones(200))
+    assert _relative(exact.to_matrix(exact.polish(start / start[2, 2], np.ones(200, bool))), H_TRUE) < 1e-9

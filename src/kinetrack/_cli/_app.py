@@ -19,7 +19,7 @@ from rich.markup import escape
 from rich.table import Table
 
 import kinetrack
-from kinetrack import flow, synth
+from kinetrack import flow, geometry, synth
 from kinetrack._progress import Progress, progress_bar
 from kinetrack.datasets import read_laser_scans, read_mot, write_flo, write_mot
 from kinetrack.detection import DetectorConfig, MinimumDelayDetector, threshold_for_false_alarm_rate
@@ -565,7 +565,7 @@ def demo_command(
 @app.command("compile")
 @_friendly_errors
 def compile_command() -> None:
-    """Compile the numba kernels (optical flow, Kalman filters, mean shift) for this machine, once: they
+    """Compile the numba kernels (optical flow, robust homography, Kalman filters, mean shift) for this machine, once: they
     are cached next to the package, so that no run pays for it (a first run would spend some
     4-12 s compiling). ``make demo`` and ``make test`` run it when they install the package."""
     import time
@@ -581,6 +581,9 @@ def compile_command() -> None:
     flow.lucas_kanade(image, moved)
     flow.tvl1(image, moved, warps=1, iterations=1)
     flow.track_points(image, moved, np.array([[32.0, 32.0]]))
+    src = rng.uniform(0, 64, (40, 2))
+    for method in ("magsac", "ransac"):  # the background's homography (every loss shares the kernels)
+        geometry.find_homography(src, src + 1.0, method=method, refine=None, rng=0)
     model = constant_velocity(2)
     x, P = kalman_predict(np.zeros(4), np.eye(4), model)
     kalman_update(x, P, np.zeros(2), model)

@@ -37,7 +37,8 @@ def similarity_normalization(points: np.ndarray) -> np.ndarray:
     points = np.asarray(points, dtype=np.float64)
     d = points.shape[-1]
     centroid = points.mean(axis=0)
-    mean_distance = np.linalg.norm(points - centroid, axis=1).mean()
+    centred = points - centroid
+    mean_distance = np.sqrt((centred * centred).sum(axis=1)).mean()
     scale = np.sqrt(d) / mean_distance if mean_distance > 0 else 1.0
     T = np.eye(d + 1)
     T[:d, :d] *= scale

@@ -12,8 +12,28 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from kinetrack.geometry._dlt import enforce_rank2, fundamental_rows, homography_rows, similarity_normalization
-from kinetrack.geometry._epipolar import calibrated, decompose_essential, essential_from_pose, project_essential
+from kinetrack.geometry._dlt import (
+    enforce_rank2,
+    fundamental_rows,
+    homography_rows,
+    similarity_normalization,
+)
+from kinetrack.geometry._epipolar import (
+    calibrated,
+    decompose_essential,
+    essential_from_pose,
+    project_essential,
+)
+from kinetrack.geometry._kernels import (
+    homography_irls_step,
+    homography_minimal,
+    homography_normal_matrix,
+    homography_residuals,
+    homography_totals,
+    normalise_points,
+    symmetric_eigen,
+    transfer_gauss_newton,
+)
 
 __all__ = ["AffineModel", "EssentialModel", "FundamentalModel", "HomographyModel", "RobustModel"]
 
@@ -63,6 +83,8 @@ class RobustModel(Protocol):
 
 
 def _normalised(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    if points.ndim == 2 and points.shape[1] == 2 and len(points):  # 2-D points: one compiled pass
+        return normalise_points(np.ascontiguousarray(points, dtype=np.float64))
     T = similarity_normalization(points)
     return points @ T[:2, :2].T + T[:2, 2], T
 
@@ -82,7 +104,7 @@ def _null_vectors(A: np.ndarray) -> np.ndarray:
 
 
 def _smallest_eigenvector(M: np.ndarray) -> np.ndarray | None:
-    values, vectors = np.linalg.eigh(M)
+    values, vectors = symmetric_eigen(np.ascontiguousarray(M, dtype=np.float64))
     if not values[-1] > 0 or values[1] <= 1e-12 * values[-1]:
         return None  # a 2-D null space: no unique solution
     return vectors[:, 0]
@@ -117,7 +139,6 @@ class HomographyModel:
         self._dst, self.T_dst = _normalised(dst)
         self._src_h = np.column_stack([self._src, np.ones(self.n_points)]).T  # (3, N)
         self._to_px2 = 1.0 / self.T_dst[0, 0] ** 2
-        self._rows = homography_rows(self._src, self._dst)  # (2N, 9), for weighted fits
 
     def degenerate(self, samples: np.ndarray) -> np.ndarray:
         a_src = _signed_areas(self._src[samples])
@@ -135,7 +156,15 @@ class HomographyModel:
             h = _null_vectors(A)
         return h.reshape(-1, 3, 3)
 
+    def hypotheses(self, samples: np.ndarray) -> np.ndarray:
+        """The models (M, 3, 3) of the usable samples (B, 4), in order: those :meth:`degenerate`
+        calls degenerate and those whose minimal fit fails left out; one compiled pass
+        (:func:`homography_minimal`) for ``fit_minimal(samples[~degenerate(samples)])``."""
+        return homography_minimal(self._src, self._dst, np.ascontiguousarray(samples, dtype=np.int64), AREA_EPS)
+
     def residuals(self, models: np.ndarray) -> np.ndarray:
+        if len(models) == 1:  # one model (the local optimisation's refits): one compiled pass
+            return homography_residuals(np.ascontiguousarray(models[0], dtype=np.float64), self._src, self._dst, self._to_px2)[None]
         mapped = models @ self._src_h  # (B, 3, N)
         with np.errstate(divide="ignore", invalid="ignore"):
             du = mapped[:, 0] / mapped[:, 2] - self._dst[:, 0]
@@ -143,11 +172,28 @@ class HomographyModel:
             r2 = (du * du + dv * dv) * self._to_px2
         return np.where(np.isfinite(r2), r2, np.inf)
 
+    def total_losses(self, models: np.ndarray, params: tuple, bound: float = np.inf) -> np.ndarray:
+        """(B,) total loss of models (B, 3, 3) on every point, for the engine's loss ``params``
+        (its scorer's): the residuals and their loss in one compiled pass, no (B, N) array.
+        Those that cannot be the batch's best or beat ``bound`` are abandoned on the way (their
+        entry is then a partial total, already above: :func:`homography_totals`)."""
+        return homography_totals(np.ascontiguousarray(models, dtype=np.float64), self._src, self._dst, self._to_px2, float(bound), *params)
+
+    def irls_step(self, weights: np.ndarray, params: tuple) -> tuple[np.ndarray, np.ndarray, float, np.ndarray] | None:
+        """One IRLS step of the engine's local optimisation in one compiled pass: the weighted
+        fit (:meth:`fit_weighted`), its squared residuals (N,), their total loss and the next
+        weights for the engine's loss ``params``; None where the fit fails."""
+        if np.count_nonzero(weights) < self.sample_size:
+            return None
+        new_weights = np.empty(self.n_points)
+        ok, h, r2, total = homography_irls_step(self._src, self._dst, np.ascontiguousarray(weights, dtype=np.float64), self._to_px2, *params, new_weights)
+        return (h, r2, float(total), new_weights) if ok else None
+
     def fit_weighted(self, weights: np.ndarray) -> np.ndarray | None:
         if np.count_nonzero(weights) < self.sample_size:
             return None
-        A = self._rows
-        h = _smallest_eigenvector((A * np.repeat(weights, 2)[:, None]).T @ A)  # weighted DLT normal equations
+        M = homography_normal_matrix(self._src, self._dst, np.ascontiguousarray(weights, dtype=np.float64))  # weighted DLT normal equations
+        h = _smallest_eigenvector(M)
         return None if h is None else h.reshape(3, 3)
 
     def polish(self, model: np.ndarray, inliers: np.ndarray) -> np.ndarray:
@@ -162,24 +208,7 @@ class HomographyModel:
         x, y = self._src[inliers], self._dst[inliers]
         h = (model / model[2, 2]).ravel()[:8].copy()
 
-        def cost_and_terms(h: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-            den = x @ h[6:8] + 1.0
-            p = (x @ h[[0, 1, 3, 4]].reshape(2, 2).T + h[[2, 5]]) / den[:, None]
-            r = p - y
-            J = np.zeros((len(x), 2, 8))
-            J[:, 0, 0:2], J[:, 0, 2] = x, 1.0
-            J[:, 1, 3:5], J[:, 1, 5] = x, 1.0
-            J[:, :, 6:8] = -p[:, :, None] * x[:, None, :]
-            return float((r * r).sum()), J / den[:, None, None], r
-
-        cost, J, r = cost_and_terms(h)
-        for _ in range(POLISH_STEPS):
-            Jf = J.reshape(-1, 8)  # (2N, 8): products by BLAS, not einsum (10x faster at N = 3000)
-            step = np.linalg.lstsq(Jf.T @ Jf, -(Jf.T @ r.reshape(-1)), rcond=None)[0]
-            new_cost, new_J, new_r = cost_and_terms(h + step)
-            if not new_cost < cost:
-                break
-            h, cost, J, r = h + step, new_cost, new_J, new_r
+        h = transfer_gauss_newton(h, x, y, POLISH_STEPS)  # the 2N x 8 Jacobian's normal equations, in one compiled loop
         return np.append(h, 1.0).reshape(3, 3)
 
     def to_matrix(self, model: np.ndarray) -> np.ndarray:
