@@ -1,13 +1,24 @@
-"""Kalman filtering against filterpy; the multi-object tracker on TUD-Campus (issue: tracking)."""
+"""Kalman filtering against filterpy; the multi-object tracker against SORT on TUD-Campus and on a
+synthetic MOT suite (issue: tracking; #22 item 7)."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from benchmarks._harness import markdown_table, measure, threads
+from benchmarks._sort import sort_records
 from kinetrack.datasets import data_root, read_mot
 from kinetrack.evaluation import mot_metrics
-from kinetrack.tracking import KalmanFilter, constant_velocity, kalman_filter, kalman_predict, kalman_update, rts_smoother, track_records
+from kinetrack.tracking import (
+    KalmanFilter,
+    TrackerConfig,
+    constant_velocity,
+    kalman_filter,
+    kalman_predict,
+    kalman_update,
+    rts_smoother,
+    track_records,
+)
 
 STEPS = 200
 TRACKS = 1000
@@ -75,6 +86,36 @@ def filters() -> str:
     return markdown_table(["case", "kinetrack us per track-step", "filterpy us per track-step", "speed-up"], rows)
 
 
+MOT_SEEDS = 6  # sequences per crowd size and detector regime
+
+
+def synthetic_mot() -> str:
+    """Ours (defaults, and SORT's settings) against the SORT re-implementation on the synthetic
+    MOT suite (``benchmarks/_mot_synth.py``): mean MOTA / IDF1 over MOT_SEEDS sequences per crowd
+    size and detector regime."""
+    from benchmarks._mot_synth import CROWDS, FRAMES, REGIMES, sequence
+    from benchmarks._sort import sort_records
+
+    trackers = {
+        "kinetrack (defaults)": track_records,
+        "kinetrack, SORT's settings (max_age=1, keep_confirmed=False)": lambda d: track_records(d, TrackerConfig(max_age=1, keep_confirmed=False)),
+        "SORT (benchmarks/_sort.py)": sort_records,
+    }
+    rows = []
+    for regime in REGIMES:
+        for crowd in CROWDS:
+            data = [sequence(crowd, seed, regime) for seed in range(MOT_SEEDS)]
+            for name, run in trackers.items():
+                ms = [mot_metrics(gt, run(det)) for gt, det in data]
+                rows.append([regime.name, crowd, name, 100 * np.mean([m.mota for m in ms]), 100 * np.mean([m.idf1 for m in ms]), sum(m.id_switches for m in ms)])
+    return (
+        f"{FRAMES} frames at 640x480 per sequence, a static camera, {MOT_SEEDS} sequences per row (walkers 30-80 px at 1-4 px/frame "
+        "crossing and occluding one another, a third entering); the detector misses an object with the regime's rate, more "
+        "often when it is partly hidden, adds false positives and box noise (`benchmarks/_mot_synth.py`).\n\n"
+        + markdown_table(["detector regime", "walkers", "tracker", "MOTA %", "IDF1 %", "IDSW (all sequences)"], rows)
+    )
+
+
 def tracker() -> str:
     try:
         folder = data_root() / "mot" / "TUD-Campus"
@@ -84,9 +125,13 @@ def tracker() -> str:
     frames = int(det.frames.max()) + 1
     timing = measure(lambda: track_records(det), name="tracker", repeat=5)
     m = mot_metrics(gt, track_records(det))
+    as_sort = mot_metrics(gt, track_records(det, TrackerConfig(max_age=1, keep_confirmed=False)))
+    peer = mot_metrics(gt, sort_records(det))
     cem = mot_metrics(gt, read_mot(folder / "cem_result.txt"))
     rows = [
         ["kinetrack MultiObjectTracker (defaults)", 100 * m.mota, 100 * m.idf1, m.id_switches, m.false_positives, m.false_negatives, frames * 1e3 / timing.median_ms],
+        ["kinetrack, SORT's settings (max_age=1, keep_confirmed=False)", 100 * as_sort.mota, 100 * as_sort.idf1, as_sort.id_switches, as_sort.false_positives, as_sort.false_negatives, "-"],
+        ["SORT re-implemented (benchmarks/_sort.py)", 100 * peer.mota, 100 * peer.idf1, peer.id_switches, peer.false_positives, peer.false_negatives, "-"],
         ["SORT, published (Bewley et al. 2016)", 62.7, "-", "-", "-", "-", "-"],
         ["CEM output, scored by our mot_metrics (devkit: 52.6)", 100 * cem.mota, 100 * cem.idf1, cem.id_switches, cem.false_positives, cem.false_negatives, "-"],
     ]
@@ -95,4 +140,7 @@ def tracker() -> str:
 
 def run() -> str:
     with threads(1):
-        return f"One thread.\n\n### Filtering\n\n{filters()}\n\n### TUD-Campus (71 frames, public detections)\n\n{tracker()}"
+        return (
+            f"One thread.\n\n### Filtering\n\n{filters()}\n\n### TUD-Campus (71 frames, public detections)\n\n{tracker()}\n\n"
+            f"### Synthetic MOT suite\n\n{synthetic_mot()}"
+        )

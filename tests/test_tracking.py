@@ -237,7 +237,22 @@ def test_tracker_on_tud_campus_beats_sort(data_root):
     det, gt = read_mot(folder / "det.txt", strict=True), read_mot(folder / "gt.txt")
     m = mot_metrics(gt, track_records(det))
     assert m.mota >= 0.627  # SORT's published MOTA on the same detections
-    assert m.idf1 > 0.55
+    assert m.mota >= 0.645 and m.idf1 >= 0.69  # recorded 2026-12-21: 64.9 %, 69.9 %, less a margin of 0.4 / 0.9 points
+    sort = mot_metrics(gt, track_records(det, TrackerConfig(max_age=1, keep_confirmed=False)))  # SORT's own settings
+    assert sort.mota == pytest.approx(0.632, abs=0.001) and sort.idf1 == pytest.approx(0.607, abs=0.001)  # the SORT re-implementation of benchmarks/_sort.py scores the same
+
+
+def test_a_confirmed_track_missed_once_is_reported_at_its_next_detection():
+    """keep_confirmed: a walker the detector misses for a frame keeps being reported when it is
+    found again; with SORT's rule its streak restarts and it is hidden for min_hits - 1 frames."""
+    boxes = [np.array([[10.0 + 4 * t, 50, 20, 40]]) for t in range(10)]
+    boxes[5] = np.zeros((0, 4))  # missed at frame 5
+    reported = {}
+    for keep in (True, False):
+        tracker = MultiObjectTracker(TrackerConfig(max_age=2, keep_confirmed=keep))
+        reported[keep] = [any(t.state == "confirmed" for t in tracker.update(b)) for b in boxes]
+    assert reported[True] == [True] * 5 + [False] + [True] * 4
+    assert reported[False] == [True] * 5 + [False, False, False] + [True] * 2
 
 
 def test_strict_reading_names_the_line(tmp_path):

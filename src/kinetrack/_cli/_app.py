@@ -288,11 +288,12 @@ def track_command(
     association: Annotated[str, typer.Option(help="gnn, greedy or jpda.")] = TrackerConfig.association,
     min_iou: Annotated[float, typer.Option(help="IoU gate.")] = TrackerConfig.min_iou,
     min_hits: Annotated[int, typer.Option(help="Updates before a track is reported.")] = TrackerConfig.min_hits,
-    max_age: Annotated[int, typer.Option(help="Frames without update before a track is deleted.")] = TrackerConfig.max_age,
+    max_age: Annotated[int, typer.Option(help="Frames without update before a track is deleted (SORT: 1).")] = TrackerConfig.max_age,
+    keep_confirmed: Annotated[bool, typer.Option(help="A confirmed track missed for a frame is reported at its next detection (SORT: no).")] = TrackerConfig.keep_confirmed,
     min_score: Annotated[float, typer.Option(help="Ignore detections scoring below this.")] = TrackerConfig.min_score,
 ) -> None:
     """Track the boxes of a detection file; write the confirmed tracks."""
-    config = TrackerConfig(cost=cost, association=association, min_iou=min_iou, min_hits=min_hits, max_age=max_age, min_score=min_score)  # type: ignore[arg-type]
+    config = TrackerConfig(cost=cost, association=association, min_iou=min_iou, min_hits=min_hits, max_age=max_age, keep_confirmed=keep_confirmed, min_score=min_score)  # type: ignore[arg-type]
     tracks = track_records(read_mot(detections, strict=True), config)
     write_mot(out, tracks)
     _console().print(f"{len(np.unique(tracks.ids))} tracks, {len(tracks)} boxes -> {out}")

@@ -1,8 +1,10 @@
 """A multi-object tracker of boxes: Kalman prediction, gated association, birth and death.
 
-With the default configuration it is SORT (Bewley, Ge, Ott, Ramos & Upcroft, "Simple online
-and realtime tracking", ICIP 2016): a constant-velocity Kalman filter on the box centre, area
-and aspect ratio, IoU cost, global nearest neighbour, min 3 hits, max age 1.
+It is SORT (Bewley, Ge, Ott, Ramos & Upcroft, "Simple online and realtime tracking", ICIP
+2016): a constant-velocity Kalman filter on the box centre, area and aspect ratio, IoU cost,
+global nearest neighbour, min 3 hits; by default a track also coasts through up to 5 frames
+without a detection and, once confirmed, is reported again as soon as a detection takes it
+(``TrackerConfig(max_age=1, keep_confirmed=False)`` is SORT's own setting).
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ COSTS = ("iou", "mahalanobis")
 ASSOCIATIONS = ("gnn", "greedy", "jpda")
 # SORT's noise settings (sort.py, KalmanBoxTracker): measurement [cx, cy, area, aspect]
 SORT_MEASUREMENT_VARIANCE = (1.0, 1.0, 10.0, 10.0)
-SORT_PROCESS_VARIANCE = (1.0, 1.0, 1.0, 1e-4, 1e-2, 1e-2, 1e-4)  # [cx, cy, s, r, vx, vy, vs]
+SORT_PROCESS_VARIANCE = (1.0, 1.0, 1.0, 1.0, 1e-2, 1e-2, 1e-4)  # [cx, cy, s, r, vx, vy, vs]: SORT's Q (the identity, its rates' entries x 0.01, the area rate's x 1e-4)
 SORT_INITIAL_VARIANCE = (10.0, 10.0, 10.0, 10.0, 1e4, 1e4, 1e4)
 ASSOCIATION_RELATIVE_NOISE = 0.1  # detector noise per box side, as a fraction of the side
 JPDA_DETECTED = 0.5  # a track counts as updated, a detection as explained, above this probability
@@ -82,7 +84,13 @@ class TrackerConfig:
         Consecutive updates before a track is reported ("confirmed"). During the first
         ``min_hits`` frames every updated track is reported, as in SORT.
     max_age : int
-        Frames without an update after which a track is deleted.
+        Frames without an update after which a track is deleted (SORT: 1). A track coasts on
+        its prediction meanwhile, reported again when a detection takes it.
+    keep_confirmed : bool
+        A confirmed track stays confirmed through frames without a detection (it is reported
+        whenever a detection updates it). False is SORT's rule: a missed frame resets the count
+        of consecutive updates, so a walker the detector misses once is not reported for the
+        next ``min_hits - 1`` frames.
     min_score : float
         Detections scoring below this are ignored.
     detection_probability, clutter_density : float
@@ -95,7 +103,8 @@ class TrackerConfig:
     min_iou: float = 0.3
     gate_probability: float = 0.99
     min_hits: int = 3
-    max_age: int = 1
+    max_age: int = 5
+    keep_confirmed: bool = True
     min_score: float = 0.0
     detection_probability: float = 0.9
     clutter_density: float = 0.05
@@ -179,6 +188,7 @@ class MultiObjectTracker:
         self._hits = np.zeros(0, np.int64)
         self._streak = np.zeros(0, np.int64)
         self._since = np.zeros(0, np.int64)
+        self._confirmed = np.zeros(0, bool)  # reached min_hits consecutive updates once
 
     def __len__(self) -> int:
         return len(self._ids)
@@ -197,7 +207,7 @@ class MultiObjectTracker:
         [2]
         """
         alive = np.zeros(len(self._ids), bool)
-        for name in ("_x", "_P", "_ids", "_age", "_hits", "_streak", "_since"):
+        for name in ("_x", "_P", "_ids", "_age", "_hits", "_streak", "_since", "_confirmed"):
             setattr(self, name, getattr(self, name)[alive])
 
     def _check(self, boxes: np.ndarray, scores: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -317,18 +327,20 @@ class MultiObjectTracker:
         self._hits = np.append(self._hits, 1)
         self._streak = np.append(self._streak, 1)
         self._since = np.append(self._since, 0)
+        self._confirmed = np.append(self._confirmed, False)
 
     def _report(self) -> list[Track]:
         config = self.config
         alive = self._since <= config.max_age
-        for name in ("_x", "_P", "_ids", "_age", "_hits", "_streak", "_since"):
+        for name in ("_x", "_P", "_ids", "_age", "_hits", "_streak", "_since", "_confirmed"):
             setattr(self, name, getattr(self, name)[alive])
+        self._confirmed |= self._streak >= config.min_hits
         boxes = _to_box(self._x)
         out = []
         for i in range(len(self._ids)):
             if self._since[i] > 0:
                 state = "lost"
-            elif self._streak[i] >= config.min_hits or self.frame_count <= config.min_hits:
+            elif self._streak[i] >= config.min_hits or self.frame_count <= config.min_hits or (config.keep_confirmed and self._confirmed[i]):
                 state = "confirmed"
             else:
                 state = "tentative"
