@@ -47,3 +47,13 @@ def test_tracking_bhattacharyya_is_density_bhattacharyya():
 
         assert MeanShiftTracker
 
+
+def test_geometry_ransac_outcome_is_ransac_result():
+    from kinetrack import geometry
+
+    assert "RansacOutcome" not in geometry.__all__ and "RansacResult" in geometry.__all__
+    with pytest.warns(DeprecationWarning, match="kinetrack.geometry.RansacResult"):
+        old = geometry.RansacOutcome
+    assert old is geometry.RansacResult
+    result = geometry.ransac(geometry.HomographyModel(np.eye(4, 2) * 10 + 1, np.eye(4, 2) * 10 + 3), rng=0)
+    assert isinstance(result, old) and result.ok is False and result.reason  # four points: no consensus of 2 x 4

@@ -27,7 +27,7 @@ from kinetrack.geometry._errors import (
     transfer_error,
 )
 from kinetrack.geometry._models import AffineModel, EssentialModel, FundamentalModel, HomographyModel, RobustModel
-from kinetrack.geometry._ransac import METHODS, RansacOutcome, ransac, ransac_trials
+from kinetrack.geometry._ransac import METHODS, RansacResult, ransac, ransac_trials
 from kinetrack.geometry._refine import refine_homography
 from kinetrack.geometry._robust import (
     AffineResult,
@@ -52,7 +52,7 @@ __all__ = [
     "FundamentalResult",
     "HomographyModel",
     "HomographyResult",
-    "RansacOutcome",
+    "RansacResult",
     "ReprojectionError",
     "RobustModel",
     "RobustResult",
@@ -86,3 +86,11 @@ __all__ = [
     "warp_image",
     "warp_points",
 ]
+
+
+def __getattr__(name: str):
+    if name == "RansacOutcome":  # the old name of RansacResult, kept for one release (#20: results are *Result)
+        from kinetrack._deprecation import moved
+
+        return moved("kinetrack.geometry.RansacOutcome", "kinetrack.geometry.RansacResult", lambda: RansacResult)
+    raise AttributeError(f"module 'kinetrack.geometry' has no attribute {name!r}")

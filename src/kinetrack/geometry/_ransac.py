@@ -27,7 +27,7 @@ from kinetrack.geometry._kernels import (
 )
 from kinetrack.geometry._models import RobustModel
 
-__all__ = ["METHODS", "RansacOutcome", "ransac", "ransac_trials"]
+__all__ = ["METHODS", "RansacResult", "ransac", "ransac_trials"]
 
 METHODS = ("ransac", "msac", "lo-ransac", "magsac")
 INLIER_ALPHA = 0.99  # an inlier's residual passes the threshold with this probability
@@ -187,7 +187,7 @@ class _Sampler:
 
 
 @dataclass(frozen=True, kw_only=True)
-class RansacOutcome:
+class RansacResult:
     """What the engine found, in the model's own parameterisation.
 
     Attributes
@@ -215,9 +215,9 @@ class RansacOutcome:
     reason: str
 
 
-def failed_outcome(n: int, iterations: int, reason: str) -> RansacOutcome:
+def failed_outcome(n: int, iterations: int, reason: str) -> RansacResult:
     """The outcome of an estimation that found no model, for n correspondences."""
-    return RansacOutcome(model=None, inliers=np.zeros(n, bool), residuals=np.full(n, np.inf), iterations=iterations, score=math.inf, ok=False, reason=reason)
+    return RansacResult(model=None, inliers=np.zeros(n, bool), residuals=np.full(n, np.inf), iterations=iterations, score=math.inf, ok=False, reason=reason)
 
 
 def ransac(
@@ -230,7 +230,7 @@ def ransac(
     scores: np.ndarray | None = None,
     local_optimization: bool | None = None,
     rng: np.random.Generator | int | None = None,
-) -> RansacOutcome:
+) -> RansacResult:
     """Robustly fit ``model`` to its correspondences.
 
     Parameters
@@ -257,7 +257,7 @@ def ransac(
 
     Returns
     -------
-    RansacOutcome
+    RansacResult
 
     Notes
     -----
@@ -380,5 +380,5 @@ def ransac(
     inliers = r2 < scorer.t2
     minimum = min(n, 2 * s)
     if inliers.sum() < minimum:
-        return RansacOutcome(model=None, inliers=inliers, residuals=np.sqrt(r2), iterations=iterations, score=best_score, ok=False, reason=f"no consensus: the best model has {int(inliers.sum())} inliers, fewer than {minimum}")
-    return RansacOutcome(model=best, inliers=inliers, residuals=np.sqrt(r2), iterations=iterations, score=best_score, ok=True, reason="")
+        return RansacResult(model=None, inliers=inliers, residuals=np.sqrt(r2), iterations=iterations, score=best_score, ok=False, reason=f"no consensus: the best model has {int(inliers.sum())} inliers, fewer than {minimum}")
+    return RansacResult(model=best, inliers=inliers, residuals=np.sqrt(r2), iterations=iterations, score=best_score, ok=True, reason="")

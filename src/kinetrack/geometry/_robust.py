@@ -14,7 +14,7 @@ from kinetrack.geometry._models import (
     FundamentalModel,
     HomographyModel,
 )
-from kinetrack.geometry._ransac import RansacOutcome, failed_outcome, ransac
+from kinetrack.geometry._ransac import RansacResult, failed_outcome, ransac
 from kinetrack.geometry._refine import REFINE_ERRORS, refine_homography
 
 __all__ = ["AffineResult", "EssentialResult", "FundamentalResult", "HomographyResult", "RobustResult", "find_affine", "find_essential", "find_fundamental", "find_homography"]
@@ -98,11 +98,11 @@ class EssentialResult(RobustResult):
     in_front: int
 
 
-def _common(outcome: RansacOutcome) -> dict[str, object]:
+def _common(outcome: RansacResult) -> dict[str, object]:
     return dict(inliers=outcome.inliers, residuals=outcome.residuals, iterations=outcome.iterations, ok=outcome.ok, reason=outcome.reason)
 
 
-def _fit(model_type: type, a: object, b: object, names: tuple[str, str], *, build=None, **settings: object) -> tuple[np.ndarray | None, RansacOutcome, object]:
+def _fit(model_type: type, a: object, b: object, names: tuple[str, str], *, build=None, **settings: object) -> tuple[np.ndarray | None, RansacResult, object]:
     """Validate the correspondences, run the engine; return (matrix in pixels or None,
     outcome, the model or None). ``build(a, b)`` makes the model (default ``model_type``)."""
     a, b = as_pair(a, b, minimum=0, names=names)
