@@ -57,3 +57,13 @@ def test_geometry_ransac_outcome_is_ransac_result():
     assert old is geometry.RansacResult
     result = geometry.ransac(geometry.HomographyModel(np.eye(4, 2) * 10 + 1, np.eye(4, 2) * 10 + 3), rng=0)
     assert isinstance(result, old) and result.ok is False and result.reason  # four points: no consensus of 2 x 4
+
+
+def test_tracking_kalman_update_is_kalman_update_result():
+    from kinetrack import tracking
+
+    assert "KalmanUpdate" not in tracking.__all__
+    with pytest.warns(DeprecationWarning, match="kinetrack.tracking.KalmanUpdateResult"):
+        old = tracking.KalmanUpdate
+    model = tracking.constant_velocity(1)
+    assert old is tracking.KalmanUpdateResult and isinstance(tracking.kalman_update(np.zeros(2), np.eye(2), np.ones(1), model), old)

@@ -21,7 +21,7 @@ from kinetrack.tracking._association import (
 from kinetrack.tracking._kalman import (
     FilterResult,
     KalmanFilter,
-    KalmanUpdate,
+    KalmanUpdateResult,
     SmootherResult,
     kalman_filter,
     kalman_predict,
@@ -49,7 +49,7 @@ __all__ = [
     "ClusterTooLargeError",
     "FilterResult",
     "KalmanFilter",
-    "KalmanUpdate",
+    "KalmanUpdateResult",
     "LinearGaussianModel",
     "MeanShiftTracker",
     "MultiObjectTracker",
@@ -84,4 +84,8 @@ def __getattr__(name: str):
         from kinetrack.density import bhattacharyya
 
         return moved("kinetrack.tracking.bhattacharyya", "kinetrack.density.bhattacharyya", lambda: bhattacharyya)
+    if name == "KalmanUpdate":  # the old name of KalmanUpdateResult, for one release (#20: results are *Result)
+        from kinetrack._deprecation import moved
+
+        return moved("kinetrack.tracking.KalmanUpdate", "kinetrack.tracking.KalmanUpdateResult", lambda: KalmanUpdateResult)
     raise AttributeError(f"module 'kinetrack.tracking' has no attribute {name!r}")

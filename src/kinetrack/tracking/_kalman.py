@@ -16,7 +16,7 @@ import numpy as np
 from kinetrack.tracking._kernels import predict_batch, update_batch
 from kinetrack.tracking._models import LinearGaussianModel
 
-__all__ = ["FilterResult", "KalmanFilter", "KalmanUpdate", "SmootherResult", "kalman_filter", "kalman_predict", "kalman_update", "rts_smoother"]
+__all__ = ["FilterResult", "KalmanFilter", "KalmanUpdateResult", "SmootherResult", "kalman_filter", "kalman_predict", "kalman_update", "rts_smoother"]
 
 _LOG_2PI = math.log(2.0 * math.pi)
 
@@ -62,7 +62,7 @@ def _flat(x: np.ndarray, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 @dataclass(frozen=True, kw_only=True)
-class KalmanUpdate:
+class KalmanUpdateResult:
     """Result of :func:`kalman_update` (shapes for a batch of B tracks).
 
     Attributes
@@ -84,7 +84,7 @@ class KalmanUpdate:
     log_likelihood: np.ndarray
 
 
-def kalman_update(x: np.ndarray, P: np.ndarray, z: np.ndarray, model: LinearGaussianModel) -> KalmanUpdate:
+def kalman_update(x: np.ndarray, P: np.ndarray, z: np.ndarray, model: LinearGaussianModel) -> KalmanUpdateResult:
     """Measurement update in Joseph form.
 
     ``S = H P- H^T + R``, ``K = P- H^T S^-1``, ``x = x- + K (z - H x-)``,
@@ -100,7 +100,7 @@ def kalman_update(x: np.ndarray, P: np.ndarray, z: np.ndarray, model: LinearGaus
 
     Returns
     -------
-    KalmanUpdate
+    KalmanUpdateResult
     """
     x, P = _check_state(x, P, model)
     z = np.asarray(z, dtype=np.float64)
@@ -118,7 +118,7 @@ def kalman_update(x: np.ndarray, P: np.ndarray, z: np.ndarray, model: LinearGaus
     if failed >= 0:
         raise ValueError(f"the innovation covariance H P H^T + R of track {failed} is not positive definite; check P and R")
     lead = x.shape[:-1]
-    return KalmanUpdate(x=x_out.reshape(x.shape), P=P_out.reshape(P.shape), innovation=nu.reshape(lead + (m,)), S=S.reshape(lead + (m, m)), log_likelihood=ll.reshape(lead))
+    return KalmanUpdateResult(x=x_out.reshape(x.shape), P=P_out.reshape(P.shape), innovation=nu.reshape(lead + (m,)), S=S.reshape(lead + (m, m)), log_likelihood=ll.reshape(lead))
 
 
 @dataclass(frozen=True, kw_only=True)
