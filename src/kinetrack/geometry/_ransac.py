@@ -269,7 +269,7 @@ def ransac(
     array, a hypothesis abandoned once it cannot win) and ``irls_step(weights, params)`` (a
     local-optimisation step). They return what the protocol's methods would (the engine's
     results agree to rounding: tests/test_geometry.py); at 1000 correspondences and 50 %
-    outliers they took ``find_homography`` from 12.7 to 3.1 ms (2026-12-21, one thread).
+    outliers they took ``find_homography`` from 12.7 to about 3.5 ms (2026-12-21, one thread).
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}; got {method!r}")

@@ -63,7 +63,8 @@ def _to_box(states: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True, kw_only=True)
 class TrackerConfig:
-    """Settings of :class:`MultiObjectTracker` (defaults: SORT's).
+    """Settings of :class:`MultiObjectTracker` (defaults: SORT's, but for ``max_age`` and
+    ``keep_confirmed``; ``TrackerConfig(max_age=1, keep_confirmed=False)`` is SORT).
 
     Parameters
     ----------
@@ -96,6 +97,15 @@ class TrackerConfig:
     detection_probability, clutter_density : float
         P_D and lambda of JPDA; lambda counts false detections per unit of a track's
         innovation volume (the likelihoods are normalised by it).
+
+    Notes
+    -----
+    ``max_age`` 5 and ``keep_confirmed`` (2026-12-21, ``python -m benchmarks tracking``): on
+    TUD-Campus MOTA 64.9 %, IDF1 69.9 % against SORT's 63.2 %, 60.7 % (its settings here, and a
+    separate re-implementation, score the same); on the synthetic MOT suite (crossing walkers,
+    a detector missing 5-30 % of them) above SORT in every row, MOTA by 9-36 points, IDF1 by
+    10-54. Coasting alone (max_age 2 or 3) fell below SORT's MOTA on TUD-Campus (62.95 %):
+    SORT's rule then hides every re-found track for min_hits - 1 frames.
     """
 
     cost: Literal["iou", "mahalanobis"] = "iou"
