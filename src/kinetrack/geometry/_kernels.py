@@ -1,5 +1,7 @@
-"""Compiled inner loops of the robust estimator: the scoring of a batch of homographies, the
-per-point loss and IRLS weight of one model, and the weighted DLT normal matrix.
+"""Compiled inner loops of the robust estimator for homographies: the minimal fits of a batch of
+samples, the batch's scores, the per-point loss and IRLS weight of one model, one IRLS step
+(the weighted DLT normal matrix and its eigenvector), the Gauss-Newton polish, the point
+normalisation and the sampler's repeated-index check.
 
 Profile (1000 correspondences, 50 % outliers, ``find_homography(method="magsac")``, numpy 2.4,
 one thread, 2026-12-21): 12.7 ms per call against 6.2 for ``cv2.findHomography(RANSAC)`` and
