@@ -33,7 +33,7 @@ __all__ = [
     "normalise_points",
     "point_losses",
     "repeated_rows",
-    "symmetric_eigen",
+    "smallest_eigenvector",
     "transfer_gauss_newton",
     "transfer_normal_equations",
 ]
@@ -279,10 +279,13 @@ def homography_minimal(src, dst, samples, area_eps):  # pragma: no cover - compi
 
 
 @numba.njit(cache=True)
-def symmetric_eigen(M):  # pragma: no cover - compiled
-    """``np.linalg.eigh`` of a small symmetric matrix (ascending eigenvalues, eigenvectors in
-    the columns), without numpy's per-call overhead (65 against 30 us for 9 x 9 here)."""
-    return np.linalg.eigh(M)
+def smallest_eigenvector(M):  # pragma: no cover - compiled
+    """The eigenvector of the smallest eigenvalue of a small symmetric positive semi-definite
+    matrix (``np.linalg.eigh``, without numpy's per-call overhead: 65 against 30 us for 9 x 9
+    here), and whether it is unique: False where M vanishes or has a 2-D null space."""
+    values, vectors = np.linalg.eigh(M)
+    ok = values[-1] > 0 and values[1] > 1e-12 * values[-1]
+    return ok, vectors[:, 0].copy()
 
 
 @numba.njit(cache=True)
@@ -311,14 +314,11 @@ def homography_irls_step(src, dst, weights, to_px2, code, t2, a, c, r_max2, rho_
     (:func:`homography_normal_matrix`, its smallest eigenvector), its squared residuals (N,)
     and their total loss, the next weights written into ``new_weights`` (:func:`point_losses`).
     Returns ``(ok, h (3, 3), r2, total)``; not ok when the normal matrix has a 2-D null space
-    (``_smallest_eigenvector``)."""
-    M = homography_normal_matrix(src, dst, weights)
-    values, vectors = np.linalg.eigh(M)
-    h = np.empty((3, 3))
-    if not values[8] > 0 or values[1] <= 1e-12 * values[8]:
-        return False, h, np.empty(0), math.inf
-    for k in range(9):
-        h[k // 3, k % 3] = vectors[k, 0]
+    (:func:`smallest_eigenvector`)."""
+    ok, vector = smallest_eigenvector(homography_normal_matrix(src, dst, weights))
+    if not ok:
+        return False, np.empty((3, 3)), np.empty(0), math.inf
+    h = vector.reshape(3, 3)
     r2 = homography_residuals(h, src, dst, to_px2)
     total = point_losses(r2, code, t2, a, c, r_max2, rho_max, new_weights)
     return True, h, r2, total

@@ -31,7 +31,7 @@ from kinetrack.geometry._kernels import (
     homography_residuals,
     homography_totals,
     normalise_points,
-    symmetric_eigen,
+    smallest_eigenvector,
     transfer_gauss_newton,
 )
 
@@ -104,10 +104,8 @@ def _null_vectors(A: np.ndarray) -> np.ndarray:
 
 
 def _smallest_eigenvector(M: np.ndarray) -> np.ndarray | None:
-    values, vectors = symmetric_eigen(np.ascontiguousarray(M, dtype=np.float64))
-    if not values[-1] > 0 or values[1] <= 1e-12 * values[-1]:
-        return None  # a 2-D null space: no unique solution
-    return vectors[:, 0]
+    ok, vector = smallest_eigenvector(np.ascontiguousarray(M, dtype=np.float64))
+    return vector if ok else None  # not ok: a 2-D null space, no unique solution
 
 
 def _sampson(F: np.ndarray, h1: np.ndarray, h2: np.ndarray) -> np.ndarray:
