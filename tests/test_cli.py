@@ -368,7 +368,9 @@ def test_detect_takes_a_false_alarm_rate_instead_of_b(tmp_path):
 def test_map_writes_png_and_npz(tmp_path, data_root):
     from kinetrack.mapping import OccupancyMap
 
-    result = runner.invoke(app, ["map", str(data_root / "mapping/intel/sample_Intel_dataset.mat"), "--out", str(tmp_path), "--resolution", "0.2"])
+    # free samples every metre, not 0.3 m: the same tiles (the scans' extent) at 40 % of the
+    # suite's longest test's time (3 min on two cores, 2026-12-21)
+    result = runner.invoke(app, ["map", str(data_root / "mapping/intel/sample_Intel_dataset.mat"), "--out", str(tmp_path), "--resolution", "0.2", "--free-spacing", "1.0"])
     assert result.exit_code == 0, result.output
     assert (tmp_path / "map.png").stat().st_size > 10_000
     m = OccupancyMap.load(tmp_path / "map.npz")

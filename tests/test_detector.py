@@ -217,6 +217,9 @@ def test_bad_input():
         detector.update(np.zeros((40, 64), np.uint8))
     with pytest.raises(ValueError, match="threshold must be positive"):
         DetectorConfig(threshold=0)
+    for memory in (-1, 2.5, True):
+        with pytest.raises(ValueError, match="follow_memory must be an int >= 0"):
+            DetectorConfig(follow_memory=memory)
 
 
 def test_detection_metrics_protocol():
@@ -357,6 +360,62 @@ def test_a_followed_object_does_not_spread_through_noise():
     for _ in range(10):
         objects, _, _ = follow_objects(objects, flow, strong, 30)
     assert objects[0].mask.sum() >= 0.9 * 800
+
+
+def _follow_half_marked(memory: int, frames: int, rest_flow: float | None = None) -> list:
+    """A 40 x 20 px object moving 2 px/frame to the right over a still background, whose
+    residual marks only its left half (its right half pauses, or is flat); ``rest_flow``: strong
+    residual over the right half too, with that flow (px/frame), sparse (every third column:
+    not dense enough for the mask to grow over it, :func:`_follow`)."""
+    from kinetrack.detection._regions import FollowedObject, follow_objects
+
+    shape = (120, 200)
+    predicted = np.zeros((*shape, 2), np.float32)
+    objects = [FollowedObject(np.ones((20, 40), bool), 40, 50, shift=np.array([2.0, 0.0]))]
+    x = 40
+    for _ in range(frames):
+        x += 2
+        flow = np.zeros((*shape, 2), np.float32)
+        flow[50:70, x - 2 : x + 18, 0] = 2.0  # the left half's flow, where it was
+        strong = np.zeros(shape, bool)
+        strong[50:70, x : x + 20] = True
+        if rest_flow is not None:
+            flow[50:70, x + 18 : x + 38, 0] = rest_flow
+            strong[50:70, x + 20 : x + 40 : 3] = True
+        objects, declared, _ = follow_objects(objects, flow, strong, 30, predicted, None, memory)
+        assert len(objects) == 1
+    return objects
+
+
+def test_a_followed_part_its_residual_no_longer_marks_stays_for_the_memory_and_no_longer():
+    # DetectorConfig.follow_memory: the quiet half is carried with the object, then dropped
+    for memory in (3, 6):
+        (kept,) = _follow_half_marked(memory, memory)
+        x0, y0, x1, y1 = kept.bounds
+        assert kept.mask.sum() >= 0.95 * 800 and x1 - x0 >= 40  # both halves, moved with it
+        assert x0 == 40 + 2 * memory - 1  # where the object is (give or take the growth band)
+        (dropped,) = _follow_half_marked(memory, memory + 1)
+        assert dropped.mask.sum() < 0.6 * 800
+    (none,) = _follow_half_marked(0, 1)  # without memory: the residual alone (the old rule)
+    assert none.mask.sum() < 0.6 * 800
+
+
+def test_a_quiet_part_is_marked_again_only_by_residual_moving_with_its_object():
+    # the half moves again with the object: marked, kept however long; another mover crossing
+    # it (moving the other way) does not renew it. Measured: how much of the right half's
+    # pixels between the residual's columns (which only the memory can keep) is in the mask.
+    def between_columns(obj, frames):
+        x = 40 + 2 * frames
+        canvas = np.zeros((120, 200), bool)
+        obj.paste(canvas)
+        right = canvas[50:70, x + 20 : x + 40].copy()
+        right[:, ::3] = False
+        return right.sum() / (20 * 13)
+
+    (renewed,) = _follow_half_marked(3, 12, rest_flow=2.0)
+    assert between_columns(renewed, 12) > 0.9
+    (crossed,) = _follow_half_marked(3, 12, rest_flow=-3.0)
+    assert between_columns(crossed, 12) < 0.1
 
 
 def test_a_car_in_the_next_lane_is_not_a_part_of_the_followed_one_through_the_flows_halo():

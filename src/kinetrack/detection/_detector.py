@@ -143,6 +143,14 @@ class DetectorConfig:
         pixels then), confirmed or corrected by the shift that best explains its pixels'
         brightness (:func:`matched_shift`), instead of by the median flow of the next frame
         under its mask.
+    follow_memory : int
+        Frames a pixel of a followed object's mask stays in it after its residual stopped
+        marking it, carried by the object's motion and marked again
+        where residual moving with the object returns (:func:`follow_objects`): a part that
+        pauses (a dancer's leg, a rider's bike landing), or a flat inside without residual, stays
+        the object's, so that its evidence is not a new object's; the box reported for it is that
+        of the pixels its residual marks. 0 (the default): the mask is where the residual is,
+        frame by frame.
     confirm : bool
         Declare an object in the frame after its evidence reached the threshold, and only if its
         residual still marks it there (its followed mask is not lost); its box and mask are
@@ -270,6 +278,27 @@ class DetectorConfig:
     half FAR 0.06 -> 0.04, the rest unchanged. Matching a new declaration's shift too was
     measured and left out: 26/30, 11.2, 61, 9.0 others per video.
 
+    ``follow_memory``: Off, as measured (2026-12-21), 6 against 0 with everything else at its
+    default: dev set 26/30 declared, delay 12.3, FA 37, FAR 0.59, 3.2 others per video against
+    27/30, 11.4, 65, 0.71, 5.6 (dog-agility's parts 10 -> 4, motocross-bumps' 3 -> 0 and its
+    others 9 -> 3, mallard-water's others 62 -> 20, mallard-fly declared 20 frames sooner; swing
+    missed: its first box, IoU 0.45 with an annotation that holds the swing's chains, is
+    followed and never declared again, where without memory the rider was declared a second
+    time at frame 13, IoU 0.67); CDnet highway precision 0.94, recall 14/49 against 0.91, 19/49
+    (cars close behind one another in a lane, at its speed, renew a followed car's quiet pixels,
+    and fewer are declared apart); the synthetic suite (48 videos, b = 5000) realistic half FAR
+    0.33 against 0.35, its plane half 0.02 either way, detection rates and delays unchanged
+    (0.96 / 6.1, 0.71 / 13.1). Quiet pixels renewed by any residual, not only by residual moving
+    with the object, gave 1.9 others per video on the dev set, but one followed object over the
+    whole water of mallard-water and over the road of CDnet highway (recall 9/49); quiet pixels
+    never renewed gave 29 FA against 21 on twelve dev-set videos. Why it stays off, besides
+    swing and the cars: a fast object's followed box grows behind it (a patch at 10 px/frame:
+    IoU of its followed box with the patch at least 0.33 over 24 frames, mean 0.46, against
+    0.45 and 0.60 without; ``test_followed_by_its_brightness_match_a_box_keeps_up_with_its_object``
+    gates 0.4). Checking the quiet pixels by brightness against the background's warp (kept
+    where their own warp explains frame t no worse) took that to 0.37 / 0.51 only, and was left
+    out.
+
     ``confirm``: Correct declarations on 10 dev-set videos were all still followed 3 frames
     later, while 39 % of the "others" were lost in the very next frame (water's flicker, grass).
     Off, as measured on the dev set (2026-12-17): 25/30 declared, delay 13.6, FA 43, 5.2 others
@@ -390,6 +419,7 @@ class DetectorConfig:
     brightness_refinement: bool = True
     follow_by_brightness: bool = False
     follow_by_match: bool = True
+    follow_memory: int = 0
     confirm: bool = False
     colour_refinement: bool = True
 
@@ -411,6 +441,8 @@ class DetectorConfig:
             raise ValueError(f"local_cells must be an int >= 0 (0: the frame's noise scales alone); got {self.local_cells!r}")
         if not (isinstance(self.prechange_frames, int) and (self.prechange_frames == 0 or self.prechange_frames > PreChangeStatistics.PRIOR_FRAMES)):
             raise ValueError(f"prechange_frames must be 0 (off) or an int > {PreChangeStatistics.PRIOR_FRAMES}; got {self.prechange_frames!r}")
+        if not (isinstance(self.follow_memory, int) and not isinstance(self.follow_memory, bool) and self.follow_memory >= 0):
+            raise ValueError(f"follow_memory must be an int >= 0 (frames; 0: the mask is where the residual is); got {self.follow_memory!r}")
         if not (self.working_width is None or (isinstance(self.working_width, int) and self.working_width >= 32)):
             raise ValueError(f"working_width must be None (the full resolution) or an int >= 32 (px); got {self.working_width!r}")
 
@@ -692,7 +724,7 @@ class MinimumDelayDetector:
         # follow each declared object by its own flow; its evidence is not a new candidate (an
         # object next to it still is). Objects live in their bounding boxes, so following costs
         # their area, not the frame's.
-        self._objects, declared, inside = follow_objects(self._objects, motion.flow, strong, self._min_area, motion.predicted, (self._before, motion.previous, motion.sigma_n) if self.config.follow_by_match and self._before is not None else None)
+        self._objects, declared, inside = follow_objects(self._objects, motion.flow, strong, self._min_area, motion.predicted, (self._before, motion.previous, motion.sigma_n) if self.config.follow_by_match and self._before is not None else None, self.config.follow_memory)
         if self.config.follow_by_brightness and self._objects:
             declared, inside = self._sharpen_followed(motion)
         confirmed = []

@@ -49,24 +49,42 @@ PART_MARGIN = 0.25  # evidence this close to a followed object (fraction of its 
 MATCH_MARGIN_PX = 4  # the brightness search of a followed object's shift reaches this far beyond its guesses
 MATCH_GAIN = 1.0  # the matched shift replaces the median flow when it explains the brightness this much better (per pixel, / sigma_n^2)
 MATCH_SLACK_PX = 2.0  # ... and is this far from it (nearer, the two agree within the flow's accuracy)
+MIN_MARKED_PX = 10  # an object's motion is its marked pixels' when it has this many (FollowedObject.marked)
 
 
 class FollowedObject:
     """A followed object: its mask in its bounding box at the working resolution, and the
-    median flow of its pixels (where it was headed)."""
+    median flow of its pixels (where it was headed).
 
-    __slots__ = ("lost", "mask", "pending", "shift", "x0", "y0")
+    ``quiet`` (the mask's shape, or None for all 0) counts, per pixel of the mask, the frames
+    since its residual last marked it (:func:`follow_objects` with ``memory``): a part of the
+    object that pauses, or whose flat inside leaves no residual, stays in its mask for a while.
+    """
 
-    def __init__(self, mask: np.ndarray, x0: int, y0: int, shift: np.ndarray | None = None, lost: int = 0) -> None:
+    __slots__ = ("lost", "mask", "pending", "quiet", "shift", "x0", "y0")
+
+    def __init__(self, mask: np.ndarray, x0: int, y0: int, shift: np.ndarray | None = None, lost: int = 0, quiet: np.ndarray | None = None) -> None:
         self.mask, self.x0, self.y0 = mask, x0, y0
         self.shift = np.zeros(2) if shift is None else shift
         self.lost = lost  # frames since its own residual last marked it
         self.pending = None  # found but not yet declared (DetectorConfig.confirm): the Declaration it will make
+        self.quiet = quiet
 
     @classmethod
-    def tight(cls, mask: np.ndarray, x0: int, y0: int) -> FollowedObject:
+    def tight(cls, mask: np.ndarray, x0: int, y0: int, quiet: np.ndarray | None = None) -> FollowedObject:
         ys, xs = np.nonzero(mask)
-        return cls(mask[ys.min() : ys.max() + 1, xs.min() : xs.max() + 1], x0 + int(xs.min()), y0 + int(ys.min()))
+        window = (slice(ys.min(), ys.max() + 1), slice(xs.min(), xs.max() + 1))
+        return cls(mask[window], x0 + int(xs.min()), y0 + int(ys.min()), quiet=None if quiet is None else quiet[window])
+
+    def marked(self) -> FollowedObject:
+        """The object as its residual marked it in the last frame: its pixels that are not
+        quiet (itself when none is, or when fewer than MIN_MARKED_PX are not)."""
+        if self.quiet is None:
+            return self
+        mask = self.mask & (self.quiet == 0)
+        if mask.sum() < MIN_MARKED_PX:
+            return self
+        return FollowedObject(mask, self.x0, self.y0, self.shift, self.lost)
 
     @property
     def bounds(self) -> tuple[int, int, int, int]:
@@ -98,7 +116,13 @@ def extend_to_border(box: np.ndarray, size: tuple[int, int], band: int = BORDER_
 
 
 def follow_objects(
-    objects: list[FollowedObject], flow: np.ndarray, strong: np.ndarray, min_area: int, predicted: np.ndarray | None = None, brightness: tuple[np.ndarray, np.ndarray, float] | None = None
+    objects: list[FollowedObject],
+    flow: np.ndarray,
+    strong: np.ndarray,
+    min_area: int,
+    predicted: np.ndarray | None = None,
+    brightness: tuple[np.ndarray, np.ndarray, float] | None = None,
+    memory: int = 0,
 ) -> tuple[list[FollowedObject], np.ndarray, np.ndarray]:
     """Follow every declared object into this frame and merge those that became one; returns
     the objects, the union of their masks, and where their boxes are (:func:`inside_objects`).
@@ -106,9 +130,12 @@ def follow_objects(
     they move alike (:func:`merge_overlapping`). With ``brightness`` (the frame the masks are in,
     the next one and the brightness noise scale σ_n), each object moves by its own last motion
     as its pixels' brightness confirms or corrects it (:func:`matched_shift`), not by the median
-    flow of the frame after."""
+    flow of the frame after. With ``memory`` > 0 (and ``predicted``), a pixel of an object's mask
+    that its residual no longer marks is carried with the object for up to ``memory`` frames
+    (:func:`_follow`)."""
     dense = cv2.boxFilter(strong.astype(np.float32), -1, (DENSITY_WINDOW, DENSITY_WINDOW)) > 0.5
-    followed = merge_overlapping([o for o in (_follow(o, flow, strong, dense, min_area, brightness) for o in objects) if o is not None], predicted)
+    background = predicted if memory > 0 else None
+    followed = merge_overlapping([o for o in (_follow(o, flow, strong, dense, min_area, brightness, memory, background) for o in objects) if o is not None], predicted)
     declared = np.zeros(strong.shape, bool)
     for o in followed:
         o.paste(declared)
@@ -160,35 +187,59 @@ def part_zone(bounds) -> tuple[int, int, int, int]:
     return x0 - gx, y0 - gy, x1 + gx, y1 + gy
 
 
-def _follow(obj: FollowedObject, flow: np.ndarray, strong: np.ndarray, dense: np.ndarray, min_area: int, brightness: tuple[np.ndarray, np.ndarray, float] | None = None) -> FollowedObject | None:
+def _follow(
+    obj: FollowedObject,
+    flow: np.ndarray,
+    strong: np.ndarray,
+    dense: np.ndarray,
+    min_area: int,
+    brightness: tuple[np.ndarray, np.ndarray, float] | None = None,
+    memory: int = 0,
+    predicted: np.ndarray | None = None,
+) -> FollowedObject | None:
     """Move an object by the median flow of its pixels (or, with ``brightness``, by the shift
     that explains their brightness best, :func:`matched_shift`) and keep the pixels whose
     residual is still ``strong``; it may grow by FOLLOW_GROWTH_PX, over pixels where the strong
     residual is also ``dense`` (most of a DENSITY_WINDOW around). Strong residual alone holds
     at some 10 % of the background's pixels (noise), through which a mask grown unchecked
     spreads without bound: on CDnet highway one took the whole road within 100 frames, and
-    every car after it counted as its part. None when too little is left."""
+    every car after it counted as its part. None when too little is left.
+
+    With ``memory`` > 0 and the background's flow ``predicted``, a pixel the residual no longer
+    marks is not dropped at once: it is carried by the object's motion, quiet, for up to
+    ``memory`` frames, and marked again where strong residual returns under it with a flow
+    nearer the object's motion than the background's (the part has moved again; another mover
+    crossing it with another motion does not renew it). The object's motion, and where it may
+    grow, are those of its marked pixels (:meth:`FollowedObject.marked`): a mask followed by its
+    residual alone shrinks to where the residual is (a dancer's pausing leg, a flat side, the
+    interior of a slow object) and the rest of the object, outside its zone, is declared again
+    (DAVIS breakdance-flare, 12 times)."""
     h, w = strong.shape
     ys, xs = np.nonzero(obj.mask)
+    quiet = obj.quiet[ys, xs].astype(np.int32) if obj.quiet is not None else np.zeros(len(ys), np.int32)
     ys, xs = ys + obj.y0, xs + obj.x0
-    shift = np.median(flow[ys, xs], axis=0)
+    marked = obj.marked()
+    mys, mxs = np.nonzero(marked.mask)
+    shift = np.median(flow[mys + marked.y0, mxs + marked.x0], axis=0)
     if brightness is not None:
         # the mask is where the object was in the frame before the flow's first one: it moves
         # by the object's motion from there (``obj.shift``, its flow then), which its
         # brightness confirms or corrects, not by the flow of the frame after
         before, previous, sigma_n = brightness
-        shift = matched_shift(obj, (obj.shift, shift), before, previous, sigma_n)
+        shift = matched_shift(marked, (obj.shift, shift), before, previous, sigma_n)
     nx = np.clip(np.rint(xs + shift[0]).astype(np.int64), 0, w - 1)
     ny = np.clip(np.rint(ys + shift[1]).astype(np.int64), 0, h - 1)
     g = FOLLOW_GROWTH_PX
     x0, y0 = max(int(nx.min()) - g, 0), max(int(ny.min()) - g, 0)
     x1, y1 = min(int(nx.max()) + g + 1, w), min(int(ny.max()) + g + 1, h)
+    anchor = quiet == 0  # the marked pixels: where the object may grow from
     moved = np.zeros((y1 - y0, x1 - x0), np.uint8)
-    moved[ny - y0, nx - x0] = 1
+    moved[ny[anchor] - y0, nx[anchor] - x0] = 1
     near = cv2.dilate(moved, np.ones((3, 3), np.uint8)).astype(bool)  # where it was, give or take a pixel
     reach = cv2.dilate(moved, np.ones((2 * g + 1, 2 * g + 1), np.uint8)).astype(bool)
-    moved = reach & strong[y0:y1, x0:x1] & (near | dense[y0:y1, x0:x1])
-    if moved.sum() < min_area or (obj.lost and moved.sum() < REVIVE_FRACTION * obj.mask.sum()):
+    window = strong[y0:y1, x0:x1]
+    now = reach & window & (near | dense[y0:y1, x0:x1])
+    if now.sum() < min_area or (obj.lost and now.sum() < REVIVE_FRACTION * obj.mask.sum()):
         # no residual marks it now (it stopped, or it moves like the background here): it is
         # carried by its pixels' flow, unreported, for LOST_FRAMES, and taken up again where
         # its residual returns over most of it (not where a passer-by crosses it), not
@@ -201,16 +252,30 @@ def _follow(obj: FollowedObject, flow: np.ndarray, strong: np.ndarray, dense: np
             return None  # it left the view
         cx0, cy0 = max(bx0 + dx, 0), max(by0 + dy, 0)
         cx1, cy1 = min(bx1 + dx, w), min(by1 + dy, h)
-        mask = obj.mask[cy0 - by0 - dy : cy1 - by0 - dy, cx0 - bx0 - dx : cx1 - bx0 - dx]
+        window = (slice(cy0 - by0 - dy, cy1 - by0 - dy), slice(cx0 - bx0 - dx, cx1 - bx0 - dx))
+        mask = obj.mask[window]
         if not mask.any():
             return None
-        carried = FollowedObject(mask, cx0, cy0, shift, obj.lost + 1)
+        carried = FollowedObject(mask, cx0, cy0, shift, obj.lost + 1, None if obj.quiet is None else obj.quiet[window])
         carried.pending = obj.pending
         if brightness is not None:
-            carried.shift = _median_under(carried, flow)
+            carried.shift = _median_under(carried.marked(), flow)
         return carried
-    followed = FollowedObject.tight(moved, x0, y0)
-    followed.shift = shift if brightness is None else _median_under(followed, flow)
+    quiet_now = None
+    if memory > 0 and predicted is not None:
+        # each carried pixel is quiet one frame longer, unless strong residual moving with the
+        # object (nearer its motion than the background's) marks it again
+        marks = cv2.dilate(window.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)[ny - y0, nx - x0]
+        f = flow[ny, nx]
+        with_it = np.hypot(*(f - shift).T) < np.hypot(*(f - predicted[ny, nx]).T)
+        quiet = np.where(marks & with_it, 0, quiet + 1)
+        kept = quiet <= memory
+        quiet_now = np.full((y1 - y0, x1 - x0), np.iinfo(np.int32).max, np.int32)
+        np.minimum.at(quiet_now, (ny[kept] - y0, nx[kept] - x0), quiet[kept])
+        quiet_now[now] = 0
+        now = quiet_now <= memory
+    followed = FollowedObject.tight(now, x0, y0, quiet_now)
+    followed.shift = shift if brightness is None else _median_under(followed.marked(), flow)
     followed.pending = obj.pending
     return followed
 
@@ -332,7 +397,14 @@ def union(a: FollowedObject, b: FollowedObject) -> FollowedObject:
     union[ay0 - uy0 : ay1 - uy0, ax0 - ux0 : ax1 - ux0] |= a.mask
     union[by0 - uy0 : by1 - uy0, bx0 - ux0 : bx1 - ux0] |= b.mask
     weight = a.mask.sum() / (a.mask.sum() + b.mask.sum())
-    joint = FollowedObject(union, ux0, uy0, weight * a.shift + (1 - weight) * b.shift, min(a.lost, b.lost))
+    quiet = None
+    if a.quiet is not None or b.quiet is not None:
+        quiet = np.full(union.shape, np.iinfo(np.int32).max, np.int32)
+        for o in (a, b):
+            window = (slice(o.y0 - uy0, o.y0 - uy0 + o.mask.shape[0]), slice(o.x0 - ux0, o.x0 - ux0 + o.mask.shape[1]))
+            own = np.where(o.mask, 0 if o.quiet is None else o.quiet, np.iinfo(np.int32).max)
+            quiet[window] = np.minimum(quiet[window], own)
+    joint = FollowedObject(union, ux0, uy0, weight * a.shift + (1 - weight) * b.shift, min(a.lost, b.lost), quiet)
     # pending only if both are: a found object that merges with a declared one is its part
     joint.pending = a.pending if b.pending is not None else None
     return joint
@@ -685,6 +757,8 @@ def shifted(mask: np.ndarray, shift: np.ndarray) -> np.ndarray:
 
 def reported_boxes(objects: list[FollowedObject], scale: float, size: tuple[int, int]) -> np.ndarray:
     """``(K, 4)`` boxes ``(x, y, w, h)`` at full resolution (``size``: width, height) of the
-    followed objects that their residual marks in this frame, in order; objects carried
-    without residual (``lost``) are not reported, so that no box stays on empty background."""
-    return np.array([extend_to_border(o.box(scale), size) for o in objects if not o.lost and o.pending is None]).reshape(-1, 4)
+    followed objects that their residual marks in this frame, in order, each the box of the
+    pixels it marks (:meth:`FollowedObject.marked`: the quiet ones are the object's memory, not
+    where it is seen); objects carried without residual (``lost``) are not reported, so that no
+    box stays on empty background."""
+    return np.array([extend_to_border(o.marked().box(scale), size) for o in objects if not o.lost and o.pending is None]).reshape(-1, 4)
