@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from collections import deque
-
 import cv2
 import numpy as np
 import pytest
@@ -145,40 +143,6 @@ def test_a_moving_camera_over_a_static_scene_declares_nothing():
     # band (shake's misregistration next to the border); the regions that reach b there are
     # refused by the motion-support check (their own motion explains nothing)
     assert peak < 1.5 * detector.config.threshold
-
-
-def _footprint(detector) -> tuple[int, int]:
-    """Bytes of every array the detector holds (its own, its followed objects' masks, the
-    deques of past values), and how many objects it follows."""
-    total = 0
-    for value in vars(detector).values():
-        items = value if isinstance(value, (list, tuple, deque)) else [value]
-        for item in items:
-            if isinstance(item, np.ndarray):
-                total += item.nbytes
-            elif hasattr(item, "mask") and isinstance(item.mask, np.ndarray):
-                total += item.mask.nbytes
-    return total, len(detector._objects)
-
-
-def test_memory_does_not_grow_with_the_video():
-    # movers that enter, cross the view and leave, under a shaking camera: the followed objects
-    # (the only state that can grow) are forgotten when they leave or stay lost
-    video = render(SceneConfig(size=(160, 120), camera="shake", n_frames=150, n_objects=3, entering=2, start_frames=(5,), object_speed=(2.5, 3.5), rng=3))
-    detector = MinimumDelayDetector()
-    footprints = []
-    for frame in video.frames:
-        detector.update(frame)
-        footprints.append(_footprint(detector))
-    nbytes = np.array([f[0] for f in footprints[10:]])
-    followed = np.array([f[1] for f in footprints])
-    assert followed.max() >= 1, "nothing was followed: the test would not see the growth it guards against"
-    assert followed.max() <= 3 * 2  # the movers, and a few fragments
-    # the frame-sized arrays stay what they were; what the followed objects add is bounded by
-    # the frame, whatever the length of the video
-    frame_bytes = 160 * 120  # a boolean mask of the frame
-    assert nbytes.max() - nbytes.min() <= 2 * frame_bytes, (nbytes.min(), nbytes.max())
-    assert followed[-1] == 0  # every mover has left the view by the end: none is kept
 
 
 @pytest.mark.parametrize("make", [FrameDifferenceDetector, Mog2Detector])

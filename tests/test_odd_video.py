@@ -161,18 +161,23 @@ def test_a_16x16_video_runs_to_the_end(tmp_path):
 
 
 @pytest.mark.slow
-def test_a_3840x2160_video_runs_with_bounded_memory(tmp_path):
+def test_a_3840x2160_video_runs_with_bounded_memory_and_the_map_of_its_view(tmp_path):
     small = _scene(3, n=4, size=(320, 240))
     frames = [cv2.resize(f, (3840, 2160), interpolation=cv2.INTER_LINEAR) for f in small]
     tracemalloc.start()
     try:
-        result, _ = _run(frames, tmp_path)
+        result, _ = _run(frames, tmp_path / "4k")
         _, peak = tracemalloc.get_traced_memory()
     finally:
         tracemalloc.stop()
     assert result.frames == 4
     frame_bytes = 3840 * 2160 * 4  # one float32 plane
     assert peak < 60 * frame_bytes, peak / frame_bytes  # a bounded number of full-size planes, not per frame
+    # the map's scale follows the frame (MapConfig.for_width): the same view, the same tiles
+    # (at 100 px per unit, 960 of them took 99 s to fit)
+    assert result.config.mapping.pixels_per_unit == 600.0 and result.config.mapping.spacing == 60.0
+    small_result, _ = _run([cv2.resize(f, (640, 360), interpolation=cv2.INTER_AREA) for f in frames], tmp_path / "640")
+    assert abs(result.occupancy.n_tiles - small_result.occupancy.n_tiles) <= 0.1 * small_result.occupancy.n_tiles, (result.occupancy.n_tiles, small_result.occupancy.n_tiles)
 
 
 def test_a_single_frame_runs_and_declares_nothing(tmp_path):

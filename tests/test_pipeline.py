@@ -55,6 +55,8 @@ def test_config_round_trips_through_toml(tmp_path):
         ({"tracking.max_age": 2.5}, "tracking.max_age must be an integer"),
         ({"output.overlay": 1}, "output.overlay must be true or false"),
         ({"mapping.every": 0}, "mapping.every must be a positive int"),
+        ({"mapping.spacing": 0.0}, "mapping.spacing must be a positive number or None"),
+        ({"mapping.resolution": -0.1}, "mapping.resolution must be a positive number"),
         ({"execution.threads": 0}, "execution.threads must be None"),
         ({"execution.threads": True}, "execution.threads must be an integer"),
     ],

@@ -15,6 +15,8 @@ from kinetrack.detection import DetectorConfig
 
 __all__ = ["ExecutionConfig", "MapConfig", "OutputConfig", "PipelineConfig", "TrackConfig", "config_to_toml", "resolve_config"]
 
+MAP_REFERENCE_WIDTH = 640  # px: the map's defaults are 10 px samples and 100 px per unit up to this frame width, scaled beyond
+
 
 @dataclass(frozen=True, kw_only=True)
 class TrackConfig:
@@ -72,25 +74,56 @@ class MapConfig:
     enabled : bool
     every : int
         Sample the view every this many frames.
-    spacing : float
+    spacing : float or None
         Pixels between samples of the view (free where no track is, occupied inside tracks).
-    pixels_per_unit : float
+        None: 10 px, and the frame's width / 64 for frames wider than 640 px.
+    pixels_per_unit : float or None
+        None: 100 px, and the frame's width / 6.4 for frames wider than 640 px.
     resolution : float
         Cell size of the rendered ``map.png``, in map units.
+
+    Notes
+    -----
+    By default the map's scale follows frames wider than 640 px (:meth:`for_width`): the map of
+    a view has as many cells and tiles at 3840 px as at 640 px, so its fit at the end of a run
+    costs the same. At a fixed 100 px per unit a 3840×2160 view held some 960 tiles, and four
+    frames of it took 99 s to fit (2026-12-21, one core), against a second at 640×480.
+    Narrower frames keep 10 px and 100 px (a finer map of a small view would cost more than
+    its 640 px one and tell no more).
+
+    Examples
+    --------
+    >>> MapConfig().for_width(1920).pixels_per_unit
+    300.0
+    >>> MapConfig(spacing=8.0).for_width(1920).spacing
+    8.0
+    >>> MapConfig().for_width(320).pixels_per_unit
+    100.0
     """
 
     enabled: bool = True
     every: int = 3
-    spacing: float = 10.0
-    pixels_per_unit: float = 100.0
+    spacing: float | None = None
+    pixels_per_unit: float | None = None
     resolution: float = 0.1
 
     def __post_init__(self) -> None:
         if not (isinstance(self.every, int) and self.every >= 1):
             raise ValueError(f"mapping.every must be a positive int; got {self.every!r}")
         for name in ("spacing", "pixels_per_unit", "resolution"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"mapping.{name} must be positive; got {getattr(self, name)!r}")
+            value = getattr(self, name)
+            if not (value is None and name != "resolution") and not (isinstance(value, int | float) and not isinstance(value, bool) and value > 0):
+                raise ValueError(f"mapping.{name} must be a positive number{'' if name == 'resolution' else ' or None (scaled to the frame)'}; got {value!r}")
+
+    def for_width(self, width: int) -> MapConfig:
+        """This config with ``spacing`` and ``pixels_per_unit`` set for frames ``width`` px
+        wide where they are None (a 640 px frame's 10 and 100 px, scaled for wider ones)."""
+        scale = max(width / MAP_REFERENCE_WIDTH, 1.0)
+        return dataclasses.replace(
+            self,
+            spacing=float(self.spacing) if self.spacing is not None else 10.0 * scale,
+            pixels_per_unit=float(self.pixels_per_unit) if self.pixels_per_unit is not None else 100.0 * scale,
+        )
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -65,6 +65,7 @@ class RunResult:
     out_dir : Path
     source : str
     config : PipelineConfig
+        The run's, with the map's scale set for the video (:meth:`MapConfig.for_width`).
     frames : int
         Frames processed.
     frame_indices : ndarray, shape (T,)
@@ -85,7 +86,7 @@ class RunResult:
         (:class:`kinetrack.pipeline.PlaneChain`: frame 0, re-anchored where the chain
         degenerates or the scene changes).
     occupancy : OccupancyMap or None
-        The map of where tracked objects were, in plane units (``mapping.pixels_per_unit``), on
+        The map of where tracked objects were, in plane units (``config.mapping.pixels_per_unit``, set for the video's width), on
         the image plane of the anchor ``map_frames[0]``: of the runs between anchors, the one
         with the most samples.
     timings : dict

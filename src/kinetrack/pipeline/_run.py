@@ -205,8 +205,8 @@ class Pipeline:
             return self._run(video, out, progress, truth, stack)
 
     def _run(self, video: Any, out: Path, progress: Progress | None, truth: GroundTruth | None, stack: contextlib.ExitStack) -> RunResult:
-        config = self.config
         size, fps = video.size, float(video.fps)
+        config = dataclasses.replace(self.config, mapping=self.config.mapping.for_width(size[0]))  # the map's scale, set for this video
         total = min(filter(None, (video.frame_count, config.output.max_frames)), default=None)
         stage_pass = StreamingPass(config, size)
         detector = stage_pass.detector

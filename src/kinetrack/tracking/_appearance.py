@@ -532,14 +532,13 @@ class CamShiftTracker:
                 a = (region * (xs - mx) ** 2).sum() / m
                 b = (region * (xs - mx) * (ys - my)).sum() / m
                 c = (region * (ys - my) ** 2).sum() / m
-                spread = math.sqrt(max(((a - c) / 2) ** 2 + b * b, 0.0))
-                major, minor = (a + c) / 2 + spread, max((a + c) / 2 - spread, 0.0)
                 angle = 0.5 * math.atan2(2 * b, a - c)
-                # sides of the uniform rectangle with these second moments (var = side^2 / 12)
-                length, breadth = math.sqrt(12 * major), math.sqrt(12 * minor)
-                ca, sa = abs(math.cos(angle)), abs(math.sin(angle))
-                w = max(length * ca + breadth * sa, MIN_SIDE_PX)
-                h = max(length * sa + breadth * ca, MIN_SIDE_PX)
+                # the window: the axis-aligned uniform rectangle with these variances along x
+                # and y (var = side^2 / 12). Not the box around the rotated rectangle of the
+                # principal moments: for a near-isotropic blob (a square target) the angle is
+                # the noise's, and at 45 degrees that box is sqrt(2) too wide and high
+                w = max(math.sqrt(12 * a), MIN_SIDE_PX)
+                h = max(math.sqrt(12 * c), MIN_SIDE_PX)
                 cx, cy = mx, my
         self._window = np.array([cx - w / 2, cy - h / 2, w, h])
         patch = bins[int(max(cy - h / 2, 0)) : int(cy + h / 2), int(max(cx - w / 2, 0)) : int(cx + w / 2)]
