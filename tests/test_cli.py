@@ -366,15 +366,22 @@ def test_detect_takes_a_false_alarm_rate_instead_of_b(tmp_path):
 
 @pytest.mark.real_data
 def test_map_writes_png_and_npz(tmp_path, data_root):
+    import scipy.io
+
     from kinetrack.mapping import OccupancyMap
 
-    # free samples every metre, not 0.3 m: the same tiles (the scans' extent) at 40 % of the
-    # suite's longest test's time (3 min on two cores, 2026-12-21)
-    result = runner.invoke(app, ["map", str(data_root / "mapping/intel/sample_Intel_dataset.mat"), "--out", str(tmp_path), "--resolution", "0.2", "--free-spacing", "1.0"])
+    # the first 80 of the Intel scans, in the file's own format, free samples every metre: the
+    # lab's extent (600+ tiles) in 25-40 s; all 743 at 0.3 m took 2-3 min, the suite's longest test
+    data = scipy.io.loadmat(data_root / "mapping/intel/sample_Intel_dataset.mat")
+    pose = data["robotPose"][0, 0]
+    scipy.io.savemat(tmp_path / "first.mat", {"robotPose": {k: pose[k][:80] for k in ("x", "y", "h")}, "laserScan": data["laserScan"][:80]})
+    result = runner.invoke(app, ["map", str(tmp_path / "first.mat"), "--out", str(tmp_path), "--resolution", "0.2", "--free-spacing", "1.0"])
     assert result.exit_code == 0, result.output
     assert (tmp_path / "map.png").stat().st_size > 10_000
     m = OccupancyMap.load(tmp_path / "map.npz")
     assert m.n_tiles > 500
+    x0, y0, x1, y1 = m.bounds
+    assert x1 - x0 > 25 and y1 - y0 > 25  # metres: the lab, not a corner of it
 
 
 def test_map_reports_a_missing_file_in_one_line(tmp_path):
