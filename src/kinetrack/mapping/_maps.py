@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy import optimize, special
+from scipy import linalg, optimize, special
 from scipy.spatial import cKDTree
 
 from kinetrack._files import atomic_path
@@ -25,8 +25,10 @@ from kinetrack.mapping._covariance import (
     SquaredExponential,
     _as_points,
 )
+from kinetrack.mapping._gpr import cholesky
 from kinetrack.mapping._sparse import (
     FitcFactor,
+    FitcPrior,
     fit_probit_squash,
     fitc_factor,
     fitc_predict,
@@ -491,6 +493,28 @@ class _TiledGPMap:
         return obj
 
 
+def _exact_mode_step(prior: FitcPrior, jitter: float):
+    """The Newton step of a tile whose inducing inputs are its cells (FITC is then the exact
+    GP): ``f = K (K + Λ)⁻¹ z`` for pseudo-targets z with noise variances Λ = 1/W, in GPML
+    Alg. 3.1's form ``B = I + W½ K W½``: one Cholesky of B per step, O(n³/3), where the FITC
+    factor costs some 2 n³ (the system ``I + V Λ⁻¹ Vᵀ``, its Cholesky and the leave-one-out
+    solve). K carries the prior's jitter, so the steps are the FITC
+    regression's to the jitter; only the last step's FITC factor is formed
+    (:meth:`OccupancyMap._tile_factor`)."""
+    K = prior.Kmn.copy()  # K(X, X): the inducing inputs are X
+    K[np.diag_indices_from(K)] += jitter * max(1.0, float(np.mean(np.diag(K))))  # as fitc_prior's K_mm
+
+    def step(z: np.ndarray, noise: np.ndarray) -> np.ndarray:
+        s = 1.0 / np.sqrt(noise)
+        B = s[:, None] * K * s[None, :]
+        B[np.diag_indices_from(B)] += 1.0
+        L = cholesky(B, what="the Laplace system I + W½ K W½")
+        alpha = s * linalg.cho_solve((L, True), s * z, check_finite=False)
+        return K @ alpha
+
+    return step
+
+
 class OccupancyMap(_TiledGPMap):
     """A continuous occupancy map: ``p(occupied | x)`` anywhere, with its uncertainty.
 
@@ -621,20 +645,22 @@ class OccupancyMap(_TiledGPMap):
             factor = fitc_factor(kernel, xy, z, Z, noise, jitter=self.jitter, prior=prior)
             return factor, (prior.Kmn.T @ factor.beta)[:, 0]
 
+        step_mode = (lambda z, noise: regression(z, noise)[1]) if Z is not xy else _exact_mode_step(prior, self.jitter)
         if start is None:
             # first step: each cell's empirical log-odds with its delta-method variance
-            _, f = regression(np.log((occ + 0.5) / (n - occ + 0.5)) - m0, 1.0 / (occ + 0.5) + 1.0 / (n - occ + 0.5))
+            f = step_mode(np.log((occ + 0.5) / (n - occ + 0.5)) - m0, 1.0 / (occ + 0.5) + 1.0 / (n - occ + 0.5))
         else:
             f = np.asarray(start, np.float64).reshape(len(xy)) - m0
         for _ in range(self.max_newton):
             p = special.expit(f + m0)
             W = np.maximum(n * p * (1.0 - p), 1e-6)
             z = f + (occ - n * p) / W
-            factor, f_new = regression(z, 1.0 / W)
+            f_new = step_mode(z, 1.0 / W)
             step = float(np.max(np.abs(f_new - f), initial=0.0))
             f = f_new
             if step < self.tol:
                 break
+        factor, f = regression(z, 1.0 / W)  # the FITC factor (what prediction needs) of the last step
         log_lik = float(np.sum(occ * special.log_expit(f + m0) + (n - occ) * special.log_expit(-(f + m0))))
         lml = factor.log_marginal_likelihood + log_lik + 0.5 * float(np.sum(W * (z - f) ** 2 + np.log(2.0 * math.pi / W)))
         return factor, lml
