@@ -117,10 +117,11 @@ def test_followed_by_its_brightness_match_a_box_keeps_up_with_its_object():
     """Moved by the median flow of its mask, which also holds the trail the residual marks, a
     followed object falls behind its patch (10 px/frame) and the patch is declared again;
     moved by the shift its brightness matches (``follow_by_match``) it keeps up, and is
-    declared once."""
+    declared once. (Declared at once, ``confirm`` = 0: held back, the pieces the lagging mask
+    leaves join it before they are declared, and the lag shows in its box alone.)"""
     frames, boxes = _patches([lambda t: (40.0 + 10.0 * max(t - 5, 0), 100.0)], 30)
-    matched, declared = _followed_overlaps(frames, boxes, DetectorConfig(follow_by_match=True))
-    lagging, declared_lagging = _followed_overlaps(frames, boxes, DetectorConfig(follow_by_match=False))
+    matched, declared = _followed_overlaps(frames, boxes, DetectorConfig(follow_by_match=True, confirm=0))
+    lagging, declared_lagging = _followed_overlaps(frames, boxes, DetectorConfig(follow_by_match=False, confirm=0))
     assert declared == 1
     assert len(matched) >= 22 and matched.min() >= 0.4
     assert declared_lagging > 1 and lagging.min() < 0.2  # what it fixes
@@ -362,26 +363,55 @@ def test_the_new_options_are_checked():
         DetectorConfig(local_cells=2.5)
 
 
-def test_a_confirmed_declaration_comes_one_frame_later_on_its_object():
-    """With ``confirm``, an object is declared in the frame after the one its evidence reached
-    the threshold, if its residual still marks it there: a mover is declared as before, one
-    frame later, with its box carried on by its motion."""
+def test_a_confirmed_declaration_comes_confirm_frames_later_on_its_object():
+    """With ``confirm`` = k, an object is declared k frames after the one its evidence reached
+    the threshold in, if its residual marks it in each: a mover is declared as at once, k
+    frames later, with its box carried on by its motion (3 px/frame here)."""
     frames, boxes = _patches([lambda t: (60.0 + 3.0 * max(t - 5, 0), 100.0)], 30)
-    now, confirmed = _declarations(frames), _declarations(frames, DetectorConfig(confirm=True))
-    assert len(now) == len(confirmed) == 1
-    assert confirmed[0].frame == now[0].frame + 1
-    assert iou_matrix(confirmed[0].box[None], boxes[confirmed[0].frame])[0, 0] >= 0.6
-    assert confirmed[0].mask.shape == frames[0].shape[:2]
+    now = _declarations(frames, DetectorConfig(confirm=0))
+    assert len(now) == 1
+    for k in (1, 2, 3):
+        confirmed = _declarations(frames, DetectorConfig(confirm=k))
+        assert len(confirmed) == 1 and confirmed[0].frame == now[0].frame + k
+        assert iou_matrix(confirmed[0].box[None], boxes[confirmed[0].frame])[0, 0] >= 0.6
+        assert confirmed[0].mask.shape == frames[0].shape[:2]
+    assert DetectorConfig().confirm == 2
 
 
-def test_what_its_residual_does_not_mark_the_next_frame_is_not_confirmed():
+def test_what_its_residual_does_not_mark_in_the_frames_after_is_not_confirmed():
     """A patch that stops in the frame after the one it would have been declared in (a
-    moment's motion, as water's flicker is): declared without ``confirm``, not with it."""
+    moment's motion, as water's glints are): declared at once without ``confirm``, never with
+    it."""
     moving, _ = _patches([lambda t: (60.0 + 3.0 * max(t - 5, 0), 100.0)], 30)
-    k = _declarations(moving)[0].frame
+    k = _declarations(moving, DetectorConfig(confirm=0))[0].frame
     frames, _ = _patches([lambda t: (60.0 + 3.0 * max(min(t, k) - 5, 0), 100.0)], 30)
-    assert [d.frame for d in _declarations(frames)] == [k]
-    assert _declarations(frames, DetectorConfig(confirm=True)) == []
+    assert [d.frame for d in _declarations(frames, DetectorConfig(confirm=0))] == [k]
+    assert _declarations(frames, DetectorConfig(confirm=1)) == []
+    assert _declarations(frames) == []
+
+
+def test_a_duplicated_frame_while_an_object_is_pending_only_delays_it():
+    """A frame delivered twice (a webcam's dropped frame, 25 -> 30 frames/s conversion) marks
+    no residual anywhere: a pending object waits a frame, it is not dropped."""
+    frames, boxes = _patches([lambda t: (60.0 + 3.0 * max(t - 5, 0), 100.0)], 30)
+    found = _declarations(frames, DetectorConfig(confirm=0))[0].frame
+    repeated = frames[: found + 1] + [frames[found]] + frames[found + 1 :]
+    (d,) = _declarations(repeated)
+    assert d.frame == found + DetectorConfig().confirm + 1
+    assert iou_matrix(d.box[None], boxes[d.frame - 1])[0, 0] >= 0.6  # the source frame it shows
+
+
+def test_a_part_that_joins_a_pending_object_leaves_it_pending():
+    """Two patches side by side, one going up and one down, at b = 2500: a part of the second
+    found the frame after it joins it (its mask grows), and it is still declared when
+    confirmed (it used to be followed but never declared: the part's union dropped its
+    pending declaration)."""
+    frames, boxes = _patches([lambda t: (120.0, 100 - 1.5 * max(t - 5, 0)), lambda t: (164.0, 100 + 1.5 * max(t - 5, 0))], 12)
+    for k in (1, 2):
+        declarations = _declarations(frames, DetectorConfig(threshold=2500.0, confirm=k))
+        assert len(declarations) == 2, (k, [(d.frame, d.box) for d in declarations])
+        overlaps = np.array([iou_matrix(d.box[None], boxes[d.frame])[0] for d in declarations])
+        assert set(overlaps.argmax(axis=1)) == {0, 1}
 
 
 def _plane_and_parallax(rng, n=600, translation=(0.3, 0.1, 0.2)):

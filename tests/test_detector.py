@@ -181,6 +181,10 @@ def test_bad_input():
         detector.update(np.zeros((40, 64), np.uint8))
     with pytest.raises(ValueError, match="threshold must be positive"):
         DetectorConfig(threshold=0)
+    for frames in (-1, 1.5, "2"):
+        with pytest.raises(ValueError, match="confirm must be an int >= 0"):
+            DetectorConfig(confirm=frames)
+    assert DetectorConfig(confirm=True).confirm == 1  # a config of before: on, one frame
     for memory in (-1, 2.5, True):
         with pytest.raises(ValueError, match="follow_memory must be an int >= 0"):
             DetectorConfig(follow_memory=memory)

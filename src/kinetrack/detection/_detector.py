@@ -151,10 +151,12 @@ class DetectorConfig:
         the object's, so that its evidence is not a new object's; the box reported for it is that
         of the pixels its residual marks. 0 (the default): the mask is where the residual is,
         frame by frame.
-    confirm : bool
-        Declare an object in the frame after its evidence reached the threshold, and only if its
-        residual still marks it there (its followed mask is not lost); its box and mask are
-        those it was found with, carried on by its motion. Off by default.
+    confirm : int
+        Frames its residual must mark an object in after it is found before it is declared:
+        k > 0 declares it once the residual has marked it in k more frames (a frame that does
+        not mark it, a duplicated frame or a jerk, only waits; an object never marked again is
+        forgotten after ``LOST_FRAMES`` unannounced); its box and mask are those it was found
+        with, carried on by its motion since. 0: declared at once. ``True`` reads as 1.
     colour_refinement : bool
         Refine a declared object's mask with colour (:func:`refine_with_colour`, GrabCut), where
         the object's colours tell it from its surroundings. It runs at declarations only.
@@ -299,13 +301,24 @@ class DetectorConfig:
     where their own warp explains frame t no worse) took that to 0.37 / 0.51 only, and was left
     out.
 
-    ``confirm``: Correct declarations on 10 dev-set videos were all still followed 3 frames
-    later, while 39 % of the "others" were lost in the very next frame (water's flicker, grass).
-    Off, as measured on the dev set (2026-12-17): 25/30 declared, delay 13.6, FA 43, 5.2 others
-    per video against 27/30, 11.4, 58, 7.4 off (mallard-water's others 54 -> 37, stroller's 17
-    -> 11; swing and dog-agility missed: their right declarations came the frame before they
-    were lost for a while); a larger threshold trades alike (b = 10 000 before follow_by_match:
-    15.7 frames, 4.2 others).
+    ``confirm``: The evidence of a region reaches b in one frame or two (the median run of
+    evidence under a declaration was 1 frame, for correct ones, false alarms and others alike,
+    on 9 dev-set videos), so persistence over frames is what the threshold alone does not
+    ask. Correct declarations on 10 dev-set videos were all followed 16 frames or more, while
+    57 of 101 "others" were lost within 2 (water's glints, grass). 2, measured 2026-12-21
+    against 0 (declared at once): the dev set 27/30 declared either way, mean delay 12.3 vs
+    11.4 frames (every object 2 frames later, but swing and breakdance-flare sooner: their
+    first declaration was a part, the confirmed box the whole), false alarms 46 vs 66 (FAR
+    0.63 vs 0.71), 4.1 vs 5.3 others per video; CDnet highway precision 0.95 vs 0.91, 18 vs 19
+    of 49 cars; the synthetic suite's plane half FAR 0.00 vs 0.02, detection rate 0.94 vs 0.96
+    (the one object lost was declared in the video's last frame at 0), delay 8.0 vs 6.1, its
+    realistic half FAR 0.35 and rate 0.71 either way, delay 14.5 vs 13.1. Dropping an object
+    at the first frame that does not mark it did little better (FA 44, 3.9 others) and never
+    declared an object that moves every other frame (a jerk, a duplicated frame). 1 lost
+    swing (26/30; 25/30 on 2026-12-17), whose first right declaration came the frame before
+    it was lost for a while; 3 lost swing and train (25/30, delay 16.5) for no fewer false
+    alarms. A part found next to a pending object joins it and leaves it pending (until
+    2026-12-21 it made the object followed but never declared).
 
     ``colour_refinement``: The residual of a flat-coloured object marks little more than its
     edges: on the synthetic suite at b = 2500 the first boxes of such objects went from IoU
@@ -420,7 +433,7 @@ class DetectorConfig:
     follow_by_brightness: bool = False
     follow_by_match: bool = True
     follow_memory: int = 0
-    confirm: bool = False
+    confirm: int = 2
     colour_refinement: bool = True
 
     def __post_init__(self) -> None:
@@ -441,6 +454,8 @@ class DetectorConfig:
             raise ValueError(f"local_cells must be an int >= 0 (0: the frame's noise scales alone); got {self.local_cells!r}")
         if not (isinstance(self.prechange_frames, int) and (self.prechange_frames == 0 or self.prechange_frames > PreChangeStatistics.PRIOR_FRAMES)):
             raise ValueError(f"prechange_frames must be 0 (off) or an int > {PreChangeStatistics.PRIOR_FRAMES}; got {self.prechange_frames!r}")
+        if not (isinstance(self.confirm, int) and self.confirm >= 0):
+            raise ValueError(f"confirm must be an int >= 0 (frames an object is followed before it is declared; 0: at once); got {self.confirm!r}")
         if not (isinstance(self.follow_memory, int) and not isinstance(self.follow_memory, bool) and self.follow_memory >= 0):
             raise ValueError(f"follow_memory must be an int >= 0 (frames; 0: the mask is where the residual is); got {self.follow_memory!r}")
         if not (self.working_width is None or (isinstance(self.working_width, int) and self.working_width >= 32)):
@@ -487,6 +502,19 @@ class Declaration:
     box: np.ndarray
     mask: np.ndarray
     log_likelihood_ratio: float
+
+
+@dataclass
+class _Pending:
+    """A found object not yet declared (``DetectorConfig.confirm``): the Declaration it will
+    make, its box as found before :func:`extend_to_border` (carried on, the box is extended
+    where it is then, not where it was), the frames its residual has marked it in since, and
+    its motion since (px, full resolution)."""
+
+    declaration: Declaration
+    box: np.ndarray
+    frames: int = 0
+    motion: np.ndarray = field(default_factory=lambda: np.zeros(2))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -741,28 +769,41 @@ class MinimumDelayDetector:
         return DetectorState(frame=self._frame, background=self._at_full_resolution(motion.background), candidates=len(found), max_log_likelihood_ratio=best, declarations=declarations, objects=objects, unexplained=unexplained)
 
     def _confirm(self, declared: np.ndarray, inside: np.ndarray) -> tuple[list[Declaration], np.ndarray, np.ndarray]:
-        """Declare the objects found in the previous frame that their residual still marks in
-        this one (``DetectorConfig.confirm``), moved to the end of the followed objects in
-        that order; drop those it does not (a moment's flicker of water, a flow error).
-        Returns the declarations, and the union of the followed masks and where their boxes
-        are, updated."""
+        """Declare the found objects that their residual has marked in ``DetectorConfig.confirm``
+        frames since, moved to the end of the followed objects in that order; a frame that
+        does not mark one only waits (the object is forgotten, unannounced, if it is never
+        marked again: a moment's flicker of water, a flow error). Returns the declarations, and
+        the union of the followed masks and where their boxes are, updated."""
         d = self._scale
         shape = declared.shape
         kept, confirmed, declarations = [], [], []
         for obj in self._objects:
-            if obj.pending is None:
+            pending = obj.pending
+            if pending is None:
                 kept.append(obj)
                 continue
+            pending.motion = pending.motion + obj.moved * d  # what carried its mask into this frame
             if obj.lost:
-                continue  # not seen again: a moment's flicker, dropped
-            found = obj.pending
+                kept.append(obj)  # not marked in this frame: the count waits (a duplicated frame, a jerk)
+                continue
+            pending.frames += 1
+            if pending.frames < self.config.confirm:
+                kept.append(obj)
+                continue
             obj.pending = None
             # its refined mask as found, carried on by its motion since (the followed mask is
             # its residual's, halo and all)
-            motion = obj.shift * d
-            box = found.box + np.array([motion[0], motion[1], 0.0, 0.0])
+            found, motion = pending.declaration, pending.motion
+            box = extend_to_border(pending.box + np.array([motion[0], motion[1], 0.0, 0.0]), self._full_size)
+            # ... and on to the edge where the followed mask still reaches the band (an object
+            # still entering the view)
+            x0, y0, x1, y1 = box[0], box[1], box[0] + box[2], box[1] + box[3]
+            edge = extend_to_border(obj.box(d), self._full_size)
+            width, height = self._full_size
+            x0, y0 = (0.0 if edge[0] == 0.0 else x0), (0.0 if edge[1] == 0.0 else y0)
+            x1, y1 = (float(width) if edge[0] + edge[2] >= width else x1), (float(height) if edge[1] + edge[3] >= height else y1)
             confirmed.append(obj)
-            declarations.append(Declaration(frame=self._frame, change_frame=found.change_frame, box=extend_to_border(box, self._full_size), mask=shifted(found.mask, motion), log_likelihood_ratio=found.log_likelihood_ratio))
+            declarations.append(Declaration(frame=self._frame, change_frame=found.change_frame, box=np.array([x0, y0, x1 - x0, y1 - y0]), mask=shifted(found.mask, motion), log_likelihood_ratio=found.log_likelihood_ratio))
         if len(kept) + len(confirmed) < len(self._objects):  # some were dropped
             declared = np.zeros(shape, bool)
             for obj in kept + confirmed:
@@ -791,7 +832,7 @@ class MinimumDelayDetector:
             if now.sum() < self._min_area:
                 continue
             sharpened = FollowedObject.tight(now, 0, 0)
-            sharpened.shift, sharpened.pending = obj.shift, obj.pending
+            sharpened.shift, sharpened.pending, sharpened.moved = obj.shift, obj.pending, obj.moved
             self._objects[k] = sharpened
         declared = np.zeros(shape, bool)
         for obj in self._objects:
@@ -997,8 +1038,9 @@ class MinimumDelayDetector:
         brightness = (m.gray, m.previous, m.difference, m.sigma_n) if config.join_by_brightness else None
         part = same_motion(now, shift, self._objects, m.flow, m.predicted, m.sigma, brightness) if config.merge_parts else None
         if part is not None:  # a part of a followed object that its mask did not hold: it grows
+            pending = self._objects[part].pending  # still to be confirmed, if it was
             self._objects[part] = union(self._objects[part], FollowedObject.tight(now, 0, 0))
-            self._objects[part].lost = 0
+            self._objects[part].lost, self._objects[part].pending = 0, pending
             self._objects[part].paste(self._declared)
             return None
         here, seed = shifted(now, shift), shifted(seed, shift)  # in frame t
@@ -1023,7 +1065,7 @@ class MinimumDelayDetector:
         self._objects.append(obj)
         obj.paste(self._declared)
         declaration = Declaration(frame=self._frame, change_frame=change, box=extend_to_border(obj.box(d), self._full_size), mask=full, log_likelihood_ratio=score)
-        if config.confirm:  # declared next frame, if its residual still marks it
-            obj.pending = declaration
+        if config.confirm:  # declared ``confirm`` frames later, once its residual has marked it in as many
+            obj.pending = _Pending(declaration, obj.box(d))
             return None
         return declaration

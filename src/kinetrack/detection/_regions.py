@@ -61,13 +61,14 @@ class FollowedObject:
     object that pauses, or whose flat inside leaves no residual, stays in its mask for a while.
     """
 
-    __slots__ = ("lost", "mask", "pending", "quiet", "shift", "x0", "y0")
+    __slots__ = ("lost", "mask", "moved", "pending", "quiet", "shift", "x0", "y0")
 
     def __init__(self, mask: np.ndarray, x0: int, y0: int, shift: np.ndarray | None = None, lost: int = 0, quiet: np.ndarray | None = None) -> None:
         self.mask, self.x0, self.y0 = mask, x0, y0
         self.shift = np.zeros(2) if shift is None else shift
+        self.moved = np.zeros(2)  # the displacement that carried its mask into this frame (px, working resolution)
         self.lost = lost  # frames since its own residual last marked it
-        self.pending = None  # found but not yet declared (DetectorConfig.confirm): the Declaration it will make
+        self.pending = None  # found but not yet declared (DetectorConfig.confirm): what it will declare, opaque here
         self.quiet = quiet
 
     @classmethod
@@ -257,7 +258,7 @@ def _follow(
         if not mask.any():
             return None
         carried = FollowedObject(mask, cx0, cy0, shift, obj.lost + 1, None if obj.quiet is None else obj.quiet[window])
-        carried.pending = obj.pending
+        carried.pending, carried.moved = obj.pending, np.array([dx, dy], np.float64)
         if brightness is not None:
             carried.shift = _median_under(carried.marked(), flow)
         return carried
@@ -276,7 +277,7 @@ def _follow(
         now = quiet_now <= memory
     followed = FollowedObject.tight(now, x0, y0, quiet_now)
     followed.shift = shift if brightness is None else _median_under(followed.marked(), flow)
-    followed.pending = obj.pending
+    followed.pending, followed.moved = obj.pending, np.asarray(shift, np.float64)
     return followed
 
 
@@ -407,6 +408,7 @@ def union(a: FollowedObject, b: FollowedObject) -> FollowedObject:
     joint = FollowedObject(union, ux0, uy0, weight * a.shift + (1 - weight) * b.shift, min(a.lost, b.lost), quiet)
     # pending only if both are: a found object that merges with a declared one is its part
     joint.pending = a.pending if b.pending is not None else None
+    joint.moved = weight * a.moved + (1 - weight) * b.moved
     return joint
 
 

@@ -102,7 +102,7 @@ class StreamingPass:
     >>> stage = StreamingPass(PipelineConfig(), (160, 120))
     >>> records = [stage.step(frame, t) for t, frame in enumerate(video.frames)]
     >>> [(r.index, r.new_objects[0].track) for r in records if r.new_objects]
-    [(4, 1)]
+    [(6, 1)]
     """
 
     def __init__(self, config: PipelineConfig, size: tuple[int, int], *, ignore: np.ndarray | None = None) -> None:
