@@ -455,7 +455,7 @@ class DetectorConfig:
         if not (isinstance(self.prechange_frames, int) and (self.prechange_frames == 0 or self.prechange_frames > PreChangeStatistics.PRIOR_FRAMES)):
             raise ValueError(f"prechange_frames must be 0 (off) or an int > {PreChangeStatistics.PRIOR_FRAMES}; got {self.prechange_frames!r}")
         if not (isinstance(self.confirm, int) and self.confirm >= 0):
-            raise ValueError(f"confirm must be an int >= 0 (frames an object is followed before it is declared; 0: at once); got {self.confirm!r}")
+            raise ValueError(f"confirm must be an int >= 0 (frames its residual must mark a found object in before it is declared; 0: at once); got {self.confirm!r}")
         if not (isinstance(self.follow_memory, int) and not isinstance(self.follow_memory, bool) and self.follow_memory >= 0):
             raise ValueError(f"follow_memory must be an int >= 0 (frames; 0: the mask is where the residual is); got {self.follow_memory!r}")
         if not (self.working_width is None or (isinstance(self.working_width, int) and self.working_width >= 32)):
@@ -757,7 +757,7 @@ class MinimumDelayDetector:
             declared, inside = self._sharpen_followed(motion)
         confirmed = []
         if self.config.confirm:
-            confirmed, declared, inside = self._confirm(declared, inside)
+            confirmed = self._confirm()
         self._declared = declared
         evidence[declared] = 0.0  # a declared object's pixels are explained: no new evidence
         self._before, self._previous = self._previous, gray
@@ -768,14 +768,12 @@ class MinimumDelayDetector:
         best = max((f[0] for f in found), default=0.0)
         return DetectorState(frame=self._frame, background=self._at_full_resolution(motion.background), candidates=len(found), max_log_likelihood_ratio=best, declarations=declarations, objects=objects, unexplained=unexplained)
 
-    def _confirm(self, declared: np.ndarray, inside: np.ndarray) -> tuple[list[Declaration], np.ndarray, np.ndarray]:
+    def _confirm(self) -> list[Declaration]:
         """Declare the found objects that their residual has marked in ``DetectorConfig.confirm``
         frames since, moved to the end of the followed objects in that order; a frame that
         does not mark one only waits (the object is forgotten, unannounced, if it is never
-        marked again: a moment's flicker of water, a flow error). Returns the declarations, and
-        the union of the followed masks and where their boxes are, updated."""
+        marked again: a moment's flicker of water, a flow error). Returns the declarations."""
         d = self._scale
-        shape = declared.shape
         kept, confirmed, declarations = [], [], []
         for obj in self._objects:
             pending = obj.pending
@@ -804,13 +802,8 @@ class MinimumDelayDetector:
             x1, y1 = (float(width) if edge[0] + edge[2] >= width else x1), (float(height) if edge[1] + edge[3] >= height else y1)
             confirmed.append(obj)
             declarations.append(Declaration(frame=self._frame, change_frame=found.change_frame, box=np.array([x0, y0, x1 - x0, y1 - y0]), mask=shifted(found.mask, motion), log_likelihood_ratio=found.log_likelihood_ratio))
-        if len(kept) + len(confirmed) < len(self._objects):  # some were dropped
-            declared = np.zeros(shape, bool)
-            for obj in kept + confirmed:
-                obj.paste(declared)
-            inside = inside_objects(kept + confirmed, shape)
-        self._objects = kept + confirmed
-        return declarations, declared, inside
+        self._objects = kept + confirmed  # the same objects: their masks and boxes stand
+        return declarations
 
     def _sharpen_followed(self, m: _Motion) -> tuple[np.ndarray, np.ndarray]:
         """Cut each followed object's mask, as its residual carried it into this frame, down to
