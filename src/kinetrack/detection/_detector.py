@@ -156,7 +156,8 @@ class DetectorConfig:
         k > 0 declares it once the residual has marked it in k more frames (a frame that does
         not mark it, a duplicated frame or a jerk, only waits; an object never marked again is
         forgotten after ``LOST_FRAMES`` unannounced); its box and mask are those it was found
-        with, carried on by its motion since. 0: declared at once. ``True`` reads as 1.
+        with, carried on by its motion since. 0: declared at once. ``True`` reads as 1 (in
+        Python; a config file gives the number: ``confirm = true`` is refused, with its key).
     colour_refinement : bool
         Refine a declared object's mask with colour (:func:`refine_with_colour`, GrabCut), where
         the object's colours tell it from its surroundings. It runs at declarations only.
