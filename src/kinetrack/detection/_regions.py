@@ -135,8 +135,7 @@ def follow_objects(
     that its residual no longer marks is carried with the object for up to ``memory`` frames
     (:func:`_follow`)."""
     dense = cv2.boxFilter(strong.astype(np.float32), -1, (DENSITY_WINDOW, DENSITY_WINDOW)) > 0.5
-    background = predicted if memory > 0 else None
-    followed = merge_overlapping([o for o in (_follow(o, flow, strong, dense, min_area, brightness, memory, background) for o in objects) if o is not None], predicted)
+    followed = merge_overlapping([o for o in (_follow(o, flow, strong, dense, min_area, brightness, memory, predicted) for o in objects) if o is not None], predicted)
     declared = np.zeros(strong.shape, bool)
     for o in followed:
         o.paste(declared)
@@ -233,7 +232,7 @@ def _follow(
     g = FOLLOW_GROWTH_PX
     x0, y0 = max(int(nx.min()) - g, 0), max(int(ny.min()) - g, 0)
     x1, y1 = min(int(nx.max()) + g + 1, w), min(int(ny.max()) + g + 1, h)
-    anchor = quiet == 0  # the marked pixels: where the object may grow from
+    anchor = slice(None) if obj.quiet is None else quiet == 0  # the marked pixels: where the object may grow from
     moved = np.zeros((y1 - y0, x1 - x0), np.uint8)
     moved[ny[anchor] - y0, nx[anchor] - x0] = 1
     near = cv2.dilate(moved, np.ones((3, 3), np.uint8)).astype(bool)  # where it was, give or take a pixel
