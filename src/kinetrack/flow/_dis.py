@@ -45,17 +45,20 @@ def _sample(image, x, y):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, fastmath=_FAST, nogil=True)
-def _patch_cost(I0, I1, px, py, size, u, v, mean0):  # pragma: no cover - compiled
-    """Mean-normalised sum of squared differences of a patch under flow (u, v)."""
+def _patch_cost(I0, I1, px, py, size, u, v, mean0, buffer):  # pragma: no cover - compiled
+    """Mean-normalised sum of squared differences of a patch under flow (u, v); ``buffer``
+    (size * size) receives the patch's samples of I1, each taken once."""
     mean1 = 0.0
     for j in range(size):
         for i in range(size):
-            mean1 += _sample(I1, px + i + u, py + j + v)
+            value = _sample(I1, px + i + u, py + j + v)
+            buffer[j * size + i] = value
+            mean1 += value
     mean1 /= size * size
     cost = 0.0
     for j in range(size):
         for i in range(size):
-            d = (_sample(I1, px + i + u, py + j + v) - mean1) - (I0[py + j, px + i] - mean0)
+            d = (buffer[j * size + i] - mean1) - (I0[py + j, px + i] - mean0)
             cost += d * d
     return cost
 
@@ -66,6 +69,7 @@ def _inverse_search(I0, I1, Ix, Iy, initial, size, stride, iterations, out):  # 
     ny, nx = out.shape[0], out.shape[1]
     costs = np.empty((ny, nx))
     means = np.empty((ny, nx))
+    buffer = np.empty(size * size)  # a patch's samples of I1, taken once per pass over it
     for j in range(ny):
         for i in range(nx):
             px, py = i * stride, j * stride
@@ -78,7 +82,7 @@ def _inverse_search(I0, I1, Ix, Iy, initial, size, stride, iterations, out):  # 
             r = px + size // 2
             out[j, i, 0] = initial[c, r, 0]
             out[j, i, 1] = initial[c, r, 1]
-            costs[j, i] = _patch_cost(I0, I1, px, py, size, out[j, i, 0], out[j, i, 1], means[j, i])
+            costs[j, i] = _patch_cost(I0, I1, px, py, size, out[j, i, 0], out[j, i, 1], means[j, i], buffer)
     # spatial propagation (Kroeger 2016 sec. 2.1): try the left/upper neighbour's flow, then the
     # right/lower one's in a reverse pass
     for direction in range(2):
@@ -90,7 +94,7 @@ def _inverse_search(I0, I1, Ix, Iy, initial, size, stride, iterations, out):  # 
                 for dj, di in ((0, -step), (-step, 0)):
                     jj, ii = j + dj, i + di
                     if 0 <= jj < ny and 0 <= ii < nx:
-                        c = _patch_cost(I0, I1, i * stride, j * stride, size, out[jj, ii, 0], out[jj, ii, 1], means[j, i])
+                        c = _patch_cost(I0, I1, i * stride, j * stride, size, out[jj, ii, 0], out[jj, ii, 1], means[j, i], buffer)
                         if c < costs[j, i]:
                             costs[j, i] = c
                             out[j, i, 0] = out[jj, ii, 0]
@@ -114,12 +118,14 @@ def _inverse_search(I0, I1, Ix, Iy, initial, size, stride, iterations, out):  # 
                 mean1 = 0.0
                 for b in range(size):
                     for a in range(size):
-                        mean1 += _sample(I1, px + a + u, py + b + v)
+                        value = _sample(I1, px + a + u, py + b + v)
+                        buffer[b * size + a] = value
+                        mean1 += value
                 mean1 /= size * size
                 bx = by = 0.0
                 for b in range(size):
                     for a in range(size):
-                        r = (_sample(I1, px + a + u, py + b + v) - mean1) - (I0[py + b, px + a] - means[j, i])
+                        r = (buffer[b * size + a] - mean1) - (I0[py + b, px + a] - means[j, i])
                         bx += Ix[py + b, px + a] * r
                         by += Iy[py + b, px + a] * r
                 du = (hyy * bx - hxy * by) / det
@@ -128,7 +134,7 @@ def _inverse_search(I0, I1, Ix, Iy, initial, size, stride, iterations, out):  # 
                 v -= dv
                 if du * du + dv * dv < 1e-4:
                     break
-            c = _patch_cost(I0, I1, px, py, size, u, v, means[j, i])
+            c = _patch_cost(I0, I1, px, py, size, u, v, means[j, i], buffer)
             if c < costs[j, i]:
                 costs[j, i] = c
                 out[j, i, 0] = u
@@ -165,7 +171,9 @@ def _densify(I0, I1, patches, size, stride, out):  # pragma: no cover - compiled
 def _refine(I0, I1, flow, iterations, alpha, omega):  # pragma: no cover - compiled
     """Variational refinement (as OpenCV's, after Brox et al. 2004): minimise
     sum psi(delta (I1(x + w) - I0)^2 / (|grad I|^2 + zeta^2)) + alpha sum psi(|grad w|^2)
-    by ``iterations`` fixed-point steps (re-warp, robust weights) of SOR_SWEEPS SOR sweeps."""
+    by ``iterations`` fixed-point steps (re-warp, robust weights) of SOR_SWEEPS SOR sweeps.
+    What a sweep does not change (the four neighbours' smoothness weights, their sum and the
+    flow's own differences to them) is computed once per step."""
     h, w = I0.shape
     warped = np.empty((h, w))
     gx = np.empty((h, w))
@@ -173,6 +181,8 @@ def _refine(I0, I1, flow, iterations, alpha, omega):  # pragma: no cover - compi
     smooth = np.empty((h, w))
     du = np.zeros((h, w))
     dv = np.zeros((h, w))
+    weights = np.empty((h, w, 4))  # to the neighbours above, below, left, right (0 outside)
+    fixed = np.empty((h, w, 3))  # sum of the weights; sum of weight x (neighbour's u - u), (v - v)
     eps2 = CHARBONNIER_EPS * CHARBONNIER_EPS
     for _ in range(iterations):
         for y in range(h):
@@ -189,20 +199,35 @@ def _refine(I0, I1, flow, iterations, alpha, omega):  # pragma: no cover - compi
                 smooth[y, x] = alpha / math.sqrt(ux * ux + uy * uy + vx * vx + vy * vy + SMOOTH_EPS2)
                 du[y, x] = 0.0
                 dv[y, x] = 0.0
+        for y in range(h):
+            for x in range(w):
+                su = sv = wsum = 0.0
+                for n in range(4):
+                    yy = y - 1 if n == 0 else (y + 1 if n == 1 else y)
+                    xx = x - 1 if n == 2 else (x + 1 if n == 3 else x)
+                    k = 0.0
+                    if 0 <= yy < h and 0 <= xx < w:
+                        k = 0.5 * (smooth[y, x] + smooth[yy, xx])
+                        su += k * (flow[yy, xx, 0] - flow[y, x, 0])
+                        sv += k * (flow[yy, xx, 1] - flow[y, x, 1])
+                        wsum += k
+                    weights[y, x, n] = k
+                fixed[y, x, 0] = wsum
+                fixed[y, x, 1] = su
+                fixed[y, x, 2] = sv
         for _ in range(SOR_SWEEPS):
             for y in range(h):
+                up, down = max(y - 1, 0), min(y + 1, h - 1)
                 for x in range(w):
+                    left, right = max(x - 1, 0), min(x + 1, w - 1)
                     it = warped[y, x] - I0[y, x]
                     ix, iy = gx[y, x], gy[y, x]
                     r = it + ix * du[y, x] + iy * dv[y, x]
                     psi = DATA_WEIGHT / math.sqrt(r * r + eps2) / (ix * ix + iy * iy + ZETA2)
-                    su = sv = wsum = 0.0
-                    for yy, xx in ((y - 1, x), (y + 1, x), (y, x - 1), (y, x + 1)):
-                        if 0 <= yy < h and 0 <= xx < w:
-                            k = 0.5 * (smooth[y, x] + smooth[yy, xx])
-                            su += k * (flow[yy, xx, 0] + du[yy, xx] - flow[y, x, 0])
-                            sv += k * (flow[yy, xx, 1] + dv[yy, xx] - flow[y, x, 1])
-                            wsum += k
+                    kn, ks, kw, ke = weights[y, x, 0], weights[y, x, 1], weights[y, x, 2], weights[y, x, 3]
+                    wsum = fixed[y, x, 0]
+                    su = fixed[y, x, 1] + kn * du[up, x] + ks * du[down, x] + kw * du[y, left] + ke * du[y, right]
+                    sv = fixed[y, x, 2] + kn * dv[up, x] + ks * dv[down, x] + kw * dv[y, left] + ke * dv[y, right]
                     a11 = psi * ix * ix + wsum
                     a12 = psi * ix * iy
                     a22 = psi * iy * iy + wsum
