@@ -486,6 +486,37 @@ def test_the_local_scale_learns_a_noisy_place_from_its_neighbours_and_leaves_a_m
     assert np.median(local_scale(y, 1.0, 8, left_out)[190:]) < 1.5  # what is left out is not learned
 
 
+def _local_scale_by_loops(y, expected, cells, exclude):
+    """local_scale as its docstring says it, cell by cell (the reference of the vectorised one)."""
+    h, w = y.shape
+    step = max(h, w) / cells
+    gh, gw = max(round(h / step), 1), max(round(w / step), 1)
+    ys, xs = np.linspace(0, h, gh + 1).astype(int), np.linspace(0, w, gw + 1).astype(int)
+    grid = np.full((gh, gw), np.nan)
+    for i in range(gh):
+        for j in range(gw):
+            block = (slice(ys[i], ys[i + 1], 2), slice(xs[j], xs[j + 1], 2))
+            keep = ~exclude[block]
+            if keep.size and keep.sum() >= 0.25 * keep.size:
+                grid[i, j] = float(y[block][keep].mean()) / expected
+    smooth = np.ones((gh, gw), np.float32)
+    for i in range(gh):
+        for j in range(gw):
+            around = grid[max(i - 1, 0) : i + 2, max(j - 1, 0) : j + 2]
+            if np.isfinite(around).any():
+                smooth[i, j] = np.median(around[np.isfinite(around)])
+    return np.clip(cv2.resize(smooth, (w, h), interpolation=cv2.INTER_LINEAR), 1.0, MAX_LOCAL_SCALE)
+
+
+@pytest.mark.parametrize(("shape", "cells"), [((240, 320), 8), ((480, 854), 8), ((97, 131), 3), ((5, 7), 8), ((1, 1), 1)])
+def test_the_local_scale_is_the_mean_per_cell_then_the_median_per_block(shape, cells):
+    rng = np.random.default_rng(1)
+    y = (rng.chisquare(1, shape) * rng.uniform(0.5, 6.0, shape)).astype(np.float32)
+    exclude = rng.random(shape) < 0.3
+    exclude[: shape[0] // 3] |= rng.random((shape[0] // 3, shape[1])) < 0.7  # cells with too little left
+    assert np.allclose(local_scale(y, 1.0, cells, exclude), _local_scale_by_loops(y, 1.0, cells, exclude), rtol=1e-5)
+
+
 def test_pieces_of_one_object_found_together_are_grouped_by_their_motion():
     """A bus whose flat side leaves no residual: its front and back reach the threshold in the
     same frame, far apart; the pixels between them move with them, so they are one object.

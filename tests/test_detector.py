@@ -31,6 +31,18 @@ def test_background_homography_matches_the_camera():
     assert np.abs(a[:2] / a[2] - b[:2] / b[2]).max() < 0.5
 
 
+@pytest.mark.parametrize("shape", [(480, 640), (477, 641), (20, 13), (9, 9)])
+def test_the_structure_tensor_sums_at_the_samples_are_a_box_filters(shape):
+    from kinetrack.detection._background import _sample_window_sums
+
+    values = np.random.default_rng(3).random(shape).astype(np.float32)
+    ys, xs = np.mgrid[4 : shape[0] : 8, 4 : shape[1] : 8]
+    expected = cv2.boxFilter(values, -1, (7, 7), normalize=False, borderType=cv2.BORDER_REFLECT_101)[ys, xs]
+    assert np.allclose(_sample_window_sums(values, 7, 8), expected, rtol=1e-5, atol=1e-5)
+    with pytest.raises(ValueError, match="window"):
+        _sample_window_sums(values, 9, 8)
+
+
 def test_objects_are_declared_soon_after_they_start_and_still_ones_never():
     video = render(SceneConfig(camera="static", n_frames=40, n_objects=3, start_frames=(15, 39, 39), rng=2))
     detector = MinimumDelayDetector()

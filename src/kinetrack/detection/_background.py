@@ -43,6 +43,22 @@ class BackgroundMotion:
     ok: bool
 
 
+def _sample_window_sums(values: np.ndarray, window: int, step: int) -> np.ndarray:
+    """The sums of ``values`` (H x W) over the ``window`` x ``window`` square around each
+    sample of the grid ``step // 2 + k step`` (rows and columns), the image reflected at its
+    border as ``cv2.boxFilter`` does; shape (ceil((H - step // 2) / step), ceil((W - step // 2) /
+    step)). Only the samples' windows are summed (three box filters of the whole image and
+    their sampling took twice as long, for 1/64 of their values)."""
+    if window > step or window % 2 == 0:
+        raise ValueError(f"window must be odd and at most step ({step}); got {window!r}")
+    h, w = values.shape
+    r, o = window // 2, step // 2
+    gh, gw = -(-(h - o) // step), -(-(w - o) // step)
+    padded = cv2.copyMakeBorder(values, r, r + step, r, r + step, cv2.BORDER_REFLECT_101)  # the extra step only fills the last block
+    rows = padded[o : o + gh * step].reshape(gh, step, -1)[:, :window].sum(axis=1)
+    return rows[:, o : o + gw * step].reshape(gh, gw, step)[:, :, :window].sum(axis=2)
+
+
 def estimate_background(gray: np.ndarray, flow: np.ndarray, *, rng: np.random.Generator | int | None = 0) -> BackgroundMotion:
     """Fit the background homography to flow sampled on a grid where the image has texture.
 
@@ -58,10 +74,9 @@ def estimate_background(gray: np.ndarray, flow: np.ndarray, *, rng: np.random.Ge
     h, w = gray.shape
     gx = cv2.Sobel(gray, cv2.CV_32F, 1, 0, ksize=3)
     gy = cv2.Sobel(gray, cv2.CV_32F, 0, 1, ksize=3)
-    size = (STRUCTURE_WINDOW, STRUCTURE_WINDOW)
     ys, xs = np.mgrid[GRID_STEP // 2 : h : GRID_STEP, GRID_STEP // 2 : w : GRID_STEP]
+    a, b, c = (_sample_window_sums(v, STRUCTURE_WINDOW, GRID_STEP).ravel() for v in (gx * gx, gx * gy, gy * gy))
     ys, xs = ys.ravel(), xs.ravel()
-    a, b, c = (cv2.boxFilter(v, -1, size)[ys, xs] for v in (gx * gx, gx * gy, gy * gy))
     strength = 0.5 * (a + c - np.sqrt((a - c) ** 2 + 4 * b * b))  # the smaller eigenvalue, at the samples only
     vectors = flow[ys, xs].astype(np.float64)
     keep = (strength >= np.quantile(strength, MIN_EIGEN_QUANTILE)) & np.isfinite(vectors).all(axis=1)

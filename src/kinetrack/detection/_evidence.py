@@ -104,21 +104,27 @@ def local_scale(y: np.ndarray, expected: float, cells: int, exclude: np.ndarray)
     h, w = y.shape
     step = max(h, w) / cells
     gh, gw = max(round(h / step), 1), max(round(w / step), 1)
-    ys, xs = np.linspace(0, h, gh + 1).astype(int), np.linspace(0, w, gw + 1).astype(int)
+    # each cell's mean over every other row and column from its first
+    rows, cols = np.linspace(0, h, gh + 1).astype(int), np.linspace(0, w, gw + 1).astype(int)
+    keep = ~exclude
+    kept = np.where(keep, y, np.float32(0.0))
+    sums, counts = np.zeros((gh, gw)), np.zeros((gh, gw))
+    for i in range(gh):
+        for j in range(gw):
+            block = (slice(rows[i], rows[i + 1], 2), slice(cols[j], cols[j + 1], 2))
+            sums[i, j] = kept[block].sum()
+            counts[i, j] = np.count_nonzero(keep[block])
+    sizes = np.outer((rows[1:] - rows[:-1] + 1) // 2, (cols[1:] - cols[:-1] + 1) // 2)
     grid = np.full((gh, gw), np.nan, np.float64)
-    for i in range(gh):
-        for j in range(gw):
-            block = (slice(ys[i], ys[i + 1], 2), slice(xs[j], xs[j + 1], 2))
-            keep = ~exclude[block]
-            if keep.sum() >= 0.25 * keep.size:
-                grid[i, j] = float(y[block][keep].mean()) / expected
-    smooth = np.ones((gh, gw), np.float32)
-    for i in range(gh):
-        for j in range(gw):
-            around = grid[max(i - 1, 0) : i + 2, max(j - 1, 0) : j + 2]
-            around = around[np.isfinite(around)]
-            if len(around):
-                smooth[i, j] = np.median(around)
+    learned = (sizes > 0) & (counts >= 0.25 * sizes)
+    grid[learned] = sums[learned] / counts[learned] / expected
+    # the median of each 3 x 3 block of cells over those learned (1 where none was)
+    padded = np.pad(grid, 1, constant_values=np.nan)
+    blocks = np.sort(np.stack([padded[i : i + gh, j : j + gw] for i in range(3) for j in range(3)]), axis=0)  # NaN last
+    known = np.isfinite(blocks).sum(axis=0)
+    lower = np.take_along_axis(blocks, np.maximum((known - 1) // 2, 0)[None], axis=0)[0]
+    upper = np.take_along_axis(blocks, (known // 2)[None], axis=0)[0]
+    smooth = np.where(known > 0, 0.5 * (lower + upper), 1.0).astype(np.float32)
     return np.clip(cv2.resize(smooth, (w, h), interpolation=cv2.INTER_LINEAR), np.float32(1.0), np.float32(MAX_LOCAL_SCALE))
 
 

@@ -38,6 +38,7 @@ def plot_map(raster, path: str | os.PathLike[str], *, title: str = "map", class_
         extent = (extent[0], extent[1], extent[3], extent[2])
     figure = Figure(figsize=(12, 5.5), dpi=100)
     FigureCanvasAgg(figure)
+    figure.subplots_adjust(left=0.06, right=0.98, bottom=0.1, top=0.93, wspace=0.18)  # fixed margins: tight_layout took 0.2 s a plot
     left, right = figure.add_subplot(1, 2, 1), figure.add_subplot(1, 2, 2)
     p = raster.probability
     if p.ndim == 2:
@@ -61,7 +62,6 @@ def plot_map(raster, path: str | os.PathLike[str], *, title: str = "map", class_
     for axes in (left, right):
         axes.set_xlabel(f"x ({unit})")
         axes.set_ylabel(f"y ({unit})")
-    figure.tight_layout()
     path = Path(path)
     with atomic_path(path) as tmp:
         figure.savefig(tmp, format="png")

@@ -29,6 +29,7 @@ def plot_statistics(statistics: np.ndarray, threshold: float, path: str | os.Pat
     statistics = np.asarray(statistics, dtype=np.float64)
     figure = Figure(figsize=(8, 3), dpi=100)
     FigureCanvasAgg(figure)
+    figure.subplots_adjust(left=0.08, right=0.98, bottom=0.16, top=0.9)  # fixed margins: tight_layout took 0.2 s a plot
     axes = figure.add_subplot(1, 1, 1)
     axes.plot(np.arange(len(statistics)), np.maximum(statistics, 1e-1), lw=1.2, label="max log Λ of the candidates")
     axes.axhline(threshold, color="tab:red", lw=1, ls="--", label=f"threshold b = {threshold:g}")
@@ -38,7 +39,6 @@ def plot_statistics(statistics: np.ndarray, threshold: float, path: str | os.Pat
     axes.set_xlabel("frame")
     axes.set_title(title)
     axes.legend(loc="upper left", fontsize=8)
-    figure.tight_layout()
     path = Path(path)
     with atomic_path(path) as tmp:
         figure.savefig(tmp, format="png")
