@@ -693,8 +693,8 @@ class MinimumDelayDetector:
             frame pair is the pair's, however far apart the two are.
         upcoming : ndarray, shape (H, W) or (H, W, 3), optional
             The frame the next call will give, where the caller already has it (a file read
-            ahead): the motion from this frame to it (flow and background homography; only the
-            flow where ``background_cells`` or ``parallax`` is on, whose field needs the objects
+            ahead): the motion from this frame to it (flow, background homography and the
+            brightness residual of its warp; only the flow where ``background_cells`` or ``parallax`` is on, whose field needs the objects
             this frame ends up following) is computed on a worker thread while this one is
             processed, and the next call, given that same array, uses it. The outputs are those
             without it (DIS and OpenCV release the GIL: with two cores, DAVIS hike went from 14.8
@@ -719,7 +719,7 @@ class MinimumDelayDetector:
             if self._field_needs_objects:  # only the flow goes ahead
                 job = self._worker.submit(dense, gray, following, method=self.config.flow_method)
             else:
-                job = self._worker.submit(self._measure_motion, gray, following, None, None, False)
+                job = self._worker.submit(self._measure_motion, gray, following, None, None)
             self._lookahead = (upcoming, following, job)
         self._frame = 0 if self._previous is None else self._frame + int(elapsed)
         if self._previous is None:
@@ -732,7 +732,7 @@ class MinimumDelayDetector:
                 self._prechange = PreChangeStatistics(gray.shape, expected, self.config.prechange_frames)
             return DetectorState(frame=self._frame, background=None, candidates=0, max_log_likelihood_ratio=0.0)
         if computing is not None and not self._field_needs_objects:
-            motion = self._with_brightness(computing.result())
+            motion = computing.result()
         else:
             motion = self._measure_motion(self._previous, gray, self._declared, computing)
         self.timings["flow"] += motion.seconds[0]
@@ -833,7 +833,7 @@ class MinimumDelayDetector:
             obj.paste(declared)
         return declared, inside_objects(self._objects, shape)
 
-    def _measure_motion(self, previous: np.ndarray, gray: np.ndarray, declared: np.ndarray | None, ahead: Future | None = None, brightness: bool = True) -> _Motion:
+    def _measure_motion(self, previous: np.ndarray, gray: np.ndarray, declared: np.ndarray | None, ahead: Future | None = None) -> _Motion:
         """Flow from the ``previous`` frame, the background's homography and the flow it
         predicts (with the smooth field the homography leaves over, the ``declared`` objects
         left out of it; None where no field is fitted), the flow residual's noise scale, and the
@@ -841,10 +841,10 @@ class MinimumDelayDetector:
         thread computes it. Reads nothing of the detector's state but its pixel grid and writes
         none (its timings travel in the result, added by :meth:`update`): without a field the
         worker runs it for the next frame pair (``update(upcoming=)``) while the caller's thread
-        does the rest of this frame's work, the brightness residual left to the caller
-        (``brightness=False``, :meth:`_with_brightness`: it balances the two threads' work,
-        measured 2026-12-18 on 640x480: flow 13-17 ms, homography 10, brightness 4, evidence and
-        outputs 24)."""
+        does the rest of this frame's work. The brightness residual is the worker's too since
+        the flow got faster (2026-12-21, 640x480, one thread: flow 9 ms, homography and noise
+        scales 6, brightness 4, evidence 11, outputs and the rest 6: two threads went from 35.5
+        to 39-40 frames/s with it on the worker)."""
         config = self.config
         t0 = time.perf_counter()
         flow = dense(previous, gray, method=config.flow_method) if ahead is None else ahead.result()
@@ -873,16 +873,17 @@ class MinimumDelayDetector:
         sigma = max(float(q50) / 1.1774, float(q90) / 2.146, config.min_sigma)
         seconds = (t1 - t0, time.perf_counter() - t1)
         motion = _Motion(gray=gray, previous=previous, flow=flow, background=background, predicted=predicted, residual=residual, sigma=sigma, field=field, seconds=seconds)
-        return self._with_brightness(motion) if brightness else motion
+        return self._with_brightness(motion)
 
     def _with_brightness(self, m: _Motion) -> _Motion:
         """``m`` with the brightness residual of the background's warp, its squared gradient,
-        noise scale and the warp's variance."""
+        noise scale and the warp's variance (its time added to the background's in
+        ``m.seconds``: it may run on the worker thread, which writes nothing of ``self``)."""
         t0 = time.perf_counter()
         difference, gradient2, sigma_n = brightness_difference(m.gray, m.previous, m.background.H, self.config.min_intensity_sigma, m.field)
         warp_variance = m.sigma * m.sigma * warp_variance_scale(difference, gradient2, sigma_n, m.sigma)
-        self.timings["background"] += time.perf_counter() - t0
-        return dataclasses.replace(m, difference=difference, gradient2=gradient2, sigma_n=sigma_n, warp_variance=warp_variance)
+        seconds = (m.seconds[0], m.seconds[1] + time.perf_counter() - t0)
+        return dataclasses.replace(m, difference=difference, gradient2=gradient2, sigma_n=sigma_n, warp_variance=warp_variance, seconds=seconds)
 
     def _parallax(self, field: np.ndarray, vectors: np.ndarray, predicted: np.ndarray, declared: np.ndarray) -> np.ndarray | None:
         """The smooth ``field`` along the epipolar lines of the epipole that the homography's
