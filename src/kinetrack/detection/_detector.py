@@ -865,11 +865,8 @@ class MinimumDelayDetector:
         residual = np.sqrt(against[..., 0] * against[..., 0] + against[..., 1] * against[..., 1])  # |flow - predicted|, 6x faster than np.linalg.norm
         # noise scale of the background-only residual: a Rayleigh's median is 1.1774 sigma and
         # its 90 % quantile 2.146 sigma; the larger of the two, so that a background whose
-        # residual has a heavy tail (parallax, flow errors at edges) is not scored as motion;
-        # from every other row and column, as the brightness's scales are from a sample (the
-        # flow is no finer: DIS estimates it at a quarter of the size; all pixels' quantiles
-        # took 2 ms of a 640x480 frame)
-        q50, q90 = np.quantile(residual[::2, ::2], (0.5, 0.9))
+        # residual has a heavy tail (parallax, flow errors at edges) is not scored as motion
+        q50, q90 = np.quantile(residual, (0.5, 0.9))
         sigma = max(float(q50) / 1.1774, float(q90) / 2.146, config.min_sigma)
         seconds = (t1 - t0, time.perf_counter() - t1)
         motion = _Motion(gray=gray, previous=previous, flow=flow, background=background, predicted=predicted, residual=residual, sigma=sigma, field=field, seconds=seconds)
