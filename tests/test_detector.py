@@ -624,3 +624,34 @@ def test_motion_label_objects_that_last_a_moment_can_be_left_out():
     assert (lasting.objects, lasting.recalled) == (1, 1) and lasting.recall == 1.0
     with pytest.raises(ValueError, match="min_frames must be a positive int"):
         motion_label_metrics(frames, boxes, labels, min_frames=0)
+
+
+def _patch_frames(offsets):
+    """A textured 50 x 50 patch at ``130 + offsets[t]`` px over a still textured scene."""
+    rng = np.random.default_rng(4)
+    scene = cv2.GaussianBlur(rng.random((240, 320)).astype(np.float32), (0, 0), 1.5)
+    patch = np.clip((cv2.GaussianBlur(rng.random((50, 50)).astype(np.float32), (0, 0), 1.0) - 0.5) * 3 + 0.5, 0, 1)
+    frames = []
+    for x in offsets:
+        frame = scene.copy()
+        frame[95:145, 130 + x : 180 + x] = patch
+        frames.append(frame)
+    return frames
+
+
+def test_a_found_object_whose_motion_does_not_persist_is_not_declared():
+    """``motion_change``: a patch shaking back and forth by 6 px (a leaf, a glint) has a residual
+    in every frame but no motion of its own from one frame to the next; a patch moving on at
+    1-2 px per frame has one. Without the check the shaking patch is declared too."""
+    shaking = _patch_frames([6 * (t % 2) for t in range(30)])
+    steady = _patch_frames([3 * t // 2 for t in range(30)])
+
+    def declared(frames, **settings):
+        detector = MinimumDelayDetector(DetectorConfig(**settings))
+        return [d.frame for frame in frames for d in detector.update(frame).declarations]
+
+    assert declared(shaking) == []
+    assert len(declared(shaking, motion_change=float("inf"))) == 1
+    assert len(declared(steady)) == 1
+    with pytest.raises(ValueError, match="motion_change"):
+        DetectorConfig(motion_change=0)

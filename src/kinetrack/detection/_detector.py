@@ -158,6 +158,14 @@ class DetectorConfig:
         forgotten after ``LOST_FRAMES`` unannounced); its box and mask are those it was found
         with, carried on by its motion since. 0: declared at once. ``True`` reads as 1 (in
         Python; a config file gives the number: ``confirm = true`` is refused, with its key).
+    motion_change : float
+        With ``confirm``: a found object is forgotten, unannounced, when its motion against the
+        background's (the median flow over its mask minus the background's there) changes from
+        one frame that marks it to the next by more than this share of the larger of the two
+        (``|r_k - r_{k-1}| > max(motion_change max(|r_k|, |r_{k-1}|), σ)``, σ the flow
+        residual's noise scale, below which a change is noise): an object moves by a warp
+        of its own that persists from frame to frame (REFERENCE.md sec. 5's post-change model),
+        the residual of a glint on water or of flicker points anywhere. ``inf``: no check.
     colour_refinement : bool
         Refine a declared object's mask with colour (:func:`refine_with_colour`, GrabCut), where
         the object's colours tell it from its surroundings. It runs at declarations only.
@@ -321,6 +329,23 @@ class DetectorConfig:
     alarms. A part found next to a pending object joins it and leaves it pending (until
     2026-12-21 it made the object followed but never declared).
 
+    ``motion_change``: On the dev set (30 videos) the change of a confirmed object's relative
+    motion between its two confirming frames, as a share of the larger motion, had a median of
+    0.06 for correct declarations (90th percentile 0.33) against 0.44 for false alarms and for
+    others alike. 1.0 (a change larger than the motion itself: a reversal, a jump), measured
+    2026-12-21 against no check (``inf``): the dev set 27/30 declared, mean delay 12.3 either
+    way, false alarms 39 vs 46 (FAR 0.59 vs 0.63; dog-agility's 7 -> 3), 3.7 vs 4.1 others per
+    video (mallard-water's 43 -> 34, tennis' 8 -> 5); CDnet highway unchanged (precision 0.95,
+    18 of 49 cars); the synthetic suite's plane half unchanged, its realistic half FAR 0.34 vs
+    0.35, rate and delay unchanged. A change below the flow residual's noise scale never counts:
+    without that floor an object whose mask is mostly its trail (its median flow near 0) was
+    dropped (two movers side by side, one of them never declared); with none, 3.6 others.
+    Stricter shares cost declarations: 0.7 gave 26/30, FA 35, 3.4 others; 0.5 26/30, FA 32, 3.3
+    others (mallard-fly, whose only right declaration comes in its frame 58 with its motion
+    hardly the background's, is lost). A pending object that fails the check and only waits
+    instead of being forgotten kept more than half of what the check removes (at 0.5 without the
+    floor: FA 39 against 30, 3.6 others against 2.6).
+
     ``colour_refinement``: The residual of a flat-coloured object marks little more than its
     edges: on the synthetic suite at b = 2500 the first boxes of such objects went from IoU
     0.42-0.72 to 0.80-0.98, the detection rate from 0.88 to 0.90 and the false-alarm rate from
@@ -435,6 +460,7 @@ class DetectorConfig:
     follow_by_match: bool = True
     follow_memory: int = 0
     confirm: int = 2
+    motion_change: float = 1.0
     colour_refinement: bool = True
 
     def __post_init__(self) -> None:
@@ -457,6 +483,8 @@ class DetectorConfig:
             raise ValueError(f"prechange_frames must be 0 (off) or an int > {PreChangeStatistics.PRIOR_FRAMES}; got {self.prechange_frames!r}")
         if not (isinstance(self.confirm, int) and self.confirm >= 0):
             raise ValueError(f"confirm must be an int >= 0 (frames its residual must mark a found object in before it is declared; 0: at once); got {self.confirm!r}")
+        if not (isinstance(self.motion_change, (int, float)) and not isinstance(self.motion_change, bool) and self.motion_change > 0):
+            raise ValueError(f"motion_change must be a number > 0 (inf: no check); got {self.motion_change!r}")
         if not (isinstance(self.follow_memory, int) and not isinstance(self.follow_memory, bool) and self.follow_memory >= 0):
             raise ValueError(f"follow_memory must be an int >= 0 (frames; 0: the mask is where the residual is); got {self.follow_memory!r}")
         if not (self.working_width is None or (isinstance(self.working_width, int) and self.working_width >= 32)):
@@ -516,6 +544,7 @@ class _Pending:
     box: np.ndarray
     frames: int = 0
     motion: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    relative: np.ndarray | None = None  # its motion against the background's when last marked (px per frame, working resolution)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -758,7 +787,7 @@ class MinimumDelayDetector:
             declared, inside = self._sharpen_followed(motion)
         confirmed = []
         if self.config.confirm:
-            confirmed = self._confirm()
+            confirmed = self._confirm(motion)
         self._declared = declared
         evidence[declared] = 0.0  # a declared object's pixels are explained: no new evidence
         self._before, self._previous = self._previous, gray
@@ -769,7 +798,7 @@ class MinimumDelayDetector:
         best = max((f[0] for f in found), default=0.0)
         return DetectorState(frame=self._frame, background=self._at_full_resolution(motion.background), candidates=len(found), max_log_likelihood_ratio=best, declarations=declarations, objects=objects, unexplained=unexplained)
 
-    def _confirm(self) -> list[Declaration]:
+    def _confirm(self, m: _Motion) -> list[Declaration]:
         """Declare the found objects that their residual has marked in ``DetectorConfig.confirm``
         frames since, moved to the end of the followed objects in that order; a frame that
         does not mark one only waits (the object is forgotten, unannounced, if it is never
@@ -785,6 +814,10 @@ class MinimumDelayDetector:
             if obj.lost:
                 kept.append(obj)  # not marked in this frame: the count waits (a duplicated frame, a jerk)
                 continue
+            relative, last = self._relative_motion(obj, m), pending.relative
+            pending.relative = relative
+            if last is not None and np.hypot(*(relative - last)) > max(self.config.motion_change * max(np.hypot(*relative), np.hypot(*last)), m.sigma):
+                continue  # no motion of its own: a glint on water, flicker (forgotten, unannounced)
             pending.frames += 1
             if pending.frames < self.config.confirm:
                 kept.append(obj)
@@ -805,6 +838,14 @@ class MinimumDelayDetector:
             declarations.append(Declaration(frame=self._frame, change_frame=found.change_frame, box=np.array([x0, y0, x1 - x0, y1 - y0]), mask=shifted(found.mask, motion), log_likelihood_ratio=found.log_likelihood_ratio))
         self._objects = kept + confirmed  # the same objects: their masks and boxes stand
         return declarations
+
+    def _relative_motion(self, obj: FollowedObject, m: _Motion) -> np.ndarray:
+        """A followed object's motion against the background's: the median of the flow minus
+        that of the background's flow over its mask."""
+        h, w = m.predicted.shape[:2]
+        ys, xs = np.nonzero(obj.mask)
+        ys, xs = np.clip(ys + obj.y0, 0, h - 1), np.clip(xs + obj.x0, 0, w - 1)
+        return np.median(m.flow[ys, xs], axis=0).astype(np.float64) - np.median(m.predicted[ys, xs], axis=0)
 
     def _sharpen_followed(self, m: _Motion) -> tuple[np.ndarray, np.ndarray]:
         """Cut each followed object's mask, as its residual carried it into this frame, down to
