@@ -723,12 +723,12 @@ class MinimumDelayDetector:
         upcoming : ndarray, shape (H, W) or (H, W, 3), optional
             The frame the next call will give, where the caller already has it (a file read
             ahead): the motion from this frame to it (flow, background homography and the
-            brightness residual of its warp; only the flow where ``background_cells`` or ``parallax`` is on, whose field needs the objects
-            this frame ends up following) is computed on a worker thread while this one is
-            processed, and the next call, given that same array, uses it. The outputs are those
-            without it (DIS and OpenCV release the GIL: with two cores, DAVIS hike went from 14.8
-            to 24-25 frames/s, 2026-12-18). A next call given another array computes its motion
-            itself.
+            brightness residual of its warp; only the flow where ``background_cells`` or
+            ``parallax`` is on, whose field needs the objects this frame ends up following) is
+            computed on a worker thread while this one is processed, and the next call, given
+            that same array, uses it. The outputs are those without it (DIS and OpenCV release
+            the GIL: with two cores, DAVIS hike went from 14.8 to 24-25 frames/s, 2026-12-18). A
+            next call given another array computes its motion itself.
 
         Returns
         -------
