@@ -11,11 +11,12 @@ import pytest
 
 from kinetrack.detection import DetectorConfig, MinimumDelayDetector
 from kinetrack.detection._background import background_field, fit_epipole, parallax_field
-from kinetrack.detection._evidence import MAX_LOCAL_SCALE, PreChangeStatistics, local_scale
+from kinetrack.detection._evidence import MAX_LOCAL_SCALE, PreChangeStatistics, local_scale, select_quantiles
 from kinetrack.detection._regions import (
     FollowedObject,
     group_parts,
     joined,
+    large_components,
     merge_overlapping,
     same_motion,
     segment_by_motion,
@@ -515,6 +516,46 @@ def test_the_local_scale_is_the_mean_per_cell_then_the_median_per_block(shape, c
     exclude = rng.random(shape) < 0.3
     exclude[: shape[0] // 3] |= rng.random((shape[0] // 3, shape[1])) < 0.7  # cells with too little left
     assert np.allclose(local_scale(y, 1.0, cells, exclude), _local_scale_by_loops(y, 1.0, cells, exclude), rtol=1e-5)
+
+
+def _quantile_cases():
+    rng = np.random.default_rng(4)
+    n = 307_200
+    ties = np.zeros(n, np.float32)
+    ties[: n // 3] = rng.random(n // 3)
+    return {
+        "rayleigh": rng.rayleigh(1.0, n).astype(np.float32).reshape(480, 640),
+        "rounded": (np.round(rng.rayleigh(1.0, n) * 4) / 4).astype(np.float32),  # many ties
+        "mostly zero": ties,
+        "heavy tail": (rng.standard_cauchy(n) ** 2).astype(np.float64),
+        "sorted": np.sort(rng.random(100_003)),  # a strided sample of sorted values
+        "small": rng.random(1000).astype(np.float32),  # below SELECT_MIN_SIZE: np.quantile itself
+    }
+
+
+@pytest.mark.parametrize("case", list(_quantile_cases()))
+@pytest.mark.parametrize("quantiles", [(0.5, 0.9), (0.25,), (0.0, 1.0), (0.999, 0.001), (0.3, 0.3)])
+def test_selected_quantiles_are_numpys_bit_for_bit(case, quantiles):
+    values = _quantile_cases()[case]
+    assert select_quantiles(values, quantiles) == np.quantile(values, quantiles).tolist()
+
+
+def test_selected_quantiles_of_values_with_nan_are_numpys():
+    values = np.random.default_rng(0).random(100_000)
+    values[5] = np.nan
+    assert np.isnan(select_quantiles(values, (0.5,))).all()
+
+
+@pytest.mark.parametrize("density", [0.01, 0.3, 0.7, 1.0])
+@pytest.mark.parametrize("min_area", [1, 30])
+def test_large_components_are_opencvs_components_with_their_statistics(density, min_area):
+    rng = np.random.default_rng(2)
+    mask = cv2.dilate((rng.random((120, 161)) < density / 4).astype(np.uint8), np.ones((2, 2), np.uint8)).astype(bool)
+    mask |= rng.random(mask.shape) < density / 2  # specks too
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
+    got_labels, large = large_components(mask, min_area)
+    assert np.array_equal(got_labels, labels)
+    assert large == [(k, tuple(int(v) for v in stats[k, :4])) for k in range(1, count) if stats[k, cv2.CC_STAT_AREA] >= min_area]
 
 
 def test_pieces_of_one_object_found_together_are_grouped_by_their_motion():

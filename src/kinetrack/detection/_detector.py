@@ -42,6 +42,7 @@ from kinetrack.detection._evidence import (
     local_scale,
     motion_support,
     photometric_residual,
+    select_quantiles,
     warp_variance_scale,
 )
 from kinetrack.detection._refine import refine_with_brightness, refine_with_colour
@@ -907,7 +908,7 @@ class MinimumDelayDetector:
         # noise scale of the background-only residual: a Rayleigh's median is 1.1774 sigma and
         # its 90 % quantile 2.146 sigma; the larger of the two, so that a background whose
         # residual has a heavy tail (parallax, flow errors at edges) is not scored as motion
-        q50, q90 = np.quantile(residual, (0.5, 0.9))
+        q50, q90 = select_quantiles(residual, (0.5, 0.9))
         sigma = max(float(q50) / 1.1774, float(q90) / 2.146, config.min_sigma)
         seconds = (t1 - t0, time.perf_counter() - t1)
         motion = _Motion(gray=gray, previous=previous, flow=flow, background=background, predicted=predicted, residual=residual, sigma=sigma, field=field, seconds=seconds)

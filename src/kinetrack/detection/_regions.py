@@ -19,6 +19,7 @@ __all__ = [
     "follow_objects",
     "group_parts",
     "joined",
+    "large_components",
     "leaving_view",
     "matched_shift",
     "reported_boxes",
@@ -142,16 +143,48 @@ def follow_objects(
     return followed, declared, inside_objects(followed, strong.shape)
 
 
+def large_components(mask: np.ndarray, min_area: int) -> tuple[np.ndarray, list[tuple[int, tuple[int, int, int, int]]]]:
+    """The 8-connected components of ``mask`` and the box ``(x, y, w, h)`` of each of at least
+    ``min_area`` px, in label order: what ``cv2.connectedComponentsWithStats`` gives for them,
+    at a third of its time where, as in a frame's evidence, most of the components are specks
+    (its statistics cost 2 ms a 640x480 frame, the labels 0.3: here the areas and boxes come
+    from the labelled pixels alone).
+
+    Parameters
+    ----------
+    mask : ndarray, shape (H, W), bool
+
+    Returns
+    -------
+    labels : ndarray, shape (H, W), int32
+        0 for the background, 1... for the components (OpenCV's labelling).
+    large : list of (int, (int, int, int, int))
+        The label and box of each component of ``min_area`` px or more, by label.
+    """
+    mask = np.ascontiguousarray(mask, dtype=bool)
+    _, labels = cv2.connectedComponents(mask.view(np.uint8), connectivity=8)
+    where = np.flatnonzero(mask)  # the labelled pixels (10x faster to find in the mask than in the labels)
+    owner = labels.ravel()[where]
+    areas = np.bincount(owner)
+    large = []
+    for label in np.flatnonzero(areas >= min_area).tolist():
+        if label == 0:
+            continue
+        ys, xs = np.divmod(where[owner == label], labels.shape[1])
+        x, y = int(xs.min()), int(ys.min())
+        large.append((label, (x, y, int(xs.max()) - x + 1, int(ys.max()) - y + 1)))
+    return labels, large
+
+
 def candidate_regions(mask: np.ndarray, declared: np.ndarray, inside: np.ndarray, min_area: int, evidence: np.ndarray) -> Iterator[tuple[int, int, int, int, np.ndarray]]:
     """The connected components of ``mask`` that may be new objects, each as its box (grown by
     FOLLOW_GROWTH_PX) ``x0, y0, x1, y1`` and its pixels in that box. Skipped: regions smaller
     than ``min_area``, fringes of declared objects (mostly touching their masks), and parts of
     declared objects (mostly inside their grown boxes), whose ``evidence`` is spent (set to 0)."""
     h, w = mask.shape
-    _, labels, stats, _ = cv2.connectedComponentsWithStats((mask & ~declared).astype(np.uint8), connectivity=8)
+    labels, large = large_components(mask & ~declared, min_area)
     g = FOLLOW_GROWTH_PX
-    for label in (np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] >= min_area) + 1).tolist():
-        x, y, bw, bh = (int(v) for v in stats[label, :4])
+    for label, (x, y, bw, bh) in large:
         x0, y0, x1, y1 = max(x - g, 0), max(y - g, 0), min(x + bw + g, w), min(y + bh + g, h)
         region = labels[y0:y1, x0:x1] == label
         ring = cv2.dilate(region.astype(np.uint8), np.ones((2 * g + 1, 2 * g + 1), np.uint8)).astype(bool)
