@@ -11,7 +11,12 @@ import pytest
 
 from kinetrack.detection import DetectorConfig, MinimumDelayDetector
 from kinetrack.detection._background import background_field, fit_epipole, parallax_field
-from kinetrack.detection._evidence import MAX_LOCAL_SCALE, PreChangeStatistics, local_scale, select_quantiles
+from kinetrack.detection._evidence import (
+    MAX_LOCAL_SCALE,
+    PreChangeStatistics,
+    local_scale,
+    select_quantiles,
+)
 from kinetrack.detection._regions import (
     FollowedObject,
     group_parts,

@@ -198,6 +198,9 @@ def test_bad_input():
             DetectorConfig(confirm=frames)
     assert DetectorConfig(confirm=True).confirm == 1  # a config of before: on, one frame
     for memory in (-1, 2.5, True):
+        with pytest.raises(ValueError, match="part_memory must be an int >= 0"):
+            DetectorConfig(part_memory=memory)
+    for memory in (-1, 2.5, True):
         with pytest.raises(ValueError, match="follow_memory must be an int >= 0"):
             DetectorConfig(follow_memory=memory)
 
@@ -378,6 +381,37 @@ def test_a_followed_part_its_residual_no_longer_marks_stays_for_the_memory_and_n
         assert dropped.mask.sum() < 0.6 * 800
     (none,) = _follow_half_marked(0, 1)  # without memory: the residual alone (the old rule)
     assert none.mask.sum() < 0.6 * 800
+
+
+def _part_zone_after_the_leg_paused(part_memory: int, frames: int) -> tuple[bool, bool]:
+    """A 20 x 40 px object (a body, and a leg below it) moving 2 px/frame to the right; after 5
+    frames its residual marks only the body (the leg paused), for ``frames`` frames. Whether
+    the leg's place below the body is, then, inside the object's part zone, and whether a
+    place as far above it is."""
+    from kinetrack.detection._regions import FollowedObject, follow_objects
+
+    shape = (160, 240)
+    objects = [FollowedObject(np.ones((40, 20), bool), 40, 50)]
+    x, inside = 40, None
+    for t in range(5 + frames):
+        x += 2
+        rows = slice(50, 90) if t < 5 else slice(50, 70)
+        flow = np.zeros((*shape, 2), np.float32)
+        flow[rows, x - 2 : x + 18, 0] = 2.0
+        strong = np.zeros(shape, bool)
+        strong[rows, x : x + 20] = True
+        objects, _, inside = follow_objects(objects, flow, strong, 30, np.zeros((*shape, 2), np.float32), None, 0, part_memory)
+        assert len(objects) == 1
+    assert objects[0].bounds[3] <= 71  # the mask is the body's alone
+    return bool(inside[85, x + 10]), bool(inside[35, x + 10])
+
+
+def test_a_followed_objects_part_zone_remembers_where_its_parts_reached_for_the_memory():
+    # DetectorConfig.part_memory: evidence where the paused leg was (and swings out again) is
+    # still the object's part, carried with it, for part_memory frames and no longer
+    assert _part_zone_after_the_leg_paused(15, 10) == (True, False)  # where the leg was; not above
+    assert _part_zone_after_the_leg_paused(15, 16) == (False, False)  # forgotten
+    assert _part_zone_after_the_leg_paused(0, 1) == (False, False)  # without memory: the body's zone alone
 
 
 def test_a_quiet_part_is_marked_again_only_by_residual_moving_with_its_object():

@@ -167,6 +167,12 @@ class DetectorConfig:
         residual's noise scale, below which a change is noise): an object moves by a warp
         of its own that persists from frame to frame (REFERENCE.md sec. 5's post-change model),
         the residual of a glint on water or of flicker points anywhere. ``inf``: no check.
+    part_memory : int
+        Frames a followed object's part zone (its box grown by PART_MARGIN of its size, where
+        evidence is a part of it, not a new object) is remembered, carried with the object by
+        its own motion: evidence where its parts reached in that time is its part too, when its
+        mask has since shrunk to less (a dancer's leg that paused and swings out again), so
+        that it is not declared again. 0: the zone of the present mask alone.
     colour_refinement : bool
         Refine a declared object's mask with colour (:func:`refine_with_colour`, GrabCut), where
         the object's colours tell it from its surroundings. It runs at declarations only.
@@ -347,6 +353,19 @@ class DetectorConfig:
     instead of being forgotten kept more than half of what the check removes (at 0.5 without the
     floor: FA 39 against 30, 3.6 others against 2.6).
 
+    ``part_memory``: 15, measured 2026-12-24 against 0 (the part zone of the present mask
+    alone) with everything else at its default: the dev set 27/30 declared, mean delay 12.3
+    either way, false alarms 30 vs 38 (FAR 0.53 vs 0.58; breakdance-flare's legs 9 -> 6 times,
+    dog-agility 4 -> 1, drift-turn 3 -> 1), 3.0 vs 3.7 others per video (horsejump-low's small
+    boxes by the horse's legs 4 -> 0, mallard-water's ripples beside the duck 34 -> 26); CDnet highway unchanged
+    (precision 0.95, 18 of 49 cars); the synthetic suite unchanged (its plane half FAR 0.00,
+    rate 0.94, delay 8.0; its realistic half 0.34, 0.71, 14.5). 25: the dev set 27 false
+    alarms, 2.9 others, but CDnet highway 17/49 (a car close behind another in its lane waits
+    longer); 10: 33 and 3.4, CDnet 18/49. The zones carried by the background's motion
+    instead of the object's: 26 and 2.3 at 25 frames, but they streak behind a fast object and
+    hide the next (the synthetic suite's realistic half: rate 0.69, delay 15.3; a fast, large
+    object 12 frames later).
+
     ``colour_refinement``: The residual of a flat-coloured object marks little more than its
     edges: on the synthetic suite at b = 2500 the first boxes of such objects went from IoU
     0.42-0.72 to 0.80-0.98, the detection rate from 0.88 to 0.90 and the false-alarm rate from
@@ -462,6 +481,7 @@ class DetectorConfig:
     follow_memory: int = 0
     confirm: int = 2
     motion_change: float = 1.0
+    part_memory: int = 15
     colour_refinement: bool = True
 
     def __post_init__(self) -> None:
@@ -486,6 +506,8 @@ class DetectorConfig:
             raise ValueError(f"confirm must be an int >= 0 (frames its residual must mark a found object in before it is declared; 0: at once); got {self.confirm!r}")
         if not (isinstance(self.motion_change, (int, float)) and not isinstance(self.motion_change, bool) and self.motion_change > 0):
             raise ValueError(f"motion_change must be a number > 0 (inf: no check); got {self.motion_change!r}")
+        if not (isinstance(self.part_memory, int) and not isinstance(self.part_memory, bool) and self.part_memory >= 0):
+            raise ValueError(f"part_memory must be an int >= 0 (frames; 0: the present mask's part zone alone); got {self.part_memory!r}")
         if not (isinstance(self.follow_memory, int) and not isinstance(self.follow_memory, bool) and self.follow_memory >= 0):
             raise ValueError(f"follow_memory must be an int >= 0 (frames; 0: the mask is where the residual is); got {self.follow_memory!r}")
         if not (self.working_width is None or (isinstance(self.working_width, int) and self.working_width >= 32)):
@@ -783,7 +805,7 @@ class MinimumDelayDetector:
         # follow each declared object by its own flow; its evidence is not a new candidate (an
         # object next to it still is). Objects live in their bounding boxes, so following costs
         # their area, not the frame's.
-        self._objects, declared, inside = follow_objects(self._objects, motion.flow, strong, self._min_area, motion.predicted, (self._before, motion.previous, motion.sigma_n) if self.config.follow_by_match and self._before is not None else None, self.config.follow_memory)
+        self._objects, declared, inside = follow_objects(self._objects, motion.flow, strong, self._min_area, motion.predicted, (self._before, motion.previous, motion.sigma_n) if self.config.follow_by_match and self._before is not None else None, self.config.follow_memory, self.config.part_memory)
         if self.config.follow_by_brightness and self._objects:
             declared, inside = self._sharpen_followed(motion)
         confirmed = []
@@ -868,7 +890,7 @@ class MinimumDelayDetector:
             if now.sum() < self._min_area:
                 continue
             sharpened = FollowedObject.tight(now, 0, 0)
-            sharpened.shift, sharpened.pending, sharpened.moved = obj.shift, obj.pending, obj.moved
+            sharpened.shift, sharpened.pending, sharpened.moved, sharpened.zones = obj.shift, obj.pending, obj.moved, obj.zones
             self._objects[k] = sharpened
         declared = np.zeros(shape, bool)
         for obj in self._objects:

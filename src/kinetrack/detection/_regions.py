@@ -62,7 +62,7 @@ class FollowedObject:
     object that pauses, or whose flat inside leaves no residual, stays in its mask for a while.
     """
 
-    __slots__ = ("lost", "mask", "moved", "pending", "quiet", "shift", "x0", "y0")
+    __slots__ = ("lost", "mask", "moved", "pending", "quiet", "shift", "x0", "y0", "zones")
 
     def __init__(self, mask: np.ndarray, x0: int, y0: int, shift: np.ndarray | None = None, lost: int = 0, quiet: np.ndarray | None = None) -> None:
         self.mask, self.x0, self.y0 = mask, x0, y0
@@ -71,6 +71,7 @@ class FollowedObject:
         self.lost = lost  # frames since its own residual last marked it
         self.pending = None  # found but not yet declared (DetectorConfig.confirm): what it will declare, opaque here
         self.quiet = quiet
+        self.zones: list[np.ndarray] | None = None  # its part zones of the last frames, carried with it (follow_objects' ``part_memory``)
 
     @classmethod
     def tight(cls, mask: np.ndarray, x0: int, y0: int, quiet: np.ndarray | None = None) -> FollowedObject:
@@ -125,6 +126,7 @@ def follow_objects(
     predicted: np.ndarray | None = None,
     brightness: tuple[np.ndarray, np.ndarray, float] | None = None,
     memory: int = 0,
+    part_memory: int = 0,
 ) -> tuple[list[FollowedObject], np.ndarray, np.ndarray]:
     """Follow every declared object into this frame and merge those that became one; returns
     the objects, the union of their masks, and where their boxes are (:func:`inside_objects`).
@@ -134,9 +136,10 @@ def follow_objects(
     as its pixels' brightness confirms or corrects it (:func:`matched_shift`), not by the median
     flow of the frame after. With ``memory`` > 0 (and ``predicted``), a pixel of an object's mask
     that its residual no longer marks is carried with the object for up to ``memory`` frames
-    (:func:`_follow`)."""
+    (:func:`_follow`). With ``part_memory`` > 0, each object remembers its part zones of that
+    many frames, carried with it (:func:`inside_objects` marks them too)."""
     dense = cv2.boxFilter(strong.astype(np.float32), -1, (DENSITY_WINDOW, DENSITY_WINDOW)) > 0.5
-    followed = merge_overlapping([o for o in (_follow(o, flow, strong, dense, min_area, brightness, memory, predicted) for o in objects) if o is not None], predicted)
+    followed = merge_overlapping([o for o in (_follow(o, flow, strong, dense, min_area, brightness, memory, predicted, part_memory) for o in objects) if o is not None], predicted)
     declared = np.zeros(strong.shape, bool)
     for o in followed:
         o.paste(declared)
@@ -201,13 +204,16 @@ def inside_objects(objects: list[FollowedObject], shape: tuple[int, int]) -> np.
     their size: evidence mostly in there belongs to a declared object (a part its mask did not
     keep, the leading edge of an object whose flow lags behind it), not to a new one. On the
     benchmark's suite the margin took false alarms at b = 2500 from 13 to 8 (fragments of fast,
-    large objects)."""
+    large objects). Also where its remembered zones are (:func:`follow_objects`'
+    ``part_memory``)."""
     inside = np.zeros(shape, bool)
     for o in objects:
         if o.lost:
             continue  # no residual marks it: a new mover over there is not its part
         x0, y0, x1, y1 = part_zone(o.bounds)
         inside[max(y0, 0) : y1, max(x0, 0) : x1] = True
+        for zx0, zy0, zx1, zy1 in o.zones or []:  # where its parts reached in the last frames
+            inside[max(int(zy0), 0) : max(int(np.ceil(zy1)), 0), max(int(zx0), 0) : max(int(np.ceil(zx1)), 0)] = True
     return inside
 
 
@@ -229,6 +235,7 @@ def _follow(
     brightness: tuple[np.ndarray, np.ndarray, float] | None = None,
     memory: int = 0,
     predicted: np.ndarray | None = None,
+    part_memory: int = 0,
 ) -> FollowedObject | None:
     """Move an object by the median flow of its pixels (or, with ``brightness``, by the shift
     that explains their brightness best, :func:`matched_shift`) and keep the pixels whose
@@ -291,6 +298,7 @@ def _follow(
             return None
         carried = FollowedObject(mask, cx0, cy0, shift, obj.lost + 1, None if obj.quiet is None else obj.quiet[window])
         carried.pending, carried.moved = obj.pending, np.array([dx, dy], np.float64)
+        carried.zones = _carried_zones(obj, carried.moved, part_memory)
         if brightness is not None:
             carried.shift = _median_under(carried.marked(), flow)
         return carried
@@ -310,7 +318,18 @@ def _follow(
     followed = FollowedObject.tight(now, x0, y0, quiet_now)
     followed.shift = shift if brightness is None else _median_under(followed.marked(), flow)
     followed.pending, followed.moved = obj.pending, np.asarray(shift, np.float64)
+    followed.zones = _carried_zones(obj, followed.moved, part_memory)
     return followed
+
+
+def _carried_zones(obj: FollowedObject, moved: np.ndarray, part_memory: int) -> list[np.ndarray] | None:
+    """The part zones of ``obj`` over its last ``part_memory`` frames, its zone in the frame it
+    was in included, moved with it by ``moved`` into this frame (None: no memory)."""
+    if part_memory <= 0:
+        return None
+    step = np.array([moved[0], moved[1], moved[0], moved[1]], np.float64)
+    zones = (obj.zones or [])[-(part_memory - 1) :] if part_memory > 1 else []
+    return [z + step for z in zones] + [np.array(part_zone(obj.bounds), np.float64) + step]
 
 
 def matched_shift(obj: FollowedObject, guesses: tuple[np.ndarray, ...], previous: np.ndarray, gray: np.ndarray, sigma_n: float) -> np.ndarray:
@@ -441,6 +460,8 @@ def union(a: FollowedObject, b: FollowedObject) -> FollowedObject:
     # pending only if both are: a found object that merges with a declared one is its part
     joint.pending = a.pending if b.pending is not None else None
     joint.moved = weight * a.moved + (1 - weight) * b.moved
+    if a.zones is not None or b.zones is not None:
+        joint.zones = (a.zones or []) + (b.zones or [])
     return joint
 
 
