@@ -355,9 +355,9 @@ class DetectorConfig:
 
     ``part_memory``: 15, measured 2026-12-24 against 0 (the part zone of the present mask
     alone) with everything else at its default: the dev set 27/30 declared, mean delay 12.3
-    either way, false alarms 30 vs 38 (FAR 0.53 vs 0.58; breakdance-flare's legs 9 -> 6 times,
-    dog-agility 4 -> 1, drift-turn 3 -> 1), 3.0 vs 3.7 others per video (horsejump-low's small
-    boxes by the horse's legs 4 -> 0, mallard-water's ripples beside the duck 34 -> 26); CDnet highway unchanged
+    either way, false alarms 30 vs 38 (FAR 0.53 vs 0.58; breakdance-flare's legs 9 -> 5 times,
+    dog-agility 4 -> 2, bmx-bumps 3 -> 2, hockey 2 -> 1), 3.0 vs 3.7 others per video (horsejump-low's small
+    boxes by the horse's legs 4 -> 0, mallard-water's ripples 34 -> 26); CDnet highway unchanged
     (precision 0.95, 18 of 49 cars); the synthetic suite unchanged (its plane half FAR 0.00,
     rate 0.94, delay 8.0; its realistic half 0.34, 0.71, 14.5). 25: the dev set 27 false
     alarms, 2.9 others, but CDnet highway 17/49 (a car close behind another in its lane waits
