@@ -549,6 +549,8 @@ def test_selected_quantiles_of_values_with_nan_are_numpys():
     values = np.random.default_rng(0).random(100_000)
     values[5] = np.nan
     assert np.isnan(select_quantiles(values, (0.5,))).all()
+    with pytest.raises(ValueError, match="quantiles must each be in"):
+        select_quantiles(values, (0.5, 1.5))
 
 
 @pytest.mark.parametrize("density", [0.01, 0.3, 0.7, 1.0])

@@ -50,6 +50,8 @@ def select_quantiles(values: np.ndarray, quantiles: tuple[float, ...]) -> list[f
     >>> select_quantiles(x, (0.5, 0.9)) == np.quantile(x, (0.5, 0.9)).tolist()
     True
     """
+    if not all(0.0 <= q <= 1.0 for q in quantiles):
+        raise ValueError(f"quantiles must each be in [0, 1]; got {quantiles!r}")
     a = np.ravel(values)
     n = a.size
     if n < SELECT_MIN_SIZE or not np.isfinite(a.max()):
