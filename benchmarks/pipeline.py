@@ -23,6 +23,7 @@ from pathlib import Path
 from benchmarks._harness import markdown_table, threads
 from kinetrack.datasets import data_root
 from kinetrack.pipeline import ExecutionConfig, Pipeline, PipelineConfig
+from kinetrack.report import run_sinks
 from kinetrack.synth import SceneConfig, render
 from kinetrack.video import VideoWriter
 
@@ -52,6 +53,11 @@ def _peak_rss_mib() -> float:
     return float("nan")
 
 
+def _run(config: PipelineConfig, *args, **kwargs):
+    """A run with every output the command line writes (the drawings' sinks included)."""
+    return Pipeline(config).run(*args, sinks=run_sinks(config), **kwargs)
+
+
 def _config(count: int) -> PipelineConfig:
     return PipelineConfig(execution=ExecutionConfig(threads=count))
 
@@ -62,10 +68,10 @@ def _throughput(video: Path, folder: Path) -> dict[int, tuple[list[float], dict[
     rates: dict[int, list[float]] = {c: [] for c in THREADS}
     stages: dict[int, dict[str, list[float]]] = {c: {s: [] for s in STAGES} for c in THREADS}
     with threads(1):
-        Pipeline(_config(1)).run(video, folder / "warmup", progress=False)
+        _run(_config(1), video, folder / "warmup", progress=False)
         for i in range(REPEAT):
             for count in THREADS:
-                result = Pipeline(_config(count)).run(video, folder / f"run{count}_{i}", progress=False)
+                result = _run(_config(count), video, folder / f"run{count}_{i}", progress=False)
                 rates[count].append(result.throughput)
                 for s in STAGES:
                     stages[count][s].append(1000 * result.timings.get(s, 0.0) / result.frames)
@@ -77,7 +83,7 @@ def _profile(video: Path, folder: Path) -> str:
     with threads(1):
         profiler = cProfile.Profile()
         profiler.enable()
-        Pipeline(_config(1)).run(video, folder / "profile", progress=False)
+        _run(_config(1), video, folder / "profile", progress=False)
         profiler.disable()
     text = io.StringIO()
     pstats.Stats(profiler, stream=text).sort_stats("tottime").print_stats(PROFILE_ENTRIES)
@@ -92,10 +98,10 @@ def _resolutions(folder: Path) -> list[list]:
         video = _write(folder / f"scene_{w}x{h}.mp4", SceneConfig(size=(w, h), n_frames=RESOLUTION_FRAMES, camera="shake", n_objects=4, entering=1, rng=5))
         rates: dict[int, list[float]] = {c: [] for c in THREADS}
         with threads(1):
-            Pipeline(_config(1)).run(video, folder / f"warm_{w}", progress=False)
+            _run(_config(1), video, folder / f"warm_{w}", progress=False)
             for i in range(RESOLUTION_REPEAT):
                 for count in THREADS:
-                    rates[count].append(Pipeline(_config(count)).run(video, folder / f"res_{w}_{count}_{i}", progress=False).throughput)
+                    rates[count].append(_run(_config(count), video, folder / f"res_{w}_{count}_{i}", progress=False).throughput)
         working = PipelineConfig().detector.working_width
         one, two = statistics.median(rates[1]), statistics.median(rates[2])
         rows.append([f"{w}x{h}", f"{min(w, working or w)} px wide", RESOLUTION_REPEAT, one, min(rates[1]), two, min(rates[2]), f"{two / one:.2f}"])
@@ -132,7 +138,7 @@ def run() -> str:
 
         with threads(1):
             started = time.perf_counter()
-            result = Pipeline(_config(2)).run(long_video, folder / "long", progress=progress)
+            result = _run(_config(2), long_video, folder / "long", progress=progress)
             seconds = time.perf_counter() - started
         growth = peaks[MEMORY_FRAMES[1]] / peaks[MEMORY_FRAMES[0]] - 1
         out.append(f"\n### Memory over one run of {MEMORY_FRAMES[-1]} frames ({MEMORY_SIZE[0]}x{MEMORY_SIZE[1]}, objects starting over 2000 frames; two threads)\n")
@@ -155,7 +161,7 @@ def run() -> str:
             sources += [(f"DAVIS {p.name}", p / "frames") for p in sorted((root / "change" / "davis2016").iterdir()) if (p / "frames").is_dir()]
             with threads(1):
                 for name, source in sources:
-                    runs = {c: Pipeline(_config(c)).run(source, folder / f"{c}_{name.replace('/', '_').replace(' ', '_')}", progress=False) for c in THREADS}
+                    runs = {c: _run(_config(c), source, folder / f"{c}_{name.replace('/', '_').replace(' ', '_')}", progress=False) for c in THREADS}
                     result = runs[2]
                     missing = [f for f in ("events.json", "tracks.txt", "overlay.mp4", "statistics.png", "map.png", "map.npz", "run.json", "report.html") if f not in result.files]
                     same = all((runs[1].out_dir / f).read_text() == (runs[2].out_dir / f).read_text() for f in ("events.json", "tracks.txt"))

@@ -242,17 +242,17 @@ def test_an_unwritable_out_is_one_line_that_names_it(tmp_path):
 def test_a_full_disk_is_one_line_that_names_the_file(tmp_path, monkeypatch):
     import errno
 
-    from kinetrack.pipeline import _run
+    from kinetrack.pipeline import _sinks
 
     frames = _scene_folder(tmp_path, n_frames=6)
-    real = _run._write_json
+    real = _sinks.write_json
 
     def write_json(path, data):
         if path.name == "events.json":  # the disk fills up there; run.json still fits
             raise OSError(errno.ENOSPC, "No space left on device")
         return real(path, data)
 
-    monkeypatch.setattr(_run, "_write_json", write_json)
+    monkeypatch.setattr(_sinks, "write_json", write_json)
     out = tmp_path / "run"
     line = _one_error_line(runner.invoke(app, ["-q", "run", str(frames), "--out", str(out)]))
     assert "No space left on device" in line and "finish" in line and str(out) in line, line
@@ -260,6 +260,7 @@ def test_a_full_disk_is_one_line_that_names_the_file(tmp_path, monkeypatch):
 
     run = json.loads((out / "run.json").read_text())
     assert run["complete"] is False and "No space left" in run["error"] and (out / "tracks.txt").is_file()
+    assert run["failed_stage"] == "finish: events" and (out / "report.html").is_file()  # the sinks after it still wrote
 
 
 def test_ctrl_c_is_one_line_status_130_and_keeps_what_was_computed(tmp_path, monkeypatch):
@@ -335,7 +336,7 @@ def test_flow_writes_a_flo_and_a_png(tmp_path):
     assert missing.exit_code == 1 and "image file not found" in missing.output
 
 
-def test_detect_writes_declarations_plot_and_overlay(tmp_path):
+def test_detect_writes_events_plot_and_overlay_through_the_run_loop(tmp_path):
     import json
 
     from kinetrack.synth import SceneConfig, render, save
@@ -343,11 +344,13 @@ def test_detect_writes_declarations_plot_and_overlay(tmp_path):
     save(render(SceneConfig(size=(320, 240), n_frames=20, n_objects=2, start_frames=(5, 19), rng=2)), tmp_path / "scene", flow=False)
     result = runner.invoke(app, ["-q", "detect", str(tmp_path / "scene" / "frames"), "--out", str(tmp_path / "det")])
     assert result.exit_code == 0, result.output
-    report = json.loads((tmp_path / "det" / "declarations.json").read_text())
-    assert report["frames"] == 20 and len(report["declarations"]) == 1
-    assert 5 < report["declarations"][0]["frame"] <= 8
+    report = json.loads((tmp_path / "det" / "events.json").read_text())  # the format of `run`'s events
+    assert report["frames"] == 20 and len(report["events"]) == 1
+    assert 5 < report["events"][0]["frame"] <= 8 and (tmp_path / "det" / report["events"][0]["mask"]).is_file()
     assert read_image(tmp_path / "det" / "statistics.png").shape[2] == 3
     assert (tmp_path / "det" / "overlay.mp4").stat().st_size > 1000
+    run = json.loads((tmp_path / "det" / "run.json").read_text())
+    assert run["complete"] and run["map_frames"] is None and not (tmp_path / "det" / "map.npz").exists()
 
 
 def test_detect_takes_a_false_alarm_rate_instead_of_b(tmp_path):
@@ -358,7 +361,7 @@ def test_detect_takes_a_false_alarm_rate_instead_of_b(tmp_path):
     assert result.exit_code == 0, result.output
     from kinetrack.detection import threshold_for_false_alarm_rate
 
-    b = json.loads((tmp_path / "det" / "declarations.json").read_text())["threshold"]
+    b = json.loads((tmp_path / "det" / "events.json").read_text())["threshold"]
     assert b == pytest.approx(threshold_for_false_alarm_rate(0.01, size=(160, 120))) and b != 2500.0
     both = runner.invoke(app, ["-q", "detect", str(frames), "--out", str(tmp_path / "d2"), "--far", "0.01", "--threshold", "3"])
     assert both.exit_code == 1 and "not both" in both.output

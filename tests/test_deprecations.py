@@ -67,3 +67,21 @@ def test_tracking_kalman_update_is_kalman_update_result():
         old = tracking.KalmanUpdate
     model = tracking.constant_velocity(1)
     assert old is tracking.KalmanUpdateResult and isinstance(tracking.kalman_update(np.zeros(2), np.eye(2), np.ones(1), model), old)
+
+
+def test_detection_recorder_warns_and_still_records(tmp_path):
+    import json
+
+    from kinetrack.detection import MinimumDelayDetector
+    from kinetrack.report import DetectionRecorder
+    from kinetrack.synth import SceneConfig, render
+
+    video = render(SceneConfig(size=(160, 120), n_frames=12, n_objects=1, start_frames=(3,), rng=1))
+    detector = MinimumDelayDetector()
+    with pytest.warns(DeprecationWarning, match=r"DetectionRecorder is deprecated: use Pipeline.*sinks="):
+        recorder = DetectionRecorder(tmp_path, fps=25, threshold=detector.config.threshold)
+    with recorder:
+        for frame in video.frames:
+            recorder.add(frame, detector.update(frame))
+    saved = json.loads((tmp_path / "declarations.json").read_text())
+    assert saved["frames"] == 12 and len(saved["declarations"]) == len(recorder.declarations) >= 1

@@ -1,5 +1,5 @@
-"""Imports only point downwards (DESIGN.md, "Layers"), with ``report`` between the stages and
-the pipeline: the pipeline draws its overlay and writes its report while it streams."""
+"""Imports only point downwards (DESIGN.md, "Layers"): ``report`` is an entry point above the
+pipeline (its drawings are sinks the command line gives a run, :func:`kinetrack.report.run_sinks`)."""
 
 from __future__ import annotations
 
@@ -12,9 +12,8 @@ LAYERS = [
     {"image", "video", "synth", "datasets", "evaluation", "_files", "_progress", "_deprecation"},
     {"flow", "geometry", "density"},
     {"detection", "tracking", "mapping"},
-    {"report"},
     {"pipeline"},
-    {"_cli", "batch", "live", "__main__"},
+    {"_cli", "batch", "live", "report", "__main__"},
 ]
 LEVEL = {name: level for level, names in enumerate(LAYERS) for name in names}
 PACKAGE = Path(kinetrack.__file__).parent

@@ -17,11 +17,14 @@ from kinetrack.pipeline import (
     ObjectTracks,
     Pipeline,
     PipelineConfig,
+    RunSink,
     config_to_toml,
+    default_sinks,
     resolve_config,
     stabilize,
     threshold_for_false_alarm_rate,
 )
+from kinetrack.report import run_sinks
 from kinetrack.synth import SceneConfig, render
 
 QUIET = {"output.overlay": False, "output.report": False}
@@ -84,7 +87,8 @@ def scene():
 @pytest.fixture(scope="module")
 def run(scene, tmp_path_factory):
     out = tmp_path_factory.mktemp("run")
-    return Pipeline(resolve_config(overrides={"output.stabilized": True})).run(scene, out, progress=False, truth=scene.truth)
+    config = resolve_config(overrides={"output.stabilized": True})
+    return Pipeline(config).run(scene, out, progress=False, truth=scene.truth, sinks=run_sinks(config))
 
 
 def test_a_run_declares_the_mover_not_the_still_object(run, scene):
@@ -142,6 +146,59 @@ def test_every_file_of_a_run_is_written(run):
     assert events[0]["frame"] == run.events[0].frame and (out / events[0]["mask"]).is_file()
     assert "data:image/png;base64" in (out / "report.html").read_text()
     assert not list(out.rglob(".*.tmp*"))
+
+
+class _Recorder(RunSink):
+    """Remembers every call a run makes to it."""
+
+    name = "recorder"
+
+    def __init__(self, fail: bool = False) -> None:
+        self.calls, self.fail = [], fail
+
+    def open(self, start):
+        self.calls.append(("open", start.size, start.out_dir))
+
+    def frame(self, frame, record, events):
+        assert frame.index == record.index and len(events) == len(record.new_objects)
+        self.calls.append(("frame", record.index, [e.frame for e in events]))
+
+    def close(self, end):
+        self.calls.append(("close", end.result.frames, sorted(end.result.files), end.error))
+        if self.fail:
+            raise OSError("no space left on device")
+        return {}
+
+
+def test_a_run_gives_each_sink_every_frame_between_open_and_close_and_writes_run_json_last(tmp_path):
+    scene = SceneConfig(size=(160, 120), n_frames=14, n_objects=1, start_frames=(3,), rng=1)
+    config = resolve_config(overrides=QUIET)
+    recorder = _Recorder()
+    result = Pipeline(config).run(scene, tmp_path, progress=False, sinks=[*default_sinks(config), recorder])
+    kinds = [c[0] for c in recorder.calls]
+    assert kinds == ["open"] + ["frame"] * 14 + ["close"] and recorder.calls[0][1:] == ((160, 120), tmp_path)
+    assert [c[1] for c in recorder.calls[1:-1]] == list(result.frame_indices)
+    declared = [f for c in recorder.calls[1:-1] for f in c[2]]
+    assert declared == [e.frame for e in result.events] and declared  # each event given once, in the frame it was declared in
+    assert recorder.calls[-1][1:] == (14, ["events.json", "map.npz", "tracks.txt"], None)  # the sinks before it had written theirs
+    assert sorted(result.files) == ["events.json", "map.npz", "run.json", "tracks.txt"]  # no drawings unless asked for
+    assert sorted(json.loads((tmp_path / "run.json").read_text())["files"]) == ["events.json", "map.npz", "tracks.txt"]
+
+
+def test_a_sink_that_fails_while_closing_leaves_the_others_writing_and_the_run_says_where(tmp_path):
+    scene = SceneConfig(size=(160, 120), n_frames=8, n_objects=0, rng=1)
+    config = resolve_config(overrides=QUIET)
+    with pytest.raises(OSError, match="no space left") as caught:
+        Pipeline(config).run(scene, tmp_path, progress=False, sinks=[_Recorder(fail=True), *default_sinks(config)])
+    assert "at finish: recorder" in str(caught.value.__notes__)
+    meta = json.loads((tmp_path / "run.json").read_text())
+    assert not meta["complete"] and meta["failed_stage"] == "finish: recorder" and meta["frames"] == 8
+    assert (tmp_path / "tracks.txt").is_file() and (tmp_path / "events.json").is_file()
+
+
+def test_sinks_must_be_run_sinks(tmp_path):
+    with pytest.raises(TypeError, match=r"sinks\[1\] must be a RunSink; got str"):
+        Pipeline().run(SceneConfig(size=(160, 120), n_frames=4, n_objects=0), tmp_path, progress=False, sinks=[_Recorder(), "overlay"])
 
 
 def test_the_chain_of_background_homographies_matches_the_camera(run, scene):
@@ -295,7 +352,8 @@ def test_a_turning_camera_re_anchors_the_chain_before_it_degenerates():
 
 def test_a_map_over_a_huge_extent_renders_at_a_capped_size():
     from kinetrack.mapping._sparse import grid_points
-    from kinetrack.pipeline._run import MAX_MAP_CELLS, _MapSegments, _render_resolution
+    from kinetrack.pipeline._run import _MapSegments
+    from kinetrack.report._sinks import MAX_MAP_CELLS, _render_resolution
 
     segments = _MapSegments(0)
     rng = np.random.default_rng(0)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from kinetrack.pipeline import Pipeline, resolve_config
-from kinetrack.report import draw_overlay, thumbnail, write_report
+from kinetrack.report import draw_overlay, run_sinks, thumbnail, write_report
 from kinetrack.synth import SceneConfig, render
 from kinetrack.video import read_image
 
@@ -22,7 +22,8 @@ BROWSER_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollba
 def report(tmp_path_factory):
     scene = render(SceneConfig(size=(320, 240), n_frames=24, n_objects=2, start_frames=(6, 23), rng=3))
     out = tmp_path_factory.mktemp("report")
-    Pipeline(resolve_config(overrides={"output.overlay": False})).run(scene, out, progress=False, truth=scene.truth)
+    config = resolve_config(overrides={"output.overlay": False})
+    Pipeline(config).run(scene, out, progress=False, truth=scene.truth, sinks=run_sinks(config))
     return out / "report.html"
 
 

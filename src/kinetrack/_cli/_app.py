@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import itertools
 import os
 import re
 from collections.abc import Callable, Iterator
@@ -22,9 +21,12 @@ import kinetrack
 from kinetrack import flow, geometry, synth
 from kinetrack._progress import Progress, progress_bar
 from kinetrack.datasets import read_laser_scans, read_mot, write_flo, write_mot
-from kinetrack.detection import DetectorConfig, MinimumDelayDetector, threshold_for_false_alarm_rate
+from kinetrack.detection import DetectorConfig, threshold_for_false_alarm_rate
 from kinetrack.evaluation import mot_metrics
 from kinetrack.pipeline import (
+    EventsSink,
+    MapConfig,
+    OutputConfig,
     Pipeline,
     PipelineConfig,
     RunResult,
@@ -32,7 +34,7 @@ from kinetrack.pipeline import (
     resolve_config,
     stabilize,
 )
-from kinetrack.report import DetectionRecorder, contact_sheet, plot_map
+from kinetrack.report import OverlaySink, StatisticsPlotSink, contact_sheet, plot_map, run_sinks
 from kinetrack.tracking import TrackerConfig, track_records
 from kinetrack.video import open_video, read_image, write_image
 
@@ -223,26 +225,25 @@ def flow_command(
 @_friendly_errors
 def detect_command(
     source: Annotated[str, typer.Argument(help="Video file, image folder, glob pattern or camera index.")],
-    out: Annotated[Path, typer.Option("--out", "-o", help="Folder for declarations.json, statistics.png, overlay.mp4.")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Folder for events.json (and masks/), statistics.png, overlay.mp4, run.json.")],
     threshold: Annotated[float | None, typer.Option(help=f"b: the log-likelihood ratio that declares an object (default {DetectorConfig.threshold:g}).")] = None,
     far: Annotated[float | None, typer.Option(help="Instead of b: false declarations per frame allowed on a scene with nothing moving.")] = None,
     max_frames: Annotated[int | None, typer.Option(help="Stop after this many frames.")] = None,
 ) -> None:
-    """Declare moving objects with minimum delay (the detector alone; `run` does everything)."""
+    """Declare moving objects with minimum delay (the pass without a map; `run` does everything)."""
     if threshold is not None and far is not None:
         raise ValueError("give --threshold or --far, not both")
-    config = DetectorConfig() if threshold is None else DetectorConfig(threshold=threshold)
+    settings = PipelineConfig(
+        detector=DetectorConfig() if threshold is None else DetectorConfig(threshold=threshold),
+        mapping=MapConfig(enabled=False),
+        output=OutputConfig(max_frames=max_frames),
+    )
     if far is not None:
-        config = _calibrated(PipelineConfig(detector=config), source, far).detector
-    threshold = config.threshold
-    detector = MinimumDelayDetector(config)
-    with open_video(_source(source)) as video:
-        total = min(filter(None, (video.frame_count, max_frames)), default=0)
-        with _progress("detecting", total) as progress, DetectionRecorder(out, fps=video.fps, threshold=threshold) as recorder:
-            for frame in itertools.islice(video, max_frames):
-                recorder.add(frame.image, detector.update(frame.image))
-                progress(frame.index + 1, total)
-    _console().print(f"{len(recorder.declarations)} declarations in {len(recorder.statistics)} frames -> {out}")
+        settings = _calibrated(settings, source, far)
+    sinks = [EventsSink(), StatisticsPlotSink(), OverlaySink()]  # the same loop as `run`, fewer files
+    with _progress("detecting", 0) as progress:
+        result = Pipeline(settings).run(_source(source), out, progress=progress, sinks=sinks)
+    _console().print(f"{len(result.events)} declarations in {result.frames} frames -> {out}")
 
 
 @app.command("map")
@@ -378,7 +379,7 @@ def run_command(
     if far is not None:
         settings = _calibrated(settings, source, far)
     with _progress("kinetrack run", 0) as progress:
-        result = Pipeline(settings).run(_source(source), out, progress=progress)
+        result = Pipeline(settings).run(_source(source), out, progress=progress, sinks=run_sinks(settings))
     _print_run(result, _console())
 
 
@@ -552,7 +553,8 @@ def demo_command(
     moving = np.arange(truth.n_frames)[:, None] > truth.start_frames[None, :]
     write_image(scene / "contact_sheet.png", contact_sheet(video.frames, list(indices), boxes=truth.boxes, ids=truth.ids, moving=moving))
     with _progress("kinetrack demo", 0) as progress:
-        result = Pipeline().run(video, out, progress=progress, truth=video.truth)
+        settings = PipelineConfig()
+        result = Pipeline(settings).run(video, out, progress=progress, truth=video.truth, sinks=run_sinks(settings))
     _print_run(result, console)
     s = result.scores
     table = Table(title="against the scene's ground truth")

@@ -14,6 +14,7 @@ from pathlib import Path
 
 from kinetrack._files import atomic_path
 from kinetrack.pipeline import ExecutionConfig, Pipeline, PipelineConfig, remove_stale_temporaries
+from kinetrack.report import run_sinks
 
 __all__ = ["BatchResult", "VideoOutcome", "is_complete", "run_batch"]
 
@@ -116,7 +117,7 @@ def _process(source: str, out_dir: str, config: PipelineConfig) -> VideoOutcome:
     if config.execution.threads is None:  # a video per core: a second thread each would only contend
         config = replace(config, execution=ExecutionConfig(threads=1))
     try:
-        result = Pipeline(config).run(source, out_dir, progress=False)
+        result = Pipeline(config).run(source, out_dir, progress=False, sinks=run_sinks(config))
     except Exception as error:
         # the run wrote what it computed and a run.json saying how far it got, and where it failed
         try:

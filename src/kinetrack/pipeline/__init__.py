@@ -1,8 +1,10 @@
 """The whole system in one streaming pass: frames -> flow -> background motion -> minimum-delay
 detection -> tracks -> a dynamic-occupancy map, with the run's files and report.
 
-:class:`Pipeline` runs it and writes the run's files; :class:`StreamingPass` is its per-frame
-computation, one :class:`FrameRecord` per frame (what :mod:`kinetrack.live` emits events from); :class:`PipelineConfig` holds every setting, one section per stage,
+:class:`Pipeline` runs it; :class:`StreamingPass` is its per-frame computation, one
+:class:`FrameRecord` per frame (what :mod:`kinetrack.live` emits events from), and each record
+goes to the run's sinks (:class:`RunSink`), which write its files (:func:`default_sinks`: the
+data; :func:`kinetrack.report.run_sinks` adds the drawings); :class:`PipelineConfig` holds every setting, one section per stage,
 read from TOML by :func:`resolve_config`; :func:`stabilize` writes a video warped into its
 first frame.
 """
@@ -20,6 +22,17 @@ from kinetrack.pipeline._evaluate import score_run
 from kinetrack.pipeline._pass import FrameRecord, NewObject, StreamingPass
 from kinetrack.pipeline._results import Event, RunResult
 from kinetrack.pipeline._run import Pipeline, remove_stale_temporaries
+from kinetrack.pipeline._sinks import (
+    EventsSink,
+    MapFileSink,
+    RunEnd,
+    RunJsonSink,
+    RunSink,
+    RunStart,
+    StabilizedSink,
+    TracksSink,
+    default_sinks,
+)
 from kinetrack.pipeline._stabilize import (
     Anchor,
     PlaneChain,
@@ -32,21 +45,30 @@ from kinetrack.pipeline._tracks import ObjectTracks, TrackedObject
 __all__ = [
     "Anchor",
     "Event",
+    "EventsSink",
     "ExecutionConfig",
     "FrameRecord",
     "MapConfig",
+    "MapFileSink",
     "NewObject",
     "ObjectTracks",
     "OutputConfig",
     "Pipeline",
     "PipelineConfig",
     "PlaneChain",
+    "RunEnd",
+    "RunJsonSink",
     "RunResult",
+    "RunSink",
+    "RunStart",
     "StabilizationResult",
+    "StabilizedSink",
     "StreamingPass",
     "TrackConfig",
     "TrackedObject",
+    "TracksSink",
     "config_to_toml",
+    "default_sinks",
     "remove_stale_temporaries",
     "resolve_config",
     "score_run",

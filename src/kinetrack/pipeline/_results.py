@@ -101,6 +101,8 @@ class RunResult:
         The reference planes of the chain (source frame indices and why).
     map_frames : (int, int)
         First (the anchor) and last source frame of the map's samples.
+    reacquisitions : int
+        Declarations that a live track explained (``run.json``: ``reacquisitions``).
     """
 
     out_dir: Path
@@ -121,3 +123,4 @@ class RunResult:
     scores: dict[str, float] = field(default_factory=dict)
     anchors: list[Anchor] = field(default_factory=list)
     map_frames: tuple[int, int] = (0, 0)
+    reacquisitions: int = 0

@@ -1,5 +1,5 @@
 """Pictures and pages for people: contact sheets, overlays, statistic plots, map pictures and
-the HTML report of a run."""
+the HTML report of a run, and the sinks that draw them as a run streams (:func:`run_sinks`)."""
 
 from kinetrack.report._contact import contact_sheet
 from kinetrack.report._detection import DetectionRecorder
@@ -7,5 +7,26 @@ from kinetrack.report._html import write_report
 from kinetrack.report._maps import plot_map
 from kinetrack.report._overlay import draw_overlay, thumbnail, track_color
 from kinetrack.report._plots import plot_statistics
+from kinetrack.report._sinks import (
+    MapPlotSink,
+    OverlaySink,
+    ReportSink,
+    StatisticsPlotSink,
+    run_sinks,
+)
 
-__all__ = ["DetectionRecorder", "contact_sheet", "draw_overlay", "plot_map", "plot_statistics", "thumbnail", "track_color", "write_report"]
+__all__ = [
+    "DetectionRecorder",
+    "MapPlotSink",
+    "OverlaySink",
+    "ReportSink",
+    "StatisticsPlotSink",
+    "contact_sheet",
+    "draw_overlay",
+    "plot_map",
+    "plot_statistics",
+    "run_sinks",
+    "thumbnail",
+    "track_color",
+    "write_report",
+]

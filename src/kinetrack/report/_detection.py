@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import warnings
 from pathlib import Path
 from types import TracebackType
 
@@ -30,9 +31,19 @@ class DetectionRecorder:
     through an exception, so that nothing computed is lost) writes ``declarations.json``
     (frame, time, change frame, box, log Lambda, mask area) and ``statistics.png``. Memory holds
     the declarations and one number per frame.
+
+    Deprecated: ``kinetrack detect`` now runs the pipeline's loop with the sinks
+    ``[EventsSink(), StatisticsPlotSink(), OverlaySink()]`` (:meth:`kinetrack.pipeline.Pipeline.run`,
+    ``sinks=``), whose ``events.json`` is the one events format; this class and its
+    ``declarations.json`` go in the next release.
     """
 
     def __init__(self, out: str | os.PathLike[str], *, fps: float, threshold: float) -> None:
+        warnings.warn(
+            "DetectionRecorder is deprecated: use Pipeline(config).run(source, out, sinks=[EventsSink(), StatisticsPlotSink(), OverlaySink()]), whose events.json replaces declarations.json; the old name goes in the next release",
+            DeprecationWarning,
+            stacklevel=2,
+        )
         self.out = Path(out)
         self.out.mkdir(parents=True, exist_ok=True)
         self.fps, self.threshold = float(fps), float(threshold)
