@@ -4,6 +4,7 @@ pipeline (its drawings are sinks the command line gives a run, :func:`kinetrack.
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 import kinetrack
@@ -125,3 +126,31 @@ def test_every_public_update_start_fit_predict_documents_what_it_returns():
                 if "\nReturns\n" not in "\n" + (inspect.getdoc(function) or "") + "\n":
                     missing.add(f"{module.__name__}.{name}.{method}")
     assert not missing, sorted(missing)
+
+
+MAX_FUNCTION_LINES = 60  # #20: a longer function is split, or says why it is one piece
+
+
+def _code_lines(node, lines: list[str]) -> int:
+    """Lines of code of a function: not blank, not comment-only, its docstring left out."""
+    body = node.body
+    skip = set()
+    if body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant) and isinstance(body[0].value.value, str):
+        skip = set(range(body[0].lineno, body[0].end_lineno + 1))
+    return sum(1 for k in range(node.lineno, node.end_lineno + 1) if k not in skip and lines[k - 1].strip() and not lines[k - 1].strip().startswith("#"))
+
+
+def test_no_function_is_longer_than_sixty_lines_unless_it_says_why():
+    """A function of more than MAX_FUNCTION_LINES lines of code has a ``# long: <why>``
+    comment on the line above its ``def`` (or its first decorator): a compiled kernel that must
+    stay one loop, say."""
+    long = []
+    for path in PACKAGE.rglob("*.py"):
+        lines = path.read_text().splitlines()
+        for node in ast.walk(ast.parse("\n".join(lines))):
+            if not isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) or _code_lines(node, lines) <= MAX_FUNCTION_LINES:
+                continue
+            first = min([node.lineno] + [d.lineno for d in node.decorator_list])
+            if not (first >= 2 and re.match(r"\s*# long: \S", lines[first - 2])):
+                long.append(f"{path.relative_to(PACKAGE)}:{node.lineno} {node.name} ({_code_lines(node, lines)} lines)")
+    assert not long, long

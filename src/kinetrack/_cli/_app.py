@@ -413,6 +413,34 @@ def config_command(
         _console().print(f"configuration OK ({config or 'defaults'}); --show prints it")
 
 
+def _serve_address(serve: str) -> tuple[str, int]:
+    """``--serve``'s ``[HOST:]PORT`` as (host, port); a port alone is loopback only."""
+    host, _, port = serve.rpartition(":")
+    if not port.isdigit():
+        raise ValueError(f"--serve must look like [HOST:]PORT, e.g. 8080 or 127.0.0.1:8080; got {serve!r}")
+    return host or "127.0.0.1", int(port)
+
+
+def _event_sinks(out: Path, *, events: Path | None, webhook: str | None, command: str | None, mqtt: str | None, clip: float | None) -> list:
+    """``kinetrack watch``'s event sinks: JSON lines on stdout, then those its options ask for."""
+    import sys
+
+    from kinetrack.live import ClipSink, CommandSink, JsonLinesSink, MqttSink, WebhookSink
+
+    sinks = [JsonLinesSink(sys.stdout)]
+    if events is not None:
+        sinks.append(JsonLinesSink(events))
+    if webhook is not None:
+        sinks.append(WebhookSink(webhook))
+    if command is not None:
+        sinks.append(CommandSink(command))
+    if mqtt is not None:
+        sinks.append(MqttSink(mqtt))
+    if clip is not None:
+        sinks.append(ClipSink(out, clip))
+    return sinks
+
+
 @app.command("watch")
 @_friendly_errors
 def watch_command(
@@ -435,29 +463,12 @@ def watch_command(
 ) -> None:
     """Watch SOURCE live: print each moving object as a JSON line the moment it is declared."""
     import signal
-    import sys
 
-    from kinetrack.live import (
-        ClipSink,
-        CommandSink,
-        JsonLinesSink,
-        LivePage,
-        LiveRunner,
-        MqttSink,
-        StreamReader,
-        WebhookSink,
-        mask_of,
-        read_mask,
-        read_zones,
-    )
+    from kinetrack.live import LivePage, LiveRunner, StreamReader, mask_of, read_mask, read_zones
 
     settings = _resolve(config, threshold=threshold, max_frames=max_frames, threads=threads)
     zones, polygons = read_zones(config) if config is not None else (None, [])
-    if serve is not None:
-        host, _, port = serve.rpartition(":")
-        host = host or "127.0.0.1"  # a port alone: loopback only
-        if not port.isdigit():
-            raise ValueError(f"--serve must look like [HOST:]PORT, e.g. 8080 or 127.0.0.1:8080; got {serve!r}")
+    address = _serve_address(serve) if serve is not None else None
     console = _console(stderr=True)
     reader = StreamReader(_source(source), realtime=realtime, reconnect=reconnect)  # the source first: a stream that does not open leaves nothing behind
     try:
@@ -465,21 +476,11 @@ def watch_command(
         if mask is not None:
             image = read_mask(mask, reader.size)
             ignore = image if ignore is None else ignore | image
-        sinks = [JsonLinesSink(sys.stdout)]
-        if events is not None:
-            sinks.append(JsonLinesSink(events))
-        if webhook is not None:
-            sinks.append(WebhookSink(webhook))
-        if command is not None:
-            sinks.append(CommandSink(command))
-        if mqtt is not None:
-            sinks.append(MqttSink(mqtt))
-        if clip is not None:
-            sinks.append(ClipSink(out, clip))
-        if serve is not None:
-            page = LivePage(host, int(port), threshold=settings.detector.threshold)
+        sinks = _event_sinks(out, events=events, webhook=webhook, command=command, mqtt=mqtt, clip=clip)
+        if address is not None:
+            page = LivePage(*address, threshold=settings.detector.threshold)
             sinks.append(page)
-            if host not in ("127.0.0.1", "localhost", "::1"):
+            if address[0] not in ("127.0.0.1", "localhost", "::1"):
                 console.print(f"[yellow]warning:[/yellow] the live page at {page.url} is open to the network and has no authentication", markup=True)
             elif not _state.quiet:
                 console.print(f"live page: {page.url}")

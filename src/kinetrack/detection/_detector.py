@@ -759,20 +759,7 @@ class MinimumDelayDetector:
         """
         if isinstance(elapsed, bool) or not isinstance(elapsed, (int, np.integer)) or elapsed < 1:
             raise ValueError(f"elapsed must be an integer >= 1 (source frames since the previous one); got {elapsed!r}")
-        ahead, self._lookahead = self._lookahead, None
-        if ahead is not None and ahead[0] is frame:
-            gray, computing = ahead[1], ahead[2]
-        else:
-            gray, computing = self._prepare(frame), None
-        if upcoming is not None:
-            following = self._prepare(upcoming)
-            if self._worker is None:
-                self._worker = ThreadPoolExecutor(1, thread_name_prefix="kinetrack flow")
-            if self._field_needs_objects:  # only the flow goes ahead
-                job = self._worker.submit(dense, gray, following, method=self.config.flow_method)
-            else:
-                job = self._worker.submit(self._measure_motion, gray, following, None, None)
-            self._lookahead = (upcoming, following, job)
+        gray, computing = self._look_ahead(frame, upcoming)
         self._frame = 0 if self._previous is None else self._frame + int(elapsed)
         if self._previous is None:
             self._previous = gray
@@ -820,6 +807,26 @@ class MinimumDelayDetector:
         self.timings["evidence"] += time.perf_counter() - t0
         best = max((f[0] for f in found), default=0.0)
         return DetectorState(frame=self._frame, background=self._at_full_resolution(motion.background), candidates=len(found), max_log_likelihood_ratio=best, declarations=declarations, objects=objects, unexplained=unexplained)
+
+    def _look_ahead(self, frame: np.ndarray, upcoming: np.ndarray | None) -> tuple[np.ndarray, Future | None]:
+        """This frame at the working resolution and the motion to it that the worker thread
+        computes (None: not computed ahead, ``frame`` is not the one given as ``upcoming``
+        before); with ``upcoming``, its motion from this frame is submitted to the worker."""
+        ahead, self._lookahead = self._lookahead, None
+        if ahead is not None and ahead[0] is frame:
+            gray, computing = ahead[1], ahead[2]
+        else:
+            gray, computing = self._prepare(frame), None
+        if upcoming is not None:
+            following = self._prepare(upcoming)
+            if self._worker is None:
+                self._worker = ThreadPoolExecutor(1, thread_name_prefix="kinetrack flow")
+            if self._field_needs_objects:  # only the flow goes ahead
+                job = self._worker.submit(dense, gray, following, method=self.config.flow_method)
+            else:
+                job = self._worker.submit(self._measure_motion, gray, following, None, None)
+            self._lookahead = (upcoming, following, job)
+        return gray, computing
 
     def _confirm(self, m: _Motion) -> list[Declaration]:
         """Declare the found objects that their residual has marked in ``DetectorConfig.confirm``

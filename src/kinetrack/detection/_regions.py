@@ -280,28 +280,7 @@ def _follow(
     window = strong[y0:y1, x0:x1]
     now = reach & window & (near | dense[y0:y1, x0:x1])
     if now.sum() < min_area or (obj.lost and now.sum() < REVIVE_FRACTION * obj.mask.sum()):
-        # no residual marks it now (it stopped, or it moves like the background here): it is
-        # carried by its pixels' flow, unreported, for LOST_FRAMES, and taken up again where
-        # its residual returns over most of it (not where a passer-by crosses it), not
-        # declared again
-        if obj.lost >= LOST_FRAMES:
-            return None
-        dx, dy = (int(v) for v in np.rint(shift))
-        bx0, by0, bx1, by1 = obj.bounds
-        if bx1 + dx <= 0 or by1 + dy <= 0 or bx0 + dx >= w or by0 + dy >= h:
-            return None  # it left the view
-        cx0, cy0 = max(bx0 + dx, 0), max(by0 + dy, 0)
-        cx1, cy1 = min(bx1 + dx, w), min(by1 + dy, h)
-        window = (slice(cy0 - by0 - dy, cy1 - by0 - dy), slice(cx0 - bx0 - dx, cx1 - bx0 - dx))
-        mask = obj.mask[window]
-        if not mask.any():
-            return None
-        carried = FollowedObject(mask, cx0, cy0, shift, obj.lost + 1, None if obj.quiet is None else obj.quiet[window])
-        carried.pending, carried.moved = obj.pending, np.array([dx, dy], np.float64)
-        carried.zones = _carried_zones(obj, carried.moved, part_memory)
-        if brightness is not None:
-            carried.shift = _median_under(carried.marked(), flow)
-        return carried
+        return _carry_lost(obj, shift, flow, brightness is not None, part_memory)
     quiet_now = None
     if memory > 0 and predicted is not None:
         # each carried pixel is quiet one frame longer, unless strong residual moving with the
@@ -320,6 +299,33 @@ def _follow(
     followed.pending, followed.moved = obj.pending, np.asarray(shift, np.float64)
     followed.zones = _carried_zones(obj, followed.moved, part_memory)
     return followed
+
+
+def _carry_lost(obj: FollowedObject, shift: np.ndarray, flow: np.ndarray, by_brightness: bool, part_memory: int) -> FollowedObject | None:
+    """An object that no residual marks now (it stopped, or it moves like the background
+    here), carried by its pixels' motion ``shift``, unreported, for LOST_FRAMES, to be taken
+    up again where its residual returns over most of it (not where a passer-by crosses it), not
+    declared again; None once it is forgotten or has left the view. ``by_brightness``: its
+    motion on is the median ``flow`` under its marked pixels (as :func:`_follow`'s)."""
+    if obj.lost >= LOST_FRAMES:
+        return None
+    h, w = flow.shape[:2]
+    dx, dy = (int(v) for v in np.rint(shift))
+    bx0, by0, bx1, by1 = obj.bounds
+    if bx1 + dx <= 0 or by1 + dy <= 0 or bx0 + dx >= w or by0 + dy >= h:
+        return None  # it left the view
+    cx0, cy0 = max(bx0 + dx, 0), max(by0 + dy, 0)
+    cx1, cy1 = min(bx1 + dx, w), min(by1 + dy, h)
+    window = (slice(cy0 - by0 - dy, cy1 - by0 - dy), slice(cx0 - bx0 - dx, cx1 - bx0 - dx))
+    mask = obj.mask[window]
+    if not mask.any():
+        return None
+    carried = FollowedObject(mask, cx0, cy0, shift, obj.lost + 1, None if obj.quiet is None else obj.quiet[window])
+    carried.pending, carried.moved = obj.pending, np.array([dx, dy], np.float64)
+    carried.zones = _carried_zones(obj, carried.moved, part_memory)
+    if by_brightness:
+        carried.shift = _median_under(carried.marked(), flow)
+    return carried
 
 
 def _carried_zones(obj: FollowedObject, moved: np.ndarray, part_memory: int) -> list[np.ndarray] | None:

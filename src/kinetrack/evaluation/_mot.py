@@ -74,6 +74,56 @@ def _check(records: MotRecords, name: str) -> None:
             raise ValueError(f"{name} has the same id twice in frame {frame} (0-based)")
 
 
+def _frame_matches(overlaps: np.ndarray, g_ids: np.ndarray, h_ids: np.ndarray, previous: dict[int, int], min_iou: float) -> list[tuple[int, int]]:
+    """One frame's matches ``(gt row, hypothesis row)``: the previous frame's (``previous``,
+    gt id to hypothesis id) that still overlap by ``min_iou``, then the Hungarian algorithm on
+    1 - IoU over the boxes left."""
+    good = overlaps >= min_iou
+    matches: list[tuple[int, int]] = []
+    used_g, used_h = set(), set()
+    h_position = {int(h): j for j, h in enumerate(h_ids)}
+    for gi, g in enumerate(g_ids):  # keep last frame's matches that are still valid
+        h = previous.get(int(g))
+        if h is not None and h in h_position and good[gi, h_position[h]] and h_position[h] not in used_h:
+            matches.append((gi, h_position[h]))
+            used_g.add(gi)
+            used_h.add(h_position[h])
+    free_g = [i for i in range(len(g_ids)) if i not in used_g]
+    free_h = [j for j in range(len(h_ids)) if j not in used_h]
+    if free_g and free_h:
+        sub = overlaps[np.ix_(free_g, free_h)]
+        cost = np.where(sub >= min_iou, 1.0 - sub, 2.0 * (min(sub.shape) + 1))
+        rows, cols = optimize.linear_sum_assignment(cost)
+        matches += [(free_g[r], free_h[c]) for r, c in zip(rows, cols) if sub[r, c] >= min_iou]
+    return matches
+
+
+def _identity_true_positives(overlap_counts: np.ndarray) -> float:
+    """IDTP: the frames of overlap of the one-to-one matching of whole trajectories that has
+    the most (``overlap_counts``: gt by hypothesis, frames in which the pair overlaps)."""
+    if not overlap_counts.size:
+        return 0.0
+    rows, cols = optimize.linear_sum_assignment(overlap_counts, maximize=True)
+    return float(overlap_counts[rows, cols].sum())
+
+
+def _coverage(present: np.ndarray, tracked: np.ndarray) -> tuple[int, int, int, int]:
+    """Fragmentations and the mostly tracked, partially tracked and mostly lost objects, from
+    ``(frames, objects)`` masks of where each is present and where it is matched."""
+    fragmentations, mt, pt, ml = 0, 0, 0, 0
+    for i in range(present.shape[1]):
+        life = np.flatnonzero(present[:, i])
+        hit = tracked[life, i]
+        ratio = hit.mean() if len(life) else 0.0
+        mt += ratio >= MOSTLY_TRACKED
+        ml += ratio <= MOSTLY_LOST
+        pt += MOSTLY_LOST < ratio < MOSTLY_TRACKED
+        if hit.any():
+            first, stop = np.flatnonzero(hit)[[0, -1]]
+            fragmentations += int((np.diff(hit[first : stop + 1].astype(int)) == -1).sum())
+    return fragmentations, int(mt), int(pt), int(ml)
+
+
 def mot_metrics(gt: MotRecords, hypothesis: MotRecords, *, min_iou: float = 0.5, iou: float | None = None) -> MotMetrics:
     """CLEAR MOT and identity metrics of ``hypothesis`` against ``gt``.
 
@@ -130,22 +180,7 @@ def mot_metrics(gt: MotRecords, hypothesis: MotRecords, *, min_iou: float = 0.5,
         for gi, hj in zip(*np.nonzero(good)):
             overlap_counts[gt_index[int(g_ids[gi])], hyp_index[int(h_ids[hj])]] += 1
         present[f_index, [gt_index[int(g)] for g in g_ids]] = True
-        matches: list[tuple[int, int]] = []
-        used_g, used_h = set(), set()
-        h_position = {int(h): j for j, h in enumerate(h_ids)}
-        for gi, g in enumerate(g_ids):  # keep last frame's matches that are still valid
-            h = previous.get(int(g))
-            if h is not None and h in h_position and good[gi, h_position[h]] and h_position[h] not in used_h:
-                matches.append((gi, h_position[h]))
-                used_g.add(gi)
-                used_h.add(h_position[h])
-        free_g = [i for i in range(len(g_ids)) if i not in used_g]
-        free_h = [j for j in range(len(h_ids)) if j not in used_h]
-        if free_g and free_h:
-            sub = overlaps[np.ix_(free_g, free_h)]
-            cost = np.where(sub >= min_iou, 1.0 - sub, 2.0 * (min(sub.shape) + 1))
-            rows, cols = optimize.linear_sum_assignment(cost)
-            matches += [(free_g[r], free_h[c]) for r, c in zip(rows, cols) if sub[r, c] >= min_iou]
+        matches = _frame_matches(overlaps, g_ids, h_ids, previous, min_iou)
         current: dict[int, int] = {}
         for gi, hj in matches:
             g, h = int(g_ids[gi]), int(h_ids[hj])
@@ -159,40 +194,14 @@ def mot_metrics(gt: MotRecords, hypothesis: MotRecords, *, min_iou: float = 0.5,
         fn += len(g_ids) - len(matches)
         fp += len(h_ids) - len(matches)
     num_gt, num_hyp = len(gt), len(hypothesis)
-    fragmentations, mt, pt, ml = 0, 0, 0, 0
-    for i in range(len(gt_ids)):
-        life = np.flatnonzero(present[:, i])
-        hit = tracked[life, i]
-        ratio = hit.mean() if len(life) else 0.0
-        mt += ratio >= MOSTLY_TRACKED
-        ml += ratio <= MOSTLY_LOST
-        pt += MOSTLY_LOST < ratio < MOSTLY_TRACKED
-        if hit.any():
-            first, stop = np.flatnonzero(hit)[[0, -1]]
-            fragmentations += int((np.diff(hit[first : stop + 1].astype(int)) == -1).sum())
-    if overlap_counts.size:
-        rows, cols = optimize.linear_sum_assignment(overlap_counts, maximize=True)
-        idtp = float(overlap_counts[rows, cols].sum())
-    else:
-        idtp = 0.0
-    idp = idtp / num_hyp if num_hyp else 0.0
-    idr = idtp / num_gt if num_gt else 0.0
+    fragmentations, mt, pt, ml = _coverage(present, tracked)
+    idtp = _identity_true_positives(overlap_counts)
     return MotMetrics(
         mota=1.0 - (fn + fp + switches) / num_gt if num_gt else float("nan"),
         motp=float(iou_sum / tp) if tp else 0.0,
         idf1=2 * idtp / (num_gt + num_hyp) if num_gt + num_hyp else 0.0,
-        idp=idp,
-        idr=idr,
-        num_gt=num_gt,
-        num_hypotheses=num_hyp,
-        true_positives=tp,
-        false_positives=fp,
-        false_negatives=fn,
-        id_switches=switches,
-        fragmentations=fragmentations,
-        mostly_tracked=int(mt),
-        partially_tracked=int(pt),
-        mostly_lost=int(ml),
-        num_objects=len(gt_ids),
-        num_frames=len(frames),
+        idp=idtp / num_hyp if num_hyp else 0.0,
+        idr=idtp / num_gt if num_gt else 0.0,
+        num_gt=num_gt, num_hypotheses=num_hyp, true_positives=tp, false_positives=fp, false_negatives=fn, id_switches=switches,
+        fragmentations=fragmentations, mostly_tracked=mt, partially_tracked=pt, mostly_lost=ml, num_objects=len(gt_ids), num_frames=len(frames),
     )

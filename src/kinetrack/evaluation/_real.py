@@ -158,6 +158,27 @@ def _components(moving: np.ndarray, min_area: int) -> np.ndarray:
     return stats[1:, :4][keep].astype(np.float64)
 
 
+def _link(tracks: list[list[tuple[int, np.ndarray]]], previous: list[tuple[int, np.ndarray]], comps: np.ndarray, t: int, min_iou: float) -> list[tuple[int, np.ndarray]]:
+    """Frame ``t``'s component boxes ``comps`` added to ``tracks``: each to the track of the
+    previous frame's box it overlaps most (IoU >= ``min_iou``), or to a new track; returns the
+    ``(track, box)`` pairs of this frame."""
+    current: list[tuple[int, np.ndarray]] = []
+    if not len(comps):
+        return current
+    prev_boxes = np.array([b for _, b in previous]).reshape(-1, 4)
+    overlap = iou_matrix(comps, prev_boxes) if len(prev_boxes) else np.zeros((len(comps), 0))
+    for c, box in enumerate(comps):
+        j = int(np.argmax(overlap[c])) if overlap.shape[1] else -1
+        if j >= 0 and overlap[c, j] >= min_iou:
+            track = previous[j][0]
+        else:
+            track = len(tracks)
+            tracks.append([])
+        tracks[track].append((t, box))
+        current.append((track, box))
+    return current
+
+
 def motion_label_metrics(
     frames: np.ndarray,
     boxes: np.ndarray,
@@ -228,21 +249,7 @@ def motion_label_metrics(
             for i in by_frame[t]:
                 covered = grown[_window(boxes[i], grown.shape)]
                 right[i] = covered.size > 0 and covered.sum() >= min_moving * covered.size
-        current = []
-        comps = _components(moving, min_area)
-        if len(comps):
-            prev_boxes = np.array([b for _, b in previous]).reshape(-1, 4)
-            overlap = iou_matrix(comps, prev_boxes) if len(prev_boxes) else np.zeros((len(comps), 0))
-            for c, box in enumerate(comps):
-                j = int(np.argmax(overlap[c])) if overlap.shape[1] else -1
-                if j >= 0 and overlap[c, j] >= min_iou:
-                    track = previous[j][0]
-                else:
-                    track = len(tracks)
-                    tracks.append([])
-                tracks[track].append((t, box))
-                current.append((track, box))
-        previous = current
+        previous = _link(tracks, previous, _components(moving, min_area), t, min_iou)
     if not (isinstance(min_frames, int) and min_frames >= 1):
         raise ValueError(f"min_frames must be a positive int; got {min_frames!r}")
     entering = [track for track in tracks if track[0][0] > 0 and len(track) >= min_frames]

@@ -63,6 +63,7 @@ def _patch_cost(I0, I1, px, py, size, u, v, mean0, buffer):  # pragma: no cover 
     return cost
 
 
+# long: one compiled loop over the patch grid (numba, nogil): DIS's inverse-compositional search of each patch, in scalars
 @numba.njit(cache=True, fastmath=_FAST, nogil=True)
 def _inverse_search(I0, I1, Ix, Iy, initial, size, stride, iterations, out):  # pragma: no cover - compiled
     """Align every patch of the grid; ``out[j, i]`` is the flow of patch (i, j)."""
@@ -167,6 +168,7 @@ def _densify(I0, I1, patches, size, stride, out):  # pragma: no cover - compiled
                 out[y, x, 1] = acc[y, x, 1] / total[y, x]
 
 
+# long: one compiled loop (numba, nogil): the variational refinement's SOR sweeps over the pixels, in scalars
 @numba.njit(cache=True, fastmath=_FAST, nogil=True)
 def _refine(I0, I1, flow, iterations, alpha, omega):  # pragma: no cover - compiled
     """Variational refinement (as OpenCV's, after Brox et al. 2004): minimise

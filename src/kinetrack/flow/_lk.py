@@ -85,6 +85,7 @@ class TrackedPoints:
     min_eigenvalue: np.ndarray
 
 
+# long: one compiled loop per point (numba): the Lucas-Kanade iterations of a pyramid level, in scalars
 @numba.njit(cache=True, fastmath=_FAST)
 def _track_level(I0, I1, gx, gy, centres, guess, half, iterations, epsilon, out_d, out_eigen, out_error):  # pragma: no cover - compiled
     """Bouguet 2000, one pyramid level, every point: G from the template's gradients, then

@@ -205,6 +205,7 @@ def _area(p, i, j, k):  # pragma: no cover - compiled
     return (p[j, 0] - p[i, 0]) * (p[k, 1] - p[i, 1]) - (p[j, 1] - p[i, 1]) * (p[k, 0] - p[i, 0])
 
 
+# long: one compiled loop over the samples (numba): each 4-point DLT solved in scalars, degenerate samples skipped inside it
 @numba.njit(cache=True)
 def homography_minimal(src, dst, samples, area_eps):  # pragma: no cover - compiled
     """The homographies (M, 3, 3) of the usable 4-point samples (B, 4) of normalised points

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -220,6 +221,87 @@ def failed_outcome(n: int, iterations: int, reason: str) -> RansacResult:
     return RansacResult(model=None, inliers=np.zeros(n, bool), residuals=np.full(n, np.inf), iterations=iterations, score=math.inf, ok=False, reason=reason)
 
 
+def _check_arguments(method: str, sigma: float, confidence: float, max_iterations: int, scores: np.ndarray | None, n: int) -> np.ndarray | None:
+    """:func:`ransac`'s arguments checked; ``scores`` as float64 (or None)."""
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}; got {method!r}")
+    if not sigma > 0:
+        raise ValueError(f"sigma must be positive; got {sigma!r}")
+    if not 0 < confidence < 1:
+        raise ValueError(f"confidence must be in (0, 1); got {confidence!r}")
+    if not (isinstance(max_iterations, int) and max_iterations >= 1):
+        raise ValueError(f"max_iterations must be a positive int; got {max_iterations!r}")
+    if scores is None:
+        return None
+    scores = np.asarray(scores, dtype=np.float64)
+    if scores.shape != (n,) or not np.isfinite(scores).all():
+        raise ValueError(f"scores must be {n} finite values, one per correspondence; got shape {scores.shape}")
+    return scores
+
+
+def _hypotheses(model: RobustModel, samples: np.ndarray, minimal: Callable[[np.ndarray], np.ndarray] | None) -> np.ndarray:
+    """The finite fits of a batch's usable minimal ``samples``: by the model's compiled
+    ``minimal`` (its ``hypotheses``, which leaves out the degenerate and non-finite ones
+    itself) where it has one, else by its protocol."""
+    if minimal is not None:
+        return minimal(samples)
+    samples = samples[~model.degenerate(samples)]
+    hypotheses = model.fit_minimal(samples) if len(samples) else np.zeros((0,))
+    if len(hypotheses):
+        hypotheses = hypotheses[np.isfinite(hypotheses.reshape(len(hypotheses), -1)).all(axis=1)]
+    return hypotheses
+
+
+def _improve(model: RobustModel, scorer: _Scorer, params: np.ndarray, score: float, r2: np.ndarray) -> tuple[np.ndarray, float, np.ndarray, bool]:
+    """IRLS on the current consensus, kept while the score improves (LO-RANSAC), by the
+    model's compiled ``irls_step`` where it has one; also whether it stopped for want of
+    improvement (run again, it would change nothing)."""
+    step = getattr(model, "irls_step", None)
+    weights = scorer.score(r2)[1]
+    for _ in range(LO_STEPS):
+        if step is not None:
+            result = step(weights, scorer.params)
+            if result is None:
+                return params, score, r2, True
+            refit, refit_r2, refit_score, refit_weights = result
+        else:
+            refit = model.fit_weighted(weights)
+            if refit is None:
+                return params, score, r2, True
+            refit_r2 = model.residuals(refit[None])[0]
+            refit_score, refit_weights = scorer.score(refit_r2)
+        if not refit_score < score * (1.0 - LO_TOLERANCE):
+            return params, score, r2, True
+        params, score, r2, weights = refit, refit_score, refit_r2, refit_weights
+    return params, score, r2, False
+
+
+def _final_fit(model: RobustModel, scorer: _Scorer, best: np.ndarray, best_r2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Least squares on the consensus set, re-selected while it does not shrink, then the
+    model's ``polish`` where it has one; the model and its squared residuals. The set is taken
+    wide (FINAL_ALPHA): cutting the inliers' noise distribution at the 99 % quantile biases
+    the fit towards itself (measured: 4 % larger error than least squares on the true inliers,
+    0 % with the wide set)."""
+    t2_final = _chi2_quantile(FINAL_ALPHA, model.codimension) * _noise_scale(best_r2, scorer.t2, model.codimension) ** 2
+    for _ in range(FINAL_STEPS):
+        support = best_r2 < t2_final
+        refit = model.fit_weighted(support.astype(np.float64))
+        if refit is None:
+            break
+        refit_r2 = model.residuals(refit[None])[0]
+        refit_support = refit_r2 < t2_final
+        if refit_support.sum() < support.sum():
+            break
+        best, best_r2 = refit, refit_r2
+        if np.array_equal(refit_support, support):
+            break
+    polish = getattr(model, "polish", None)
+    if polish is not None:
+        best = polish(best, best_r2 < t2_final)
+        best_r2 = model.residuals(best[None])[0]
+    return best, best_r2
+
+
 def ransac(
     model: RobustModel,
     *,
@@ -271,19 +353,8 @@ def ransac(
     results agree to rounding: tests/test_geometry.py); at 1000 correspondences and 50 %
     outliers they took ``find_homography`` from 12.7 to about 3.5 ms (2026-12-21, one thread).
     """
-    if method not in METHODS:
-        raise ValueError(f"method must be one of {METHODS}; got {method!r}")
-    if not sigma > 0:
-        raise ValueError(f"sigma must be positive; got {sigma!r}")
-    if not 0 < confidence < 1:
-        raise ValueError(f"confidence must be in (0, 1); got {confidence!r}")
-    if not (isinstance(max_iterations, int) and max_iterations >= 1):
-        raise ValueError(f"max_iterations must be a positive int; got {max_iterations!r}")
     n, s = model.n_points, model.sample_size
-    if scores is not None:
-        scores = np.asarray(scores, dtype=np.float64)
-        if scores.shape != (n,) or not np.isfinite(scores).all():
-            raise ValueError(f"scores must be {n} finite values, one per correspondence; got shape {scores.shape}")
+    scores = _check_arguments(method, sigma, confidence, max_iterations, scores, n)
     if n < s:
         return failed_outcome(n, 0, f"needs at least {s} correspondences; got {n}")
     rng = np.random.default_rng(rng)
@@ -293,53 +364,22 @@ def ransac(
     needed = max_iterations
     best, best_score, best_r2 = None, math.inf, np.zeros(n)
     iterations, batch, futile = 0, FIRST_BATCH, 0
-
-    def improve(params: np.ndarray, score: float, r2: np.ndarray) -> tuple[np.ndarray, float, np.ndarray, bool]:
-        """IRLS on the current consensus, kept while the score improves (LO-RANSAC); also
-        whether it stopped for want of improvement (run again, it would change nothing)."""
-        weights = scorer.score(r2)[1]
-        for _ in range(LO_STEPS):
-            if step is not None:
-                result = step(weights, scorer.params)
-                if result is None:
-                    return params, score, r2, True
-                refit, refit_r2, refit_score, refit_weights = result
-            else:
-                refit = model.fit_weighted(weights)
-                if refit is None:
-                    return params, score, r2, True
-                refit_r2 = model.residuals(refit[None])[0]
-                refit_score, refit_weights = scorer.score(refit_r2)
-            if not refit_score < score * (1.0 - LO_TOLERANCE):
-                return params, score, r2, True
-            params, score, r2, weights = refit, refit_score, refit_r2, refit_weights
-        return params, score, r2, False
-
     fused = getattr(model, "total_losses", None)  # a model that scores a batch in one compiled pass
     minimal = getattr(model, "hypotheses", None)  # ... and fits the usable samples of one in another
-    step = getattr(model, "irls_step", None)  # ... and an IRLS step of the local optimisation in another
     converged = False
     while iterations < min(needed, max_iterations):
         count = int(min(batch, min(needed, max_iterations) - iterations))
         batch = min(2 * batch, MAX_BATCH)
-        samples = sampler.draw(count)
+        hypotheses = _hypotheses(model, sampler.draw(count), minimal)
         iterations += count
-        if minimal is not None:
-            hypotheses = minimal(samples)
-        else:
-            samples = samples[~model.degenerate(samples)]
-            hypotheses = model.fit_minimal(samples) if len(samples) else np.zeros((0,))
-        if len(hypotheses) and minimal is None:  # the compiled fits leave out the non-finite ones themselves
-            hypotheses = hypotheses[np.isfinite(hypotheses.reshape(len(hypotheses), -1)).all(axis=1)]
         if len(hypotheses) == 0:
             futile += count
             if futile >= DEGENERATE_GIVE_UP and best is None:
                 return failed_outcome(n, iterations, f"no usable sample in {futile} tries: the points are degenerate (collinear or coincident)")
             continue
         futile = 0
-        if fused is not None:
-            totals = fused(hypotheses, scorer.params, best_score)
-            residuals = None
+        if fused is not None:  # the batch's totals without its residuals, the hopeless abandoned
+            totals, residuals = fused(hypotheses, scorer.params, best_score), None
         else:
             residuals = model.residuals(hypotheses)
             totals = scorer.loss(residuals).sum(axis=1)
@@ -348,37 +388,15 @@ def ransac(
             best, best_score = hypotheses[j], float(totals[j])
             best_r2 = model.residuals(hypotheses[j : j + 1])[0] if residuals is None else residuals[j]
             if lo:
-                best, best_score, best_r2, converged = improve(best, best_score, best_r2)
+                best, best_score, best_r2, converged = _improve(model, scorer, best, best_score, best_r2)
             needed = sampler.trials_needed(best_r2 < scorer.t2, confidence)
     if best is None:
         return failed_outcome(n, iterations, "no usable sample: the points are degenerate (collinear or coincident)")
-    # final fit: IRLS (local optimisation), then least squares on the consensus set, re-selected
-    # while it does not shrink. The set is taken wide (FINAL_ALPHA): cutting the inliers' noise
-    # distribution at the 99 % quantile biases the fit towards itself (measured: 4 % larger
-    # error than least squares on the true inliers, 0 % with the wide set).
+    # final fit: IRLS (local optimisation), then least squares on the wide consensus set
     if lo and not converged:  # a converged one would not change
-        best, best_score, best_r2, _ = improve(best, best_score, best_r2)
-    t2_final = _chi2_quantile(FINAL_ALPHA, model.codimension) * _noise_scale(best_r2, scorer.t2, model.codimension) ** 2
-    for _ in range(FINAL_STEPS):
-        support = best_r2 < t2_final
-        refit = model.fit_weighted(support.astype(np.float64))
-        if refit is None:
-            break
-        refit_r2 = model.residuals(refit[None])[0]
-        refit_support = refit_r2 < t2_final
-        if refit_support.sum() < support.sum():
-            break
-        best, best_r2 = refit, refit_r2
-        if np.array_equal(refit_support, support):
-            break
-    polish = getattr(model, "polish", None)
-    if polish is not None:
-        best = polish(best, best_r2 < t2_final)
-        best_r2 = model.residuals(best[None])[0]
-    best_score = scorer.score(best_r2)[0]
-    r2 = best_r2
-    inliers = r2 < scorer.t2
-    minimum = min(n, 2 * s)
+        best, best_score, best_r2, _ = _improve(model, scorer, best, best_score, best_r2)
+    best, best_r2 = _final_fit(model, scorer, best, best_r2)
+    best_score, inliers, minimum = scorer.score(best_r2)[0], best_r2 < scorer.t2, min(n, 2 * s)
     if inliers.sum() < minimum:
-        return RansacResult(model=None, inliers=inliers, residuals=np.sqrt(r2), iterations=iterations, score=best_score, ok=False, reason=f"no consensus: the best model has {int(inliers.sum())} inliers, fewer than {minimum}")
-    return RansacResult(model=best, inliers=inliers, residuals=np.sqrt(r2), iterations=iterations, score=best_score, ok=True, reason="")
+        return RansacResult(model=None, inliers=inliers, residuals=np.sqrt(best_r2), iterations=iterations, score=best_score, ok=False, reason=f"no consensus: the best model has {int(inliers.sum())} inliers, fewer than {minimum}")
+    return RansacResult(model=best, inliers=inliers, residuals=np.sqrt(best_r2), iterations=iterations, score=best_score, ok=True, reason="")

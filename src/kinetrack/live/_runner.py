@@ -70,6 +70,19 @@ class LiveSummary:
     error: str | None = None
 
 
+@dataclasses.dataclass
+class _Watch:
+    """Where a live run stands: frames and events so far, recent latencies, why it stopped."""
+
+    frames: int = 0
+    events: int = 0
+    latencies: list[float] = dataclasses.field(default_factory=list)
+    stopped_by: str = "end of stream"
+    error: str | None = None
+    raised: BaseException | None = None
+    first: int | None = None  # the reader's number of the first frame processed
+
+
 class LiveRunner:
     """Watch a source: the pass of :class:`kinetrack.pipeline.Pipeline` (detection, the
     stabilised plane, tracks; :class:`kinetrack.pipeline.StreamingPass`) on the newest frames
@@ -166,68 +179,80 @@ class LiveRunner:
         for sink in sinks:
             sink.open(info)
         stage = StreamingPass(self.config, reader.size, ignore=self.ignore)
-        max_frames = self.config.output.max_frames
-        latencies: list[float] = []
-        frames, events = 0, 0
-        stopped_by, error, raised = "end of stream", None, None
-        first: int | None = None  # the reader's number of the first frame processed
+        watch = _Watch()
         started = time.monotonic()
         self._stop.clear()
-        read_ahead = self.config.execution.read_ahead
-        wait = min(AHEAD_WAIT_FRAMES / reader.fps, AHEAD_WAIT_MAX_S) if reader.fps > 0 else AHEAD_WAIT_MAX_S
         threads = cv2.getNumThreads()
-        if read_ahead:
+        if self.config.execution.read_ahead:
             cv2.setNumThreads(1)  # OpenCV's pool would contend with the second thread (as in Pipeline.run)
-        upcoming: LiveFrame | None = None  # the next frame, taken before this one is processed
         try:
-            while True:
-                if self._stop.is_set():
-                    stopped_by = "stop"
-                    break
-                if duration is not None and time.monotonic() - started >= duration:
-                    stopped_by = "duration"
-                    break
-                if max_frames is not None and frames >= max_frames:
-                    stopped_by = "max_frames"
-                    break
-                frame, upcoming = (upcoming, None) if upcoming is not None else (reader.get(timeout=0.2), None)
-                if frame is not None and read_ahead and (max_frames is None or frames + 1 < max_frames):
-                    upcoming = reader.get(timeout=wait)
-                if frame is None:
-                    if reader.ended:
-                        if reader.error is not None:
-                            stopped_by, error = "error", reader.error
-                        break
-                    continue
-                if first is None:
-                    first = frame.sequence
-                # the detector is told the frames dropped since the last one: it counts the
-                # stream's frames from the first it was given
-                record = stage.step(frame.image, frame.sequence, elapsed=1 + frame.dropped_before if frames else 1, upcoming=None if upcoming is None else upcoming.image)
-                frames += 1
-                for found in record.new_objects:
-                    events += 1
-                    event = self._event(events, frame, found, first + found.declaration.change_frame)
-                    for sink in sinks:
-                        sink.event(event)
-                    latencies.append(event["latency_ms"])
-                    del latencies[:-MAX_LATENCIES]
-                    write_image(out / event["mask"], found.declaration.mask.astype(np.uint8) * 255)
-                for sink in sinks:
-                    sink.frame(frame, record)
+            self._watch(reader, stage, sinks, out, watch, started, duration)
         except KeyboardInterrupt:  # Ctrl-C without a handler: a stop like any other
-            stopped_by = "stop"
+            watch.stopped_by = "stop"
         except Exception as caught:  # noqa: BLE001 - written down in run.json, then raised
-            stopped_by, error, raised = "error", f"{type(caught).__name__}: {caught}", caught
+            watch.stopped_by, watch.error, watch.raised = "error", f"{type(caught).__name__}: {caught}", caught
         finally:
             cv2.setNumThreads(threads)
-        elapsed = time.monotonic() - started
+        summary = self._close(reader, out, sinks, stage, watch, time.monotonic() - started)
+        if watch.raised is not None:
+            raise watch.raised
+        return summary
+
+    def _stop_reason(self, watch: _Watch, started: float, duration: float | None) -> str | None:
+        """Why the watch stops before the next frame, if it does."""
+        if self._stop.is_set():
+            return "stop"
+        if duration is not None and time.monotonic() - started >= duration:
+            return "duration"
+        max_frames = self.config.output.max_frames
+        if max_frames is not None and watch.frames >= max_frames:
+            return "max_frames"
+        return None
+
+    def _watch(self, reader: StreamReader, stage: StreamingPass, sinks: list[EventSink], out: Path, watch: _Watch, started: float, duration: float | None) -> None:
+        """The frame loop: each frame through the pass, each new object an event given to
+        every sink (its mask written), every frame given to every sink, until a stop."""
+        max_frames = self.config.output.max_frames
+        read_ahead = self.config.execution.read_ahead
+        wait = min(AHEAD_WAIT_FRAMES / reader.fps, AHEAD_WAIT_MAX_S) if reader.fps > 0 else AHEAD_WAIT_MAX_S
+        upcoming: LiveFrame | None = None  # the next frame, taken before this one is processed
+        while (reason := self._stop_reason(watch, started, duration)) is None:
+            frame, upcoming = (upcoming, None) if upcoming is not None else (reader.get(timeout=0.2), None)
+            if frame is not None and read_ahead and (max_frames is None or watch.frames + 1 < max_frames):
+                upcoming = reader.get(timeout=wait)
+            if frame is None:
+                if reader.ended:
+                    if reader.error is not None:
+                        watch.stopped_by, watch.error = "error", reader.error
+                    return
+                continue
+            if watch.first is None:
+                watch.first = frame.sequence
+            # the detector is told the frames dropped since the last one: it counts the
+            # stream's frames from the first it was given
+            record = stage.step(frame.image, frame.sequence, elapsed=1 + frame.dropped_before if watch.frames else 1, upcoming=None if upcoming is None else upcoming.image)
+            watch.frames += 1
+            for found in record.new_objects:
+                watch.events += 1
+                event = self._event(watch.events, frame, found, watch.first + found.declaration.change_frame)
+                for sink in sinks:
+                    sink.event(event)
+                watch.latencies.append(event["latency_ms"])
+                del watch.latencies[:-MAX_LATENCIES]
+                write_image(out / event["mask"], found.declaration.mask.astype(np.uint8) * 255)
+            for sink in sinks:
+                sink.frame(frame, record)
+        watch.stopped_by = reason
+
+    def _close(self, reader: StreamReader, out: Path, sinks: list[EventSink], stage: StreamingPass, watch: _Watch, elapsed: float) -> LiveSummary:
+        """The summary; every sink closed with it (one that fails is named in ``run.json``,
+        which is written whatever happens)."""
         summary = LiveSummary(
-            out_dir=out, source=reader.description, stopped_by=stopped_by, frames=frames, frames_read=reader.frames_read, dropped=reader.dropped,
-            reconnects=reader.reconnects, events=events, latency_ms=_quantiles(latencies), throughput=frames / elapsed if elapsed > 0 else 0.0, error=error,
+            out_dir=out, source=reader.description, stopped_by=watch.stopped_by, frames=watch.frames, frames_read=reader.frames_read, dropped=reader.dropped,
+            reconnects=reader.reconnects, events=watch.events, latency_ms=_quantiles(watch.latencies), throughput=watch.frames / elapsed if elapsed > 0 else 0.0, error=watch.error,
         )
         record = {
-            "complete": error is None,
+            "complete": watch.error is None,
             **{k: (str(v) if isinstance(v, Path) else v) for k, v in dataclasses.asdict(summary).items()},
             "size": list(reader.size),
             "fps": reader.fps,
@@ -243,8 +268,6 @@ class LiveRunner:
                 record.setdefault("sink_errors", []).append(f"{type(sink).__name__}: {caught}")
         with atomic_path(out / "run.json") as tmp:
             tmp.write_text(json.dumps(record, indent=2))
-        if raised is not None:
-            raise raised
         return summary
 
     def _event(self, number: int, frame: LiveFrame, found: NewObject, change: int) -> dict[str, Any]:

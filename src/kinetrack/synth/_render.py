@@ -54,6 +54,23 @@ FLICKER_SIGMA = 0.08
 DYNAMIC_EDGE = 0.15  # soft edge of a dynamic region, fraction of its radius
 
 
+def _poses(n: int, c0: np.ndarray, theta0: float, heading: float, speed: float, turn: float, start: int, sprite_centre: np.ndarray) -> np.ndarray:
+    """``(n, 3, 3)`` sprite-to-image transforms of an object at ``c0`` turned by ``theta0``,
+    which from frame ``start`` on moves ``speed`` px a frame along ``heading``, both turning by
+    ``turn`` a frame."""
+    poses = np.empty((n, 3, 3))
+    position, angle, direction = c0.astype(np.float64), theta0, heading
+    for t in range(n):
+        if t > start:
+            position = position + speed * np.array([math.cos(direction), math.sin(direction)])
+            angle += turn
+            direction += turn
+        c, s = math.cos(angle), math.sin(angle)
+        rotation = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        poses[t] = _translation(*position) @ rotation @ _translation(*(-sprite_centre))
+    return poses
+
+
 def _translation(x: float, y: float) -> np.ndarray:
     return np.array([[1.0, 0.0, x], [0.0, 1.0, y], [0.0, 0.0, 1.0]])
 
@@ -130,7 +147,6 @@ class _Scene:
         n, k_total = config.n_frames, config.n_objects
         hues = object_hues(rng, k_total)
         objects, starts = [], []
-        centre = np.array([(self.width - 1) / 2.0, (self.height - 1) / 2.0])
         leader: tuple | None = None
         for k in range(k_total):
             long_side = rng.uniform(*config.object_size_range)
@@ -145,29 +161,9 @@ class _Scene:
             theta0 = rng.uniform(0, np.pi)
             reach = 0.5 * math.hypot(w, h) + 2.0
             if k < k_total - config.entering:
-                margin = np.minimum(0.5 * long_side + 2.0, centre)
-                c0 = rng.uniform(margin, 2 * centre - margin)
-                to_centre = centre - c0
-                heading = math.atan2(to_centre[1], to_centre[0]) + rng.uniform(-HEADING_SPREAD_RAD, HEADING_SPREAD_RAD)
-                if config.start_frames is not None:
-                    start = config.start_frames[k]
-                else:
-                    lo, hi = config.start_range
-                    start = int(min(rng.integers(lo, hi + 1), n - 1))
+                c0, heading, start = self._in_view(rng, k, long_side)
             else:
-                side = int(rng.integers(4))  # left, right, top, bottom
-                inward = [0.0, np.pi, np.pi / 2, -np.pi / 2][side]
-                heading = inward + rng.uniform(-ENTRY_SPREAD_RAD, ENTRY_SPREAD_RAD)
-                lead = speed * rng.uniform(2.0, max(3.0, 0.25 * n))  # distance to the border
-                along = rng.uniform(0.25, 0.75)
-                offset = reach + lead
-                c0 = {
-                    0: np.array([-offset, along * self.height]),
-                    1: np.array([self.width - 1 + offset, along * self.height]),
-                    2: np.array([along * self.width, -offset]),
-                    3: np.array([along * self.width, self.height - 1 + offset]),
-                }[side]
-                start = 0
+                c0, heading, start = self._entering(rng, speed, reach)
             if config.group_size > 1 and k < k_total - config.entering:
                 j = k % config.group_size
                 if j == 0:
@@ -180,21 +176,44 @@ class _Scene:
                     c0 = lc0 + side * slot * (0.5 * (llong + long_side) + GROUP_GAP_PX) * normal
                     heading = lheading + side * slot * GROUP_SPREAD_RAD
             sprite_centre = np.array([(alpha.shape[1] - 1) / 2.0, (alpha.shape[0] - 1) / 2.0])
-            poses = np.empty((n, 3, 3))
-            position, angle, direction = c0.astype(np.float64), theta0, heading
-            for t in range(n):
-                if t > start:
-                    position = position + speed * np.array([math.cos(direction), math.sin(direction)])
-                    angle += turn
-                    direction += turn
-                c, s = math.cos(angle), math.sin(angle)
-                rotation = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-                poses[t] = _translation(*position) @ rotation @ _translation(*(-sprite_centre))
+            poses = _poses(n, c0, theta0, heading, speed, turn, start, sprite_centre)
             objects.append(_Object(sprite=sprite, alpha=alpha, area=float((alpha > MASK_THRESHOLD).sum()), poses=poses, owner=k + 1))
             if k < config.articulated:
                 objects += self._limbs(np.random.default_rng([seed, 3, k]), objects[-1], w, h, float(hues[k]), start)
             starts.append(start)
         return objects, np.array(starts, dtype=np.int64)
+
+    def _in_view(self, rng: np.random.Generator, k: int, long_side: float) -> tuple[np.ndarray, float, int]:
+        """Where object ``k`` of the view starts (centre, px), its heading (towards the centre,
+        give or take HEADING_SPREAD_RAD) and the frame it starts to move."""
+        config = self.config
+        centre = np.array([(self.width - 1) / 2.0, (self.height - 1) / 2.0])
+        margin = np.minimum(0.5 * long_side + 2.0, centre)
+        c0 = rng.uniform(margin, 2 * centre - margin)
+        to_centre = centre - c0
+        heading = math.atan2(to_centre[1], to_centre[0]) + rng.uniform(-HEADING_SPREAD_RAD, HEADING_SPREAD_RAD)
+        if config.start_frames is not None:
+            return c0, heading, config.start_frames[k]
+        lo, hi = config.start_range
+        return c0, heading, int(min(rng.integers(lo, hi + 1), config.n_frames - 1))
+
+    def _entering(self, rng: np.random.Generator, speed: float, reach: float) -> tuple[np.ndarray, float, int]:
+        """Where an entering object starts (outside a random side, ``reach`` plus a few frames'
+        travel from the border), its heading (inwards, give or take ENTRY_SPREAD_RAD) and its
+        start (frame 0)."""
+        side = int(rng.integers(4))  # left, right, top, bottom
+        inward = [0.0, np.pi, np.pi / 2, -np.pi / 2][side]
+        heading = inward + rng.uniform(-ENTRY_SPREAD_RAD, ENTRY_SPREAD_RAD)
+        lead = speed * rng.uniform(2.0, max(3.0, 0.25 * self.config.n_frames))  # distance to the border
+        along = rng.uniform(0.25, 0.75)
+        offset = reach + lead
+        c0 = {
+            0: np.array([-offset, along * self.height]),
+            1: np.array([self.width - 1 + offset, along * self.height]),
+            2: np.array([along * self.width, -offset]),
+            3: np.array([along * self.width, self.height - 1 + offset]),
+        }[side]
+        return c0, heading, 0
 
     def _limbs(self, rng: np.random.Generator, body: _Object, w: float, h: float, hue: float, start: int) -> list[_Object]:
         """Two limbs hanging from joints at the base of ``body``, swinging in opposition once it

@@ -64,6 +64,7 @@ def predict_batch(x, P, F, Q, x_out, P_out):  # pragma: no cover - compiled
                 P_out[b, j, i] = out[i, j, b]
 
 
+# long: one compiled loop over the batch's filters (numba), the Kalman update of each written out in scalars: split into calls it would be slower per step than filterpy
 @numba.njit(cache=True, fastmath=_FAST)
 def update_batch(x, P, z, H, R, x_out, P_out, nu_out, S_out, ll_out):  # pragma: no cover - compiled
     """Joseph-form update of every track; returns the index of the first track whose
