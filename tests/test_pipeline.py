@@ -101,13 +101,46 @@ def test_a_run_declares_the_mover_not_the_still_object(run, scene):
 
 def test_one_thread_and_two_write_the_same_run(run, scene, tmp_path):
     """The default run reads the next frame ahead and measures its motion on a second thread
-    (ExecutionConfig); on one thread every output is the same."""
+    (ExecutionConfig); on one thread every output is the same, the videos frame for frame."""
+    from kinetrack.video import open_video
+
     assert ExecutionConfig(threads=2).read_ahead and not ExecutionConfig(threads=1).read_ahead
-    one = Pipeline(resolve_config(overrides={"output.stabilized": True, "execution.threads": 1})).run(scene, tmp_path, progress=False, truth=scene.truth)
+    config = resolve_config(overrides={"output.stabilized": True, "execution.threads": 1})
+    one = Pipeline(config).run(scene, tmp_path, progress=False, truth=scene.truth, sinks=run_sinks(config))
     two = run.out_dir  # threads=2: the fixture's run, where the test machines have two cores
     for name in ("events.json", "tracks.txt"):
         assert (one.out_dir / name).read_text() == (two / name).read_text(), name
     assert one.scores == run.scores
+    for name in ("overlay.mp4", "stabilized.mp4"):
+        with open_video(one.out_dir / name) as a, open_video(two / name) as b:
+            frames_a, frames_b = [f.image for f in a], [f.image for f in b]
+        assert len(frames_a) == len(frames_b) == 30 and all(np.array_equal(x, y) for x, y in zip(frames_a, frames_b, strict=True)), name
+
+
+class _Failing(RunSink):
+    """A sink whose ``frame`` fails at one frame."""
+
+    name = "failing"
+
+    def __init__(self, at: int) -> None:
+        self.at, self.seen = at, []
+
+    def frame(self, frame, record, events):
+        if frame.index == self.at:
+            raise OSError("the disk went away")
+        self.seen.append(frame.index)
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_a_sink_that_fails_on_a_frame_stops_the_run_at_outputs_with_what_came_before_written(tmp_path, threads):
+    scene = SceneConfig(size=(160, 120), n_frames=20, n_objects=0, rng=1)
+    config = resolve_config(overrides={**QUIET, "execution.threads": threads})
+    failing = _Failing(at=6)
+    with pytest.raises(OSError, match="the disk went away"):
+        Pipeline(config).run(scene, tmp_path, progress=False, sinks=[*default_sinks(config), failing])
+    meta = json.loads((tmp_path / "run.json").read_text())
+    assert meta["failed_stage"] == "outputs" and not meta["complete"]
+    assert failing.seen == list(range(6)) and meta["frames"] == 7  # the frames before it written, in order
 
 
 def test_a_frame_that_cannot_be_read_ahead_stops_the_run_after_the_one_before(tmp_path):
