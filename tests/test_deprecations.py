@@ -85,3 +85,12 @@ def test_detection_recorder_warns_and_still_records(tmp_path):
             recorder.add(frame, detector.update(frame))
     saved = json.loads((tmp_path / "declarations.json").read_text())
     assert saved["frames"] == 12 and len(saved["declarations"]) == len(recorder.declarations) >= 1
+
+
+@pytest.mark.parametrize(("old", "new"), [("ObjectTracks", "HybridTracker"), ("TrackConfig", "HybridConfig"), ("TrackedObject", "TrackedObject")])
+def test_the_pipelines_tracker_is_kinetrack_tracking_s(old, new):
+    from kinetrack import pipeline, tracking
+
+    assert old not in pipeline.__all__ and new in tracking.__all__
+    with pytest.warns(DeprecationWarning, match=rf"kinetrack.pipeline.{old} is deprecated: use kinetrack.tracking.{new}"):
+        assert getattr(pipeline, old) is getattr(tracking, new)

@@ -154,3 +154,10 @@ def test_no_function_is_longer_than_sixty_lines_unless_it_says_why():
             if not (first >= 2 and re.match(r"\s*# long: \S", lines[first - 2])):
                 long.append(f"{path.relative_to(PACKAGE)}:{node.lineno} {node.name} ({_code_lines(node, lines)} lines)")
     assert not long, long
+
+
+def test_tracking_knows_no_metric_and_no_file_format():
+    """#20 item 2: boxes are geometry (``kinetrack.geometry.iou_matrix``); tracking imports
+    neither ``evaluation`` nor ``datasets``."""
+    imported = set().union(*(_imports(path) for path in (PACKAGE / "tracking").rglob("*.py")))
+    assert not imported & {"evaluation", "datasets"}, sorted(imported)

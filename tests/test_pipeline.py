@@ -14,7 +14,6 @@ from kinetrack.evaluation import roc_auc
 from kinetrack.mapping import OccupancyMap
 from kinetrack.pipeline import (
     ExecutionConfig,
-    ObjectTracks,
     Pipeline,
     PipelineConfig,
     RunSink,
@@ -26,6 +25,7 @@ from kinetrack.pipeline import (
 )
 from kinetrack.report import run_sinks
 from kinetrack.synth import SceneConfig, render
+from kinetrack.tracking import HybridTracker
 
 QUIET = {"output.overlay": False, "output.report": False}
 
@@ -288,7 +288,7 @@ def test_appearance_keeps_a_track_when_the_regions_stop():
     rng = np.random.default_rng(0)
     ground = rng.integers(90, 110, (120, 160, 3), dtype=np.uint8)
     target = rng.integers(0, 256, (20, 24, 3), dtype=np.uint8)
-    tracks = ObjectTracks()
+    tracks = HybridTracker()
     for t in range(12):
         frame = ground.copy()
         x = 30 + 3 * t
@@ -309,7 +309,7 @@ def test_a_scene_change_ends_every_track_and_its_appearance():
     frame = ground.copy()
     frame[50:70, 30:54] = rng.integers(0, 256, (20, 24, 3), dtype=np.uint8)
     box = np.array([[30, 50, 24, 20]], float)
-    tracks = ObjectTracks()
+    tracks = HybridTracker()
     assert [t.id for t in tracks.update(frame, box)] == [1]
     assert [t.id for t in tracks.update(frame, np.zeros((0, 4)))] == [1]  # appearance keeps it
     tracks.end_all()
@@ -321,7 +321,7 @@ def test_a_scene_change_ends_every_track_and_its_appearance():
 def test_a_lost_track_ends_after_max_age():
     ground = np.full((120, 160, 3), 100, np.uint8)
     ground[50:70, 30:54] = 250
-    tracks = ObjectTracks(resolve_config(overrides={"tracking.max_age": 2}).tracking)
+    tracks = HybridTracker(resolve_config(overrides={"tracking.max_age": 2}).tracking)
     assert len(tracks.update(ground, np.array([[30.0, 50, 24, 20]]))) == 1
     blank = np.full_like(ground, 100)  # the object is gone: no region, no appearance match
     assert [len(tracks.update(blank, np.zeros((0, 4)))) for _ in range(4)] == [0, 0, 0, 0]

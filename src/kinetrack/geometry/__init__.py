@@ -5,8 +5,12 @@ Conventions: points are ``(N, 2)`` float64 ``(x, y)``; homographies ``(3, 3)`` f
 ``x' ~ H x`` and ``H[2, 2] = 1``; error functions return **squared** distances per
 correspondence (px^2), compared with ``inlier_threshold(...) ** 2``. Equations follow
 Hartley & Zisserman, *Multiple View Geometry*, 2nd ed., ch. 4 (``docs/REFERENCE.md`` sec. 2).
+Boxes ``(x, y, w, h)`` and their overlaps (:func:`iou_matrix`, :func:`box_iou`) are here too:
+their home for the trackers; their code is :mod:`kinetrack.evaluation`'s, the bottom layer,
+whose metrics need them.
 """
 
+from kinetrack.evaluation import box_iou, iou_matrix
 from kinetrack.geometry._dlt import (
     affine_transform,
     camera_matrix_dlt,
@@ -58,12 +62,13 @@ __all__ = [
     "RobustResult",
     "affine_transform",
     "algebraic_error",
+    "box_iou",
     "camera_matrix_dlt",
     "chain_homographies",
     "compose",
     "decompose_essential",
-    "essential_from_pose",
     "epipolar_sampson_error",
+    "essential_from_pose",
     "find_affine",
     "find_essential",
     "find_fundamental",
@@ -73,11 +78,12 @@ __all__ = [
     "homography_inhomogeneous",
     "inlier_threshold",
     "invert",
+    "iou_matrix",
     "normalize_homography",
     "ransac",
     "ransac_trials",
-    "reprojection_error",
     "refine_homography",
+    "reprojection_error",
     "sampson_error",
     "similarity_normalization",
     "symmetric_transfer_error",

@@ -14,7 +14,6 @@ from kinetrack.pipeline._config import (
     MapConfig,
     OutputConfig,
     PipelineConfig,
-    TrackConfig,
     config_to_toml,
     resolve_config,
 )
@@ -40,7 +39,6 @@ from kinetrack.pipeline._stabilize import (
     stabilize,
     threshold_for_false_alarm_rate,
 )
-from kinetrack.pipeline._tracks import ObjectTracks, TrackedObject
 
 __all__ = [
     "Anchor",
@@ -51,7 +49,6 @@ __all__ = [
     "MapConfig",
     "MapFileSink",
     "NewObject",
-    "ObjectTracks",
     "OutputConfig",
     "Pipeline",
     "PipelineConfig",
@@ -64,8 +61,6 @@ __all__ = [
     "StabilizationResult",
     "StabilizedSink",
     "StreamingPass",
-    "TrackConfig",
-    "TrackedObject",
     "TracksSink",
     "config_to_toml",
     "default_sinks",
@@ -75,3 +70,20 @@ __all__ = [
     "stabilize",
     "threshold_for_false_alarm_rate",
 ]
+
+
+_MOVED = {  # old name: (new name, where it lives now), for one release (#20: tracking where it belongs)
+    "ObjectTracks": ("kinetrack.tracking.HybridTracker", "HybridTracker"),
+    "TrackConfig": ("kinetrack.tracking.HybridConfig", "HybridConfig"),
+    "TrackedObject": ("kinetrack.tracking.TrackedObject", "TrackedObject"),
+}
+
+
+def __getattr__(name: str):
+    if name in _MOVED:
+        from kinetrack import tracking
+        from kinetrack._deprecation import moved
+
+        new, attribute = _MOVED[name]
+        return moved(f"kinetrack.pipeline.{name}", new, lambda: getattr(tracking, attribute))
+    raise AttributeError(f"module 'kinetrack.pipeline' has no attribute {name!r}")

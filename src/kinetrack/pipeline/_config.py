@@ -12,53 +12,11 @@ from typing import Any, Literal
 
 from kinetrack._files import read_toml
 from kinetrack.detection import DetectorConfig
+from kinetrack.tracking import HybridConfig
 
-__all__ = ["ExecutionConfig", "MapConfig", "OutputConfig", "PipelineConfig", "TrackConfig", "config_to_toml", "resolve_config"]
+__all__ = ["ExecutionConfig", "MapConfig", "OutputConfig", "PipelineConfig", "config_to_toml", "resolve_config"]
 
 MAP_REFERENCE_WIDTH = 640  # px: the map's defaults are 10 px samples and 100 px per unit up to this frame width, scaled beyond
-
-
-@dataclass(frozen=True, kw_only=True)
-class TrackConfig:
-    """How declared objects are followed (Kalman box state + mean-shift appearance).
-
-    Parameters
-    ----------
-    min_iou : float
-        Gate: a detector region updates a track only if its box overlaps the track's predicted
-        box by at least this IoU (global nearest neighbour on ``1 - IoU`` inside the gate). Loose
-        by default: the residual region of a walking person covers a changing part of them
-        (on OpenCV's vtest.avi, 0.05 instead of 0.2 gave 83 instead of 237 tracks in 300 frames).
-        :class:`kinetrack.tracking.TrackerConfig` keeps SORT's 0.3, for detectors' whole-object
-        boxes.
-    min_similarity : float
-        Bhattacharyya coefficient below which the mean-shift appearance match is rejected.
-    max_age : int
-        Frames a track may go without any measurement (region or appearance) before it ends.
-    max_appearance_frames : int
-        Consecutive frames that mean shift alone may measure a track (no residual region);
-        then only its Kalman prediction coasts, for ``max_age`` frames.
-    bins : int
-        Colour histogram bins per RGB channel of the mean-shift model.
-    """
-
-    min_iou: float = 0.05
-    min_similarity: float = 0.6
-    max_age: int = 20
-    max_appearance_frames: int = 30
-    bins: int = 16
-
-    def __post_init__(self) -> None:
-        if not 0 < self.min_iou <= 1:
-            raise ValueError(f"tracking.min_iou must be in (0, 1]; got {self.min_iou!r}")
-        if not 0 <= self.min_similarity <= 1:
-            raise ValueError(f"tracking.min_similarity must be in [0, 1]; got {self.min_similarity!r}")
-        if not (isinstance(self.max_age, int) and self.max_age >= 0):
-            raise ValueError(f"tracking.max_age must be a non-negative int; got {self.max_age!r}")
-        if not (isinstance(self.max_appearance_frames, int) and self.max_appearance_frames >= 0):
-            raise ValueError(f"tracking.max_appearance_frames must be a non-negative int; got {self.max_appearance_frames!r}")
-        if not (isinstance(self.bins, int) and 2 <= self.bins <= 64):
-            raise ValueError(f"tracking.bins must be an int in [2, 64]; got {self.bins!r}")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -184,7 +142,7 @@ class PipelineConfig:
     """Every setting of a run, one section per stage.
 
     Sections: ``detector`` (:class:`kinetrack.detection.DetectorConfig`), ``tracking``
-    (:class:`TrackConfig`), ``mapping`` (:class:`MapConfig`), ``output``
+    (:class:`kinetrack.tracking.HybridConfig`), ``mapping`` (:class:`MapConfig`), ``output``
     (:class:`OutputConfig`), ``execution`` (:class:`ExecutionConfig`).
 
     Examples
@@ -199,7 +157,7 @@ class PipelineConfig:
     """
 
     detector: DetectorConfig = field(default_factory=DetectorConfig)
-    tracking: TrackConfig = field(default_factory=TrackConfig)
+    tracking: HybridConfig = field(default_factory=HybridConfig)
     mapping: MapConfig = field(default_factory=MapConfig)
     output: OutputConfig = field(default_factory=OutputConfig)
     execution: ExecutionConfig = field(default_factory=ExecutionConfig)

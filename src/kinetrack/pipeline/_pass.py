@@ -11,10 +11,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from kinetrack.detection import Declaration, DetectorState, MinimumDelayDetector
-from kinetrack.evaluation import iou_matrix
+from kinetrack.geometry import iou_matrix
 from kinetrack.pipeline._config import PipelineConfig
 from kinetrack.pipeline._stabilize import PlaneChain
-from kinetrack.pipeline._tracks import ObjectTracks, TrackedObject
+from kinetrack.tracking import HybridTracker, TrackedObject
 
 __all__ = ["FrameRecord", "NewObject", "StreamingPass"]
 
@@ -83,7 +83,7 @@ class StreamingPass:
     """The pass of :class:`kinetrack.pipeline.Pipeline` one frame at a time: minimum-delay
     detection (:class:`kinetrack.detection.MinimumDelayDetector`), the chain of background
     homographies into the stabilised plane (:class:`PlaneChain`; a scene change re-anchors it
-    and ends every track), the tracks (:class:`ObjectTracks`), and the rule that a declaration
+    and ends every track), the tracks (:class:`kinetrack.tracking.HybridTracker`), and the rule that a declaration
     overlapping a track older than this frame re-acquires it rather than being a new object.
     Memory is the detector's and the tracker's, bounded whatever the length of the video.
 
@@ -111,7 +111,7 @@ class StreamingPass:
         self.config = config
         self.size = size
         self.detector = MinimumDelayDetector(config.detector, ignore=ignore)
-        self.tracker = ObjectTracks(config.tracking)
+        self.tracker = HybridTracker(config.tracking)
         self.chain: PlaneChain | None = None
 
     def step(self, image: np.ndarray, index: int, *, elapsed: int = 1, upcoming: np.ndarray | None = None) -> FrameRecord:

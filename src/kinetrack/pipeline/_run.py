@@ -144,7 +144,7 @@ class Pipeline:
 
     Per frame (:class:`StreamingPass`): dense flow and the background homography,
     minimum-delay detection (:class:`kinetrack.detection.MinimumDelayDetector`), tracks of the
-    declared objects (:class:`ObjectTracks`), and samples of where they are for an
+    declared objects (:class:`kinetrack.tracking.HybridTracker`), and samples of where they are for an
     :class:`kinetrack.mapping.OccupancyMap` on the stabilised plane (frame 0, through the
     chained background homographies). Each frame's record goes to the run's sinks
     (:class:`RunSink`), which write its files. Memory is bounded: the detector keeps its maps,

@@ -1,5 +1,6 @@
 """Tracking: linear-Gaussian motion models, Kalman filtering and smoothing (vectorised over
-tracks), gating and data association (NN, GNN, PDA, JPDA), and a multi-object box tracker.
+tracks), gating and data association (NN, GNN, PDA, JPDA), a multi-object box tracker, and the
+hybrid tracker of a detector's objects (Kalman boxes, mean shift where the detector loses them).
 
 Equations: ``docs/REFERENCE.md`` sec. 3 (Kalman 1960; Rauch, Tung & Striebel 1965;
 Bar-Shalom & Fortmann 1988).
@@ -18,6 +19,7 @@ from kinetrack.tracking._association import (
     mahalanobis_gate,
     pda_update,
 )
+from kinetrack.tracking._hybrid import HybridConfig, HybridTracker, TrackedObject
 from kinetrack.tracking._kalman import (
     FilterResult,
     KalmanFilter,
@@ -48,6 +50,8 @@ __all__ = [
     "CamShiftTracker",
     "ClusterTooLargeError",
     "FilterResult",
+    "HybridConfig",
+    "HybridTracker",
     "KalmanFilter",
     "KalmanUpdateResult",
     "LinearGaussianModel",
@@ -57,6 +61,7 @@ __all__ = [
     "SmootherResult",
     "Track",
     "TrackState",
+    "TrackedObject",
     "TrackerConfig",
     "box_model",
     "combine_associations",

@@ -10,12 +10,11 @@ without a detection and, once confirmed, is reported again as soon as a detectio
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
-from kinetrack.datasets import MotRecords
-from kinetrack.evaluation import iou_matrix
+from kinetrack.geometry import iou_matrix
 from kinetrack.tracking._association import (
     ClusterTooLargeError,
     combine_associations,
@@ -76,7 +75,7 @@ class TrackerConfig:
         association (every gated detection updates a track, weighted).
     min_iou : float
         IoU gate (cost "iou"). 0.3 is SORT's, for a detector's boxes of whole objects; the
-        pipeline's tracker of declared objects (:class:`kinetrack.pipeline.TrackConfig`) gates
+        hybrid tracker of the pipeline's declared objects (:class:`HybridConfig`) gates
         at 0.05 because its measurements are residual regions, which cover a changing part of
         a mover: the same name, the same meaning, tuned to a different measurement.
     gate_probability : float
@@ -358,29 +357,33 @@ class MultiObjectTracker:
         return out
 
 
-def track_records(detections: MotRecords, config: TrackerConfig | None = None) -> MotRecords:
+def track_records(detections: Any, config: TrackerConfig | None = None) -> Any:
     """Run a :class:`MultiObjectTracker` over a table of detections (e.g. a MOTChallenge
     ``det.txt``) and return the confirmed tracks as a table of the same kind.
 
     Parameters
     ----------
-    detections : MotRecords
-        Boxes per (0-based) frame with their scores; ids are ignored.
+    detections : kinetrack.datasets.MotRecords
+        Boxes per (0-based) frame with their scores; ids are ignored. Any table with the same
+        ``frames``, ``at_frame`` (giving ``boxes`` and ``scores``) and ``from_arrays`` will do
+        (tracking knows no file format).
     config : TrackerConfig, optional
 
     Returns
     -------
-    MotRecords
-        One row per confirmed track and frame, with the track's id, score 1.
+    kinetrack.datasets.MotRecords
+        One row per confirmed track and frame, with the track's id, score 1 (of the type of
+        ``detections``).
 
     Examples
     --------
+    >>> from kinetrack.datasets import MotRecords
     >>> dets = MotRecords.from_arrays(range(5), [-1] * 5, [[10.0 + 2 * t, 10, 20, 40] for t in range(5)])
     >>> tracks = track_records(dets)
     >>> tracks.frames.tolist(), sorted(set(tracks.ids.tolist()))
     ([0, 1, 2, 3, 4], [1])
     """
-    if not isinstance(detections, MotRecords):
+    if not all(hasattr(detections, name) for name in ("frames", "at_frame", "from_arrays")):
         raise TypeError(f"detections must be MotRecords; got {type(detections).__name__}")
     tracker = MultiObjectTracker(config)
     frames, ids, boxes = [], [], []
@@ -392,4 +395,4 @@ def track_records(detections: MotRecords, config: TrackerConfig | None = None) -
                 frames.append(frame)
                 ids.append(track.id)
                 boxes.append(track.box)
-    return MotRecords.from_arrays(frames, ids, np.reshape(boxes, (-1, 4)))
+    return type(detections).from_arrays(frames, ids, np.reshape(boxes, (-1, 4)))

@@ -1,6 +1,6 @@
-"""Following declared objects: a Kalman box tracker fed with the detector's regions, and a
-mean-shift appearance model that measures an object when its residual region is gone (it
-stopped, or is hard to see in the flow)."""
+"""A hybrid tracker of a detector's objects: a Kalman box tracker fed with the detector's
+regions, and a mean-shift appearance model that measures an object when its region is gone (it
+stopped, or is hard to see in the flow). The pipeline follows its declared objects with it."""
 
 from __future__ import annotations
 
@@ -8,11 +8,54 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from kinetrack.evaluation import iou_matrix
-from kinetrack.pipeline._config import TrackConfig
-from kinetrack.tracking import MeanShiftTracker, MultiObjectTracker, TrackerConfig
+from kinetrack.geometry import iou_matrix
+from kinetrack.tracking._appearance import MeanShiftTracker
+from kinetrack.tracking._tracker import MultiObjectTracker, TrackerConfig
 
-__all__ = ["ObjectTracks", "TrackedObject"]
+__all__ = ["HybridConfig", "HybridTracker", "TrackedObject"]
+
+@dataclass(frozen=True, kw_only=True)
+class HybridConfig:
+    """The settings of a :class:`HybridTracker` (Kalman box state + mean-shift appearance).
+
+    Parameters
+    ----------
+    min_iou : float
+        Gate: a detector region updates a track only if its box overlaps the track's predicted
+        box by at least this IoU (global nearest neighbour on ``1 - IoU`` inside the gate). Loose
+        by default: the residual region of a walking person covers a changing part of them
+        (on OpenCV's vtest.avi, 0.05 instead of 0.2 gave 83 instead of 237 tracks in 300 frames).
+        :class:`kinetrack.tracking.TrackerConfig` keeps SORT's 0.3, for detectors' whole-object
+        boxes.
+    min_similarity : float
+        Bhattacharyya coefficient below which the mean-shift appearance match is rejected.
+    max_age : int
+        Frames a track may go without any measurement (region or appearance) before it ends.
+    max_appearance_frames : int
+        Consecutive frames that mean shift alone may measure a track (no residual region);
+        then only its Kalman prediction coasts, for ``max_age`` frames.
+    bins : int
+        Colour histogram bins per RGB channel of the mean-shift model.
+    """
+
+    min_iou: float = 0.05
+    min_similarity: float = 0.6
+    max_age: int = 20
+    max_appearance_frames: int = 30
+    bins: int = 16
+
+    def __post_init__(self) -> None:
+        if not 0 < self.min_iou <= 1:
+            raise ValueError(f"min_iou must be in (0, 1]; got {self.min_iou!r}")
+        if not 0 <= self.min_similarity <= 1:
+            raise ValueError(f"min_similarity must be in [0, 1]; got {self.min_similarity!r}")
+        if not (isinstance(self.max_age, int) and self.max_age >= 0):
+            raise ValueError(f"max_age must be a non-negative int; got {self.max_age!r}")
+        if not (isinstance(self.max_appearance_frames, int) and self.max_appearance_frames >= 0):
+            raise ValueError(f"max_appearance_frames must be a non-negative int; got {self.max_appearance_frames!r}")
+        if not (isinstance(self.bins, int) and 2 <= self.bins <= 64):
+            raise ValueError(f"bins must be an int in [2, 64]; got {self.bins!r}")
+
 
 MIN_BOX_PX = 4.0  # a box narrower than this (after clipping to the frame) is not measured
 
@@ -50,8 +93,9 @@ def _clip(box: np.ndarray, width: int, height: int) -> np.ndarray | None:
     return np.array([x0, y0, x1 - x0, y1 - y0])
 
 
-class ObjectTracks:
-    """Tracks of declared objects, one ``update`` per frame.
+class HybridTracker:
+    """Tracks of a detector's objects, one ``update`` per frame: boxes by a Kalman filter,
+    appearance where the detector loses them.
 
     Each frame, the detector's regions of declared objects are the measurements of a
     :class:`kinetrack.tracking.MultiObjectTracker` (constant-velocity Kalman filter on the box,
@@ -62,13 +106,28 @@ class ObjectTracks:
     (a colour model drifts onto the background in the end). New tracks are born only from
     declarations that no track explains, so every track starts with a declaration.
 
+    The pipeline's tracker of declared objects (:class:`kinetrack.pipeline.StreamingPass`),
+    whose regions cover a changing part of a mover, hence the loose IoU gate of
+    :class:`HybridConfig`.
+
     Parameters
     ----------
-    config : TrackConfig, optional
+    config : HybridConfig, optional
+
+    Examples
+    --------
+    >>> image = np.zeros((120, 160, 3), np.uint8)
+    >>> tracker = HybridTracker()
+    >>> [(t.id, t.source) for t in tracker.update(image, np.array([[20.0, 30, 24, 16]]))]
+    [(1, 'region')]
+    >>> [(t.id, t.box.round().tolist()) for t in tracker.update(image, np.array([[22.0, 30, 24, 16]]))]
+    [(1, [22.0, 30.0, 24.0, 16.0])]
     """
 
-    def __init__(self, config: TrackConfig | None = None) -> None:
-        self.config = TrackConfig() if config is None else config
+    def __init__(self, config: HybridConfig | None = None) -> None:
+        if config is not None and not isinstance(config, HybridConfig):
+            raise TypeError(f"config must be a HybridConfig; got {type(config).__name__}")
+        self.config = HybridConfig() if config is None else config
         self._tracker = MultiObjectTracker(TrackerConfig(min_iou=self.config.min_iou, min_hits=0, max_age=self.config.max_age))
         self._appearance: dict[int, MeanShiftTracker] = {}
         self._predicted: dict[int, np.ndarray] = {}
