@@ -12,7 +12,7 @@ from benchmarks._harness import markdown_table, measure, threads
 from kinetrack.datasets import data_root, read_otb
 from kinetrack.density import mean_shift
 from kinetrack.evaluation import sot_metrics
-from kinetrack.tracking import CamShiftTracker, MeanShiftTracker
+from kinetrack.tracking import CamShiftTracker, MeanShiftConfig, MeanShiftTracker
 
 CENTRES = np.array([[0.0, 0.0], [6.0, 6.0], [0.0, 8.0]])
 BANDWIDTH = 1.0
@@ -77,7 +77,7 @@ PEERS = ("meanShift", "CamShift")
 
 
 def _runs(frames, first) -> dict:
-    runs = {name: (lambda kw=kw: _ours(frames, first, MeanShiftTracker(**kw))) for name, kw in VARIANTS.items()}
+    runs = {name: (lambda kw=kw: _ours(frames, first, MeanShiftTracker(MeanShiftConfig(**kw)))) for name, kw in VARIANTS.items()}
     runs["kinetrack CamShiftTracker"] = lambda: _ours(frames, first, CamShiftTracker())
     for kind in PEERS:
         runs[f"cv2.{kind} (hue-saturation back-projection)"] = lambda kind=kind: _opencv(frames, first, kind)

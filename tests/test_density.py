@@ -8,7 +8,7 @@ from scipy import integrate
 
 from kinetrack.density import KERNELS, bhattacharyya, estimate_bandwidth, get_kernel, kde, mean_shift, scott_bandwidth, silverman_bandwidth
 from kinetrack.evaluation import sot_metrics
-from kinetrack.tracking import CamShiftTracker, MeanShiftTracker
+from kinetrack.tracking import CamShiftTracker, MeanShiftConfig, MeanShiftTracker
 
 
 @pytest.mark.parametrize("name", sorted(KERNELS))
@@ -109,7 +109,7 @@ def _scene(shift=(0, 0)):
     return frame
 
 
-@pytest.mark.parametrize("tracker", [MeanShiftTracker(), MeanShiftTracker(color_space="hsv", adapt_scale=False), CamShiftTracker()])
+@pytest.mark.parametrize("tracker", [MeanShiftTracker(), MeanShiftTracker(MeanShiftConfig(colour_space="hsv", adapt_scale=False)), CamShiftTracker()])
 def test_a_translated_target_is_found_again(tracker):
     tracker.start(_scene(), (70, 60, 40, 30))
     state = tracker.update(_scene((7, -5)))
@@ -134,7 +134,7 @@ def test_parts_tell_apart_targets_with_one_histogram():
     second = np.full((160, 200, 3), 100, np.uint8)
     second[60:90, 70:110] = _two_tone(blue, red)
     second[60:90, 82:122] = _two_tone(red, blue)
-    single, grid = MeanShiftTracker(parts=(1, 1), adapt_scale=False), MeanShiftTracker(parts=(2, 2), adapt_scale=False)
+    single, grid = MeanShiftTracker(MeanShiftConfig(parts=(1, 1), adapt_scale=False)), MeanShiftTracker(MeanShiftConfig(parts=(2, 2), adapt_scale=False))
     for tracker in (single, grid):
         tracker.start(first, (70, 60, 40, 30))
     assert abs(grid.update(second).box[0] - 82) < 3.0  # mean shift stops on steps < 0.5 px
@@ -143,12 +143,12 @@ def test_parts_tell_apart_targets_with_one_histogram():
 
 def test_parts_model_matches_itself_and_validates():
     frame = _scene()
-    tracker = MeanShiftTracker(background_weighting=False, adapt_scale=False)
+    tracker = MeanShiftTracker(MeanShiftConfig(background_weighting=False, adapt_scale=False))
     tracker.start(frame, (70, 60, 40, 30))
     state = tracker.update(frame)
     assert state.similarity == pytest.approx(1.0) and np.allclose(state.box, (70, 60, 40, 30))
     with pytest.raises(ValueError, match=r"parts must be \(rows, cols\)"):
-        MeanShiftTracker(parts=(0, 2))
+        MeanShiftConfig(parts=(0, 2))
 
 
 def test_gain_compensation_undoes_a_darker_frame():
@@ -156,7 +156,7 @@ def test_gain_compensation_undoes_a_darker_frame():
     # the frame's brightness is first brought back to the model frame's
     darker = (_scene((7, -5)) * 0.5).astype(np.uint8)
     for compensate in (True, False):
-        tracker = MeanShiftTracker(gain_compensation=compensate)
+        tracker = MeanShiftTracker(MeanShiftConfig(gain_compensation=compensate))
         tracker.start(_scene(), (70, 60, 40, 30))
         state = tracker.update(darker)
         centre = state.box[:2] + state.box[2:] / 2
@@ -182,8 +182,8 @@ def test_tracker_rejects_bad_boxes():
         tracker.start(frame, (500, 10, 20, 20))
     with pytest.raises(RuntimeError, match="call start"):
         MeanShiftTracker().update(frame)
-    with pytest.raises(ValueError, match="color_space must be one of"):
-        MeanShiftTracker(color_space="lab")
+    with pytest.raises(ValueError, match="colour_space must be one of"):
+        MeanShiftConfig(colour_space="lab")
 
 
 def test_sot_metrics():
@@ -221,7 +221,7 @@ def test_the_compiled_mean_shift_equals_the_numpy_loop(name, color_space, bins):
     from kinetrack.tracking._appearance import _template
 
     video = render(SceneConfig(size=(200, 150), n_frames=8, camera="pan", n_objects=1, start_frames=(0,), object_size=(50, 50), object_speed=(3.0, 3.0), rng=4))
-    fast = MeanShiftTracker(kernel=name, color_space=color_space, bins=bins)
+    fast = MeanShiftTracker(MeanShiftConfig(kernel=name, colour_space=color_space, bins=bins))
     fast.start(video.frames[0], video.truth.boxes[0, 0])
     assert fast.update(video.frames[1]).similarity > 0.7  # it tracks
     numpy_kernel = type(name, (type(get_kernel(name)),), {})()  # the same kernel, not the built-in object: the numpy loop

@@ -94,3 +94,17 @@ def test_the_pipelines_tracker_is_kinetrack_tracking_s(old, new):
     assert old not in pipeline.__all__ and new in tracking.__all__
     with pytest.warns(DeprecationWarning, match=rf"kinetrack.pipeline.{old} is deprecated: use kinetrack.tracking.{new}"):
         assert getattr(pipeline, old) is getattr(tracking, new)
+
+
+def test_mean_shift_settings_as_keywords_are_a_config_now():
+    from kinetrack.tracking import CamShiftConfig, CamShiftTracker, MeanShiftConfig, MeanShiftTracker
+
+    with pytest.warns(DeprecationWarning, match=r"MeanShiftTracker\(parts=..., color_space=...\) is deprecated: use MeanShiftTracker\(MeanShiftConfig\(parts=..., colour_space=...\)\)"):
+        old = MeanShiftTracker(parts=(2, 2), color_space="hsv")
+    assert old.config == MeanShiftConfig(parts=(2, 2), colour_space="hsv") == MeanShiftTracker(MeanShiftConfig(parts=(2, 2), colour_space="hsv")).config
+    with pytest.warns(DeprecationWarning, match=r"CamShiftTracker\(bins=...\) is deprecated"):
+        assert CamShiftTracker(bins=(8, 8, 8)).config == CamShiftConfig(bins=(8, 8, 8))
+    with pytest.raises(TypeError, match="a config and settings as keywords"):
+        MeanShiftTracker(MeanShiftConfig(), parts=(1, 1))
+    with pytest.raises(TypeError, match="config must be a MeanShiftConfig; got dict"):
+        MeanShiftTracker({"parts": (1, 1)})

@@ -575,7 +575,7 @@ def compile_command() -> None:
     import time
 
     from kinetrack.density import KERNELS
-    from kinetrack.tracking import MeanShiftTracker, constant_velocity, kalman_predict, kalman_update
+    from kinetrack.tracking import MeanShiftConfig, MeanShiftTracker, constant_velocity, kalman_predict, kalman_update
 
     start = time.perf_counter()
     rng = np.random.default_rng(0)
@@ -595,7 +595,7 @@ def compile_command() -> None:
     target[20:44, 16:48] = rng.integers(0, 256, (24, 32, 3))
     for kernel in KERNELS:  # the mean-shift tracker (the pipeline's fallback), with each kernel it can climb
         try:
-            tracker = MeanShiftTracker(kernel=kernel)
+            tracker = MeanShiftTracker(MeanShiftConfig(kernel=kernel))
         except ValueError:
             continue  # no shadow (uniform)
         tracker.start(target, (16, 20, 32, 24))

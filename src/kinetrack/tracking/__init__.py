@@ -6,7 +6,7 @@ Equations: ``docs/REFERENCE.md`` sec. 3 (Kalman 1960; Rauch, Tung & Striebel 196
 Bar-Shalom & Fortmann 1988).
 """
 
-from kinetrack.tracking._appearance import CamShiftTracker, MeanShiftTracker, TrackState
+from kinetrack.tracking._appearance import CamShiftConfig, CamShiftTracker, MeanShiftConfig, MeanShiftTracker, TrackState
 from kinetrack.tracking._association import (
     Assignment,
     ClusterTooLargeError,
@@ -47,6 +47,7 @@ from kinetrack.tracking._tracker import (
 
 __all__ = [
     "Assignment",
+    "CamShiftConfig",
     "CamShiftTracker",
     "ClusterTooLargeError",
     "FilterResult",
@@ -55,6 +56,7 @@ __all__ = [
     "KalmanFilter",
     "KalmanUpdateResult",
     "LinearGaussianModel",
+    "MeanShiftConfig",
     "MeanShiftTracker",
     "MultiObjectTracker",
     "PDAUpdate",

@@ -5,7 +5,9 @@ use in a perceptual user interface", 1998); REFERENCE.md sec. 4."""
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
+from typing import Any
 
 import cv2
 import numpy as np
@@ -14,7 +16,7 @@ from kinetrack.density import KERNELS, Kernel, get_kernel
 from kinetrack.image import as_uint8, check_image
 from kinetrack.tracking._shift import KERNEL_IDS, bin_columns, localise, pattern_arrays
 
-__all__ = ["CamShiftTracker", "MeanShiftTracker", "TrackState"]
+__all__ = ["CamShiftConfig", "CamShiftTracker", "MeanShiftConfig", "MeanShiftTracker", "TrackState"]
 
 COLOR_SPACES = ("rgb", "hsv", "gray")
 EPSILON_PX = 0.5  # the mean-shift localisation stops when the centre moves less than this
@@ -74,10 +76,10 @@ class _ColorBins:
 
     def __init__(self, bins: tuple[int, ...], color_space: str) -> None:
         if color_space not in COLOR_SPACES:
-            raise ValueError(f"color_space must be one of {COLOR_SPACES}; got {color_space!r}")
+            raise ValueError(f"colour_space must be one of {COLOR_SPACES}; got {color_space!r}")
         expected = 1 if color_space == "gray" else 3
         if len(bins) != expected or not all(isinstance(b, int) and 1 <= b <= 256 for b in bins):
-            raise ValueError(f"bins must be {expected} ints in [1, 256] for color_space {color_space!r}; got {bins!r}")
+            raise ValueError(f"bins must be {expected} ints in [1, 256] for colour_space {color_space!r}; got {bins!r}")
         self.bins, self.color_space = tuple(bins), color_space
         self._bins_array = np.array(bins, np.int64)
         self.size = int(np.prod(bins))
@@ -173,27 +175,15 @@ def _template(half: np.ndarray, parts: tuple[int, int], kernel: Kernel, width: i
     )
 
 
-class MeanShiftTracker:
-    """Follow one target by the kernel-weighted colour histograms of ellipses over it.
-
-    The target is a ``parts = (rows, cols)`` grid of kernels, each with its own colour
-    histogram; the similarity is the mean of the parts' Bhattacharyya coefficients, and one
-    mean-shift step moves all kernels together (multiple-kernel tracking: Hager, Dewan &
-    Stewart, "Multiple kernel tracking with SSD", CVPR 2004; Fan, Yang & Wu, "Multiple
-    collaborative kernel tracking", PAMI 2007). ``parts=(1, 1)`` is Comaniciu, Ramesh & Meer's
-    single kernel (PAMI 2003). Parts give the model a layout that one histogram lacks: on OTB
-    Car4, a dark car on a gray road, one kernel drifts onto the car's shadow.
-
-    Each frame's brightness is first scaled to that of the frame the model was built from
-    (``gain_compensation``): one gain for the whole frame, the ratio of the two frames' mean
-    brightness, so that an exposure change or a shadow over the scene (Car4's bridge) does not
-    move every colour to another bin.
+@dataclass(frozen=True, kw_only=True)
+class MeanShiftConfig:
+    """The settings of a :class:`MeanShiftTracker`.
 
     Parameters
     ----------
     bins : tuple of int
         Histogram bins per channel.
-    color_space : {"rgb", "hsv", "gray"}
+    colour_space : {"rgb", "hsv", "gray"}
     kernel : str or Kernel
         The spatial kernel of the histograms; mean shift weighs pixels by its shadow
         ("epanechnikov": a flat window, Comaniciu 2003's choice).
@@ -220,6 +210,86 @@ class MeanShiftTracker:
 
     Examples
     --------
+    >>> MeanShiftConfig(parts=(1, 1), adapt_scale=False).parts
+    (1, 1)
+    """
+
+    bins: tuple[int, ...] = (16, 16, 16)
+    colour_space: str = "rgb"
+    kernel: str | Kernel = "epanechnikov"
+    adapt_scale: bool = True
+    background_weighting: bool = True
+    predict_motion: bool = False
+    parts: tuple[int, int] = (3, 3)
+    gain_compensation: bool = True
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "bins", tuple(self.bins))
+        object.__setattr__(self, "parts", tuple(self.parts))
+        _ColorBins(self.bins, self.colour_space)  # refuses bins that do not fit the colour space
+        if len(self.parts) != 2 or not all(isinstance(n, int) and 1 <= n <= 8 for n in self.parts):
+            raise ValueError(f"parts must be (rows, cols), two ints in [1, 8]; got {self.parts!r}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class CamShiftConfig:
+    """The settings of a :class:`CamShiftTracker`.
+
+    Parameters
+    ----------
+    bins : tuple of int
+        Histogram bins per channel.
+    colour_space : {"rgb", "hsv", "gray"}
+    """
+
+    bins: tuple[int, ...] = (16, 16, 16)
+    colour_space: str = "rgb"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "bins", tuple(self.bins))
+        _ColorBins(self.bins, self.colour_space)
+
+
+def _config_of(cls: type, config: object, settings: dict, owner: str) -> object:
+    """``config``, or (deprecated) one built from flat keyword ``settings`` (``color_space``
+    spelt ``colour_space`` now), with a warning."""
+    if config is not None and not isinstance(config, cls):
+        raise TypeError(f"config must be a {cls.__name__}; got {type(config).__name__}")
+    if not settings:
+        return cls() if config is None else config
+    if config is not None:
+        raise TypeError(f"{owner}() got a config and settings as keywords; give the config only")
+    names = ", ".join(f"{k}=..." for k in settings)
+    warnings.warn(f"{owner}({names}) is deprecated: use {owner}({cls.__name__}({names.replace('color_space', 'colour_space')})); the old form goes in the next release", DeprecationWarning, stacklevel=3)
+    if "color_space" in settings:
+        settings["colour_space"] = settings.pop("color_space")
+    return cls(**settings)
+
+
+class MeanShiftTracker:
+    """Follow one target by the kernel-weighted colour histograms of ellipses over it.
+
+    The target is a ``parts = (rows, cols)`` grid of kernels, each with its own colour
+    histogram; the similarity is the mean of the parts' Bhattacharyya coefficients, and one
+    mean-shift step moves all kernels together (multiple-kernel tracking: Hager, Dewan &
+    Stewart, "Multiple kernel tracking with SSD", CVPR 2004; Fan, Yang & Wu, "Multiple
+    collaborative kernel tracking", PAMI 2007). ``parts=(1, 1)`` is Comaniciu, Ramesh & Meer's
+    single kernel (PAMI 2003). Parts give the model a layout that one histogram lacks: on OTB
+    Car4, a dark car on a gray road, one kernel drifts onto the car's shadow.
+
+    Each frame's brightness is first scaled to that of the frame the model was built from
+    (``gain_compensation``): one gain for the whole frame, the ratio of the two frames' mean
+    brightness, so that an exposure change or a shadow over the scene (Car4's bridge) does not
+    move every colour to another bin.
+
+    Parameters
+    ----------
+    config : MeanShiftConfig, optional
+    **settings
+        Deprecated: the settings as keywords (``bins=...``), for one release.
+
+    Examples
+    --------
     >>> rng = np.random.default_rng(0)
     >>> frame = np.zeros((120, 160, 3), np.uint8)
     >>> frame[40:60, 50:80] = rng.integers(0, 256, (20, 30, 3))  # a textured target
@@ -231,35 +301,22 @@ class MeanShiftTracker:
     ([59.0, 46.0], False)
     """
 
-    def __init__(
-        self,
-        *,
-        bins: tuple[int, ...] = (16, 16, 16),
-        color_space: str = "rgb",
-        kernel: str | Kernel = "epanechnikov",
-        adapt_scale: bool = True,
-        background_weighting: bool = True,
-        predict_motion: bool = False,
-        parts: tuple[int, int] = (3, 3),
-        gain_compensation: bool = True,
-    ) -> None:
-        self._bins = _ColorBins(tuple(bins), color_space)
-        parts = tuple(parts)
-        if len(parts) != 2 or not all(isinstance(n, int) and 1 <= n <= 8 for n in parts):
-            raise ValueError(f"parts must be (rows, cols), two ints in [1, 8]; got {parts!r}")
-        self.parts = parts
-        self._grid = parts  # the grid used for the current target (coarser for small ones)
-        self.predict_motion = predict_motion
+    def __init__(self, config: MeanShiftConfig | None = None, **settings: Any) -> None:
+        config = self.config = _config_of(MeanShiftConfig, config, settings, "MeanShiftTracker")
+        self._bins = _ColorBins(config.bins, config.colour_space)
+        self.parts = config.parts
+        self._grid = config.parts  # the grid used for the current target (coarser for small ones)
+        self.predict_motion = config.predict_motion
         self._velocity = np.zeros(2)
-        self.kernel = get_kernel(kernel)
+        self.kernel = get_kernel(config.kernel)
         self.kernel.shadow(np.zeros(1))  # the kernel must have a shadow
-        self.adapt_scale = adapt_scale
-        self.background_weighting = background_weighting
+        self.adapt_scale = config.adapt_scale
+        self.background_weighting = config.background_weighting
         self._centre: np.ndarray | None = None
         self._half: np.ndarray | None = None
         self._q: np.ndarray | None = None  # (parts, columns), see _bin_image
         self._columns: np.ndarray | None = None
-        self.gain_compensation = gain_compensation
+        self.gain_compensation = config.gain_compensation
         self._reference = 1.0  # mean brightness of the frame the model was built from
 
     # -- histograms ---------------------------------------------------------------------
@@ -461,12 +518,14 @@ class CamShiftTracker:
 
     Parameters
     ----------
-    bins : tuple of int
-    color_space : {"rgb", "hsv", "gray"}
+    config : CamShiftConfig, optional
+    **settings
+        Deprecated: the settings as keywords (``bins=...``), for one release.
     """
 
-    def __init__(self, *, bins: tuple[int, ...] = (16, 16, 16), color_space: str = "rgb") -> None:
-        self._bins = _ColorBins(tuple(bins), color_space)
+    def __init__(self, config: CamShiftConfig | None = None, **settings: Any) -> None:
+        config = self.config = _config_of(CamShiftConfig, config, settings, "CamShiftTracker")
+        self._bins = _ColorBins(config.bins, config.colour_space)
         self._ratio: np.ndarray | None = None
         self._q: np.ndarray | None = None
         self._window: np.ndarray | None = None

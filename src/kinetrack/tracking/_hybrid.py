@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from kinetrack.geometry import iou_matrix
-from kinetrack.tracking._appearance import MeanShiftTracker
+from kinetrack.tracking._appearance import MeanShiftConfig, MeanShiftTracker
 from kinetrack.tracking._tracker import MultiObjectTracker, TrackerConfig
 
 __all__ = ["HybridConfig", "HybridTracker", "TrackedObject"]
@@ -201,7 +201,7 @@ class HybridTracker:
             from_appearance = match in similarity
             self._without_region[track.id] = self._without_region.get(track.id, 0) + 1 if from_appearance else 0
             if track.id not in self._appearance:
-                self._appearance[track.id] = MeanShiftTracker(bins=(self.config.bins,) * 3)
+                self._appearance[track.id] = MeanShiftTracker(MeanShiftConfig(bins=(self.config.bins,) * 3))
                 self._appearance[track.id].start(image, tuple(box))
             out.append(TrackedObject(id=track.id, box=track.box.copy(), source="appearance" if from_appearance else "region", similarity=similarity.get(match, 1.0), new=track.age == 0))
         for track_id in list(self._appearance):
