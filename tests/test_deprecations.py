@@ -108,3 +108,11 @@ def test_mean_shift_settings_as_keywords_are_a_config_now():
         MeanShiftTracker(MeanShiftConfig(), parts=(1, 1))
     with pytest.raises(TypeError, match="config must be a MeanShiftConfig; got dict"):
         MeanShiftTracker({"parts": (1, 1)})
+
+
+def test_pda_update_is_pda_update_result():
+    from kinetrack import tracking
+
+    assert "PDAUpdate" not in tracking.__all__ and "PDAUpdateResult" in tracking.__all__
+    with pytest.warns(DeprecationWarning, match=r"kinetrack.tracking.PDAUpdate is deprecated: use kinetrack.tracking.PDAUpdateResult"):
+        assert tracking.PDAUpdate is tracking.PDAUpdateResult

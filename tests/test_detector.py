@@ -689,3 +689,25 @@ def test_a_found_object_whose_motion_does_not_persist_is_not_declared():
     assert len(declared(steady)) == 1
     with pytest.raises(ValueError, match="motion_change"):
         DetectorConfig(motion_change=0)
+
+
+def test_the_detector_takes_rng_as_every_random_function_does(monkeypatch):
+    from kinetrack.detection import _detector as detector_module
+
+    assert DetectorConfig().rng == 0 and DetectorConfig(rng=None).rng is None
+    drawn = DetectorConfig(rng=np.random.default_rng(5)).rng
+    assert drawn == DetectorConfig(rng=np.random.default_rng(5)).rng and isinstance(drawn, int)  # the seed the Generator draws
+    with pytest.raises(TypeError, match="rng must be a non-negative int seed"):
+        DetectorConfig(rng=-1)
+    seen = []
+    real = detector_module.estimate_background
+
+    def recording(*args, rng=None):
+        seen.append(rng)
+        return real(*args, rng=rng)
+
+    monkeypatch.setattr(detector_module, "estimate_background", recording)
+    detector = MinimumDelayDetector(DetectorConfig(rng=7))
+    for frame in render(SceneConfig(size=(96, 72), n_frames=3, n_objects=0, rng=1)).frames:
+        detector.update(frame)
+    assert seen == [7, 7]  # one robust fit per frame pair, seeded as asked

@@ -176,6 +176,11 @@ class DetectorConfig:
     colour_refinement : bool
         Refine a declared object's mask with colour (:func:`refine_with_colour`, GrabCut), where
         the object's colours tell it from its surroundings. It runs at declarations only.
+    rng : int, Generator or None
+        The seed of the background's robust fit (RANSAC on the flow, :func:`estimate_background`,
+        and the epipole's with ``parallax``), drawn afresh each frame pair: an int makes every
+        run of a video the same (0, the default); None draws from the operating system; a
+        Generator gives the seed it draws (kept, so that the config stays a value).
     background_cells : int
         0 (the default): the background's motion is the homography. n > 0: plus the smooth field
         that the homography leaves over (:func:`background_field`, n cells along the longer
@@ -483,8 +488,13 @@ class DetectorConfig:
     motion_change: float = 1.0
     part_memory: int = 15
     colour_refinement: bool = True
+    rng: int | None = 0
 
     def __post_init__(self) -> None:
+        if isinstance(self.rng, np.random.Generator):
+            object.__setattr__(self, "rng", int(self.rng.integers(1 << 31)))  # the seed it draws, kept
+        if self.rng is not None and (not isinstance(self.rng, (int, np.integer)) or isinstance(self.rng, bool) or self.rng < 0):
+            raise TypeError(f"rng must be a non-negative int seed, a numpy Generator or None; got {self.rng!r}")
         for name in ("threshold", "drift", "saturation", "min_sigma", "photometric_drift", "min_intensity_sigma"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive; got {getattr(self, name)!r}")
@@ -920,7 +930,7 @@ class MinimumDelayDetector:
         t0 = time.perf_counter()
         flow = dense(previous, gray, method=config.flow_method) if ahead is None else ahead.result()
         t1 = time.perf_counter()
-        background = estimate_background(previous, flow)
+        background = estimate_background(previous, flow, rng=config.rng)
         h, w = gray.shape
         grid = self._grid
         predicted = cv2.perspectiveTransform(grid.reshape(-1, 1, 2), background.H).reshape(h, w, 2) - grid
@@ -967,7 +977,7 @@ class MinimumDelayDetector:
             return None
         length = np.hypot(residuals[:, 0], residuals[:, 1])
         sigma = max(float(np.median(length)) / 1.1774, self.config.min_sigma)  # a Rayleigh's median
-        epipole = fit_epipole(points, residuals, sigma)
+        epipole = fit_epipole(points, residuals, sigma, rng=self.config.rng)
         if epipole is None:
             return None
         return parallax_field(field, epipole, mapped)

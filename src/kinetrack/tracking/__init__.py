@@ -10,7 +10,7 @@ from kinetrack.tracking._appearance import CamShiftConfig, CamShiftTracker, Mean
 from kinetrack.tracking._association import (
     Assignment,
     ClusterTooLargeError,
-    PDAUpdate,
+    PDAUpdateResult,
     combine_associations,
     gate_threshold,
     gnn_assignment,
@@ -59,7 +59,7 @@ __all__ = [
     "MeanShiftConfig",
     "MeanShiftTracker",
     "MultiObjectTracker",
-    "PDAUpdate",
+    "PDAUpdateResult",
     "SmootherResult",
     "Track",
     "TrackState",
@@ -91,6 +91,10 @@ def __getattr__(name: str):
         from kinetrack.density import bhattacharyya
 
         return moved("kinetrack.tracking.bhattacharyya", "kinetrack.density.bhattacharyya", lambda: bhattacharyya)
+    if name == "PDAUpdate":  # the old name of PDAUpdateResult, for one release (#20: results are *Result)
+        from kinetrack._deprecation import moved
+
+        return moved("kinetrack.tracking.PDAUpdate", "kinetrack.tracking.PDAUpdateResult", lambda: PDAUpdateResult)
     if name == "KalmanUpdate":  # the old name of KalmanUpdateResult, for one release (#20: results are *Result)
         from kinetrack._deprecation import moved
 

@@ -14,7 +14,7 @@ from kinetrack.tracking._models import LinearGaussianModel
 __all__ = [
     "Assignment",
     "ClusterTooLargeError",
-    "PDAUpdate",
+    "PDAUpdateResult",
     "combine_associations",
     "gate_threshold",
     "gnn_assignment",
@@ -147,7 +147,7 @@ def gnn_assignment(cost: np.ndarray, *, max_cost: float = np.inf) -> Assignment:
 
 
 @dataclass(frozen=True, kw_only=True)
-class PDAUpdate:
+class PDAUpdateResult:
     """Result of :func:`pda_update`: state, covariance, and association probabilities.
 
     Attributes
@@ -178,7 +178,7 @@ def pda_update(
     detection_probability: float = 0.9,
     gate_probability: float = 1.0,
     clutter_density: float = 1e-6,
-) -> PDAUpdate:
+) -> PDAUpdateResult:
     """Probabilistic data association update of one target (Bar-Shalom et al. 2009, eq. 28-41).
 
     Parameters
@@ -196,7 +196,7 @@ def pda_update(
 
     Returns
     -------
-    PDAUpdate
+    PDAUpdateResult
 
     Notes
     -----
@@ -223,7 +223,7 @@ def pda_update(
     else:
         betas = np.concatenate([[none], weights]) / total
     x_new, P_new = combine_associations(x, P, nu, K, S, betas)
-    return PDAUpdate(x=x_new, P=P_new, betas=betas)
+    return PDAUpdateResult(x=x_new, P=P_new, betas=betas)
 
 
 def combine_associations(x: np.ndarray, P: np.ndarray, nu: np.ndarray, K: np.ndarray, S: np.ndarray, betas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
