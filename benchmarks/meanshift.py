@@ -161,8 +161,6 @@ def sizes() -> str:
     run's frames / the time of its updates (one thread)."""
     from kinetrack.synth import SceneConfig, render
 
-    warm = render(SceneConfig(size=(160, 120), n_frames=3, n_objects=1, start_frames=(0,), rng=1))
-    _ours([warm.frames[t] for t in range(3)], warm.truth.boxes[0, 0], MeanShiftTracker())  # numba's cache loaded before the timing
     rows, slowest = [], []
     for side in SIZES:
         frame_size = (640, 480) if side > 100 else (352, 288)
@@ -184,8 +182,18 @@ def sizes() -> str:
     return f"{SIZE_SEEDS} seeds per size, one object, 80 frames, the default MeanShiftTracker.\n\n{table}\n\n{verdict}"
 
 
+def _warm_up() -> None:
+    """numba's kernels loaded (or compiled, with a fresh cache) before anything is timed."""
+    from kinetrack.synth import SceneConfig, render
+
+    warm = render(SceneConfig(size=(160, 120), n_frames=3, n_objects=1, start_frames=(0,), rng=1))
+    for tracker in (MeanShiftTracker(), CamShiftTracker()):
+        _ours([warm.frames[t] for t in range(3)], warm.truth.boxes[0, 0], tracker)
+
+
 def run() -> str:
     with threads(1):
+        _warm_up()
         return (
             f"One thread.\n\n### Clustering, three blobs, bandwidth {BANDWIDTH}, bin seeding\n\n{clustering()}\n\n"
             f"### OTB Car4 (659 frames, 360x240)\n\n{car4()}\n\n"

@@ -566,6 +566,22 @@ def demo_command(
     console.print(f"report: {result.files.get('report.html', '-')}; the scene and its ground truth: {scene}")
 
 
+def _compile_mean_shift(rng: np.random.Generator) -> None:
+    """The mean-shift tracker's kernels (the pipeline's fallback), with each kernel it can climb."""
+    from kinetrack.density import KERNELS
+    from kinetrack.tracking import MeanShiftConfig, MeanShiftTracker
+
+    target = np.zeros((64, 64, 3), np.uint8)
+    target[20:44, 16:48] = rng.integers(0, 256, (24, 32, 3))
+    for kernel in KERNELS:
+        try:
+            tracker = MeanShiftTracker(MeanShiftConfig(kernel=kernel))
+        except ValueError:
+            continue  # no shadow (uniform)
+        tracker.start(target, (16, 20, 32, 24))
+        tracker.update(np.roll(target, 2, axis=1))
+
+
 @app.command("compile")
 @_friendly_errors
 def compile_command() -> None:
@@ -574,8 +590,7 @@ def compile_command() -> None:
     4-12 s compiling). ``make demo`` and ``make test`` run it when they install the package."""
     import time
 
-    from kinetrack.density import KERNELS
-    from kinetrack.tracking import MeanShiftConfig, MeanShiftTracker, constant_velocity, kalman_predict, kalman_update
+    from kinetrack.tracking import constant_velocity, kalman_predict, kalman_update
 
     start = time.perf_counter()
     rng = np.random.default_rng(0)
@@ -591,15 +606,7 @@ def compile_command() -> None:
     model = constant_velocity(2)
     x, P = kalman_predict(np.zeros(4), np.eye(4), model)
     kalman_update(x, P, np.zeros(2), model)
-    target = np.zeros((64, 64, 3), np.uint8)
-    target[20:44, 16:48] = rng.integers(0, 256, (24, 32, 3))
-    for kernel in KERNELS:  # the mean-shift tracker (the pipeline's fallback), with each kernel it can climb
-        try:
-            tracker = MeanShiftTracker(MeanShiftConfig(kernel=kernel))
-        except ValueError:
-            continue  # no shadow (uniform)
-        tracker.start(target, (16, 20, 32, 24))
-        tracker.update(np.roll(target, 2, axis=1))
+    _compile_mean_shift(rng)
     if not _state.quiet:
         _console().print(f"numba kernels compiled and cached in {time.perf_counter() - start:.1f} s")
 

@@ -153,7 +153,7 @@ class PipelineConfig:
     >>> resolve_config(overrides={"detector.treshold": 1})  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    ValueError: unknown setting 'detector.treshold' (from overrides); the detector section has: threshold, drift, saturation, min_area, ..., colour_refinement
+    ValueError: unknown setting 'detector.treshold' (from overrides); the detector section has: threshold, drift, saturation, min_area, ..., colour_refinement, rng
     """
 
     detector: DetectorConfig = field(default_factory=DetectorConfig)

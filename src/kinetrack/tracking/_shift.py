@@ -23,7 +23,10 @@ __all__ = ["KERNEL_IDS", "localise"]
 
 # the kernels compiled here, by name (any other Kernel runs the numpy loop)
 KERNEL_IDS = {"epanechnikov": 0, "gaussian": 1, "biweight": 2}
-_FAST = {"reassoc", "contract", "arcp", "nsz"}
+# fastmath without "contract": whether LLVM fuses a*b+c into one FMA depends on what it inlines,
+# and so on the order the kernels were first compiled in: with it, the tracks of one video after
+# `kinetrack compile` differed from those of a fresh cache (2026-12-24); without it they agree
+_FAST = {"reassoc", "arcp", "nsz"}
 
 
 @numba.njit(cache=True, inline="always")
