@@ -88,6 +88,10 @@ class MapConfig:
 class OutputConfig:
     """Which files a run writes (events.json, tracks.txt, run.json and the map always).
 
+    The drawings (``overlay``, ``report``) are sinks of :mod:`kinetrack.report`, which
+    :func:`kinetrack.report.run_sinks` adds as these ask (the command line does);
+    :func:`kinetrack.pipeline.default_sinks` reads ``stabilized``.
+
     Parameters
     ----------
     overlay : bool
