@@ -71,15 +71,20 @@ def _check_box(box: object, shape: tuple[int, ...]) -> np.ndarray:
     return box
 
 
+def _check_bins(bins: tuple[int, ...], color_space: str) -> None:
+    """Refuse a colour space we do not know, or bins that do not fit it."""
+    if color_space not in COLOR_SPACES:
+        raise ValueError(f"colour_space must be one of {COLOR_SPACES}; got {color_space!r}")
+    expected = 1 if color_space == "gray" else 3
+    if len(bins) != expected or not all(isinstance(b, int) and 1 <= b <= 256 for b in bins):
+        raise ValueError(f"bins must be {expected} ints in [1, 256] for colour_space {color_space!r}; got {bins!r}")
+
+
 class _ColorBins:
     """Quantisation of pixels into histogram bins."""
 
     def __init__(self, bins: tuple[int, ...], color_space: str) -> None:
-        if color_space not in COLOR_SPACES:
-            raise ValueError(f"colour_space must be one of {COLOR_SPACES}; got {color_space!r}")
-        expected = 1 if color_space == "gray" else 3
-        if len(bins) != expected or not all(isinstance(b, int) and 1 <= b <= 256 for b in bins):
-            raise ValueError(f"bins must be {expected} ints in [1, 256] for colour_space {color_space!r}; got {bins!r}")
+        _check_bins(bins, color_space)
         self.bins, self.color_space = tuple(bins), color_space
         self._bins_array = np.array(bins, np.int64)
         self.size = int(np.prod(bins))
@@ -226,7 +231,7 @@ class MeanShiftConfig:
     def __post_init__(self) -> None:
         object.__setattr__(self, "bins", tuple(self.bins))
         object.__setattr__(self, "parts", tuple(self.parts))
-        _ColorBins(self.bins, self.colour_space)  # refuses bins that do not fit the colour space
+        _check_bins(self.bins, self.colour_space)
         if len(self.parts) != 2 or not all(isinstance(n, int) and 1 <= n <= 8 for n in self.parts):
             raise ValueError(f"parts must be (rows, cols), two ints in [1, 8]; got {self.parts!r}")
 
@@ -247,7 +252,7 @@ class CamShiftConfig:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "bins", tuple(self.bins))
-        _ColorBins(self.bins, self.colour_space)
+        _check_bins(self.bins, self.colour_space)
 
 
 def _config_of(cls: type, config: object, settings: dict, owner: str) -> object:
