@@ -224,6 +224,43 @@ def test_static_structure_in_parallax_is_never_declared():
     assert declared == 0
 
 
+def _pole_in_parallax(seed: int, n_frames: int = 30) -> tuple[list[np.ndarray], np.ndarray]:
+    """A camera panning 2 px/frame over textured ground, a pale pole (8 px wide, 180 tall)
+    nearer than the ground (it crosses the view at 5 px/frame: parallax) and a textured patch
+    walking up at 2 px/frame from frame 5: the frames and the patch's true box in each."""
+    rng = np.random.default_rng(seed)
+    w, h = SIZE
+    ground = _texture(rng, (h, w + 2 * n_frames + 8))
+    patch = 0.5 * _texture(rng, (PATCH, PATCH)) + 0.4
+    columns = np.arange(w, dtype=np.float32)
+    frames, boxes = [], []
+    for t in range(n_frames):
+        frame = cv2.warpAffine(ground, np.float32([[1, 0, -2.0 * t], [0, 1, 0]]), (w, h), flags=cv2.INTER_LINEAR)
+        pole = np.broadcast_to(np.clip(1 - np.abs(columns - (250 - 5.0 * t)) / 4.0, 0, 1), (h, w)).copy()
+        pole[:20], pole[200:] = 0, 0
+        frame = frame * (1 - pole) + 0.95 * pole
+        x, y = 60.0, 150.0 - 2.0 * max(t - 5, 0)
+        frame[int(y) : int(y) + PATCH, int(x) : int(x) + PATCH] = patch
+        frames.append(np.clip(frame + rng.normal(0, 1 / 255, frame.shape), 0, 1).astype(np.float32))
+        boxes.append([x, y, PATCH, PATCH])
+    return frames, np.array(boxes)
+
+
+def test_a_pole_in_parallax_is_an_edge_not_a_mover():
+    """By the aperture problem, a one-dimensional structure (a pole) that the background's
+    homography misplaces shows only a displacement along its gradient, which is all its
+    residual is (``aperture_check``): not declared, while the textured mover beside it is,
+    once. Without the check the pole is declared at frame 3."""
+    for seed in range(3):
+        frames, boxes = _pole_in_parallax(seed)
+        declarations = _declarations(frames)
+        assert len(declarations) == 1
+        assert iou_matrix(declarations[0].box[None], boxes[declarations[0].frame][None])[0, 0] >= 0.5
+    unchecked = _declarations(frames, DetectorConfig(aperture_check=False))
+    assert len(unchecked) == 2
+    assert min(d.box[2] / d.box[3] for d in unchecked) < 0.2  # the pole: a tall, thin box
+
+
 def test_a_part_that_moves_with_a_followed_object_is_that_object():
     h, w = 100, 200
     predicted = np.zeros((h, w, 2), np.float32)

@@ -41,6 +41,7 @@ from kinetrack.detection._evidence import (
     brightness_difference,
     local_scale,
     motion_support,
+    normal_motion,
     photometric_residual,
     select_quantiles,
     warp_variance_scale,
@@ -71,6 +72,8 @@ NOISE_HISTORY = 10  # frames of the brightness noise scale that a scene change i
 SETTLE_FRAMES = 3  # after a scene change, frames whose evidence is not kept (the change may still be under way)
 PARALLAX_CELLS = 8  # cells of the parallax field along the longer side when background_cells is 0
 LOCAL_CELLS = 8  # cells along the longer side in which each place's brightness noise is learned (DetectorConfig.local_cells)
+APERTURE_COHERENCE = 0.6  # a region this one-dimensional (structure tensor's coherence, :func:`normal_motion`) ...
+APERTURE_ALIGNMENT = 0.7  # ... whose motion is this much along its gradient is a misplaced edge (DetectorConfig.aperture_check)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -116,6 +119,14 @@ class DetectorConfig:
         freedom, mean 1, for a background pixel) every frame.
     min_intensity_sigma : float
         Floor of the brightness noise scale (intensities in [0, 1]).
+    aperture_check : bool
+        Do not declare a region whose image is one-dimensional (a pole, a fence, a painted
+        line: the coherence of its structure tensor at least APERTURE_COHERENCE) and whose motion
+        against the background is along its gradient (APERTURE_ALIGNMENT of it, :func:`normal_motion`):
+        by the aperture problem that is all that a static edge misplaced by the background's
+        homography (depth parallax, a second plane) shows, and all that a mover of that shape
+        could show. A mover blurred by its own motion has its edges along that motion, and is
+        declared.
     min_motion_support : float
         A region that reaches the threshold is declared only if its own motion (the median flow
         of its pixels) explains the brightness better than the background warp does, by this
@@ -260,6 +271,23 @@ class DetectorConfig:
     below 0) and regions that move like the background (CDnet highway's leaves in the wind:
     false alarms 69 -> 7 from 0.5 to 5, their support 0 to 2). The objects of the synthetic
     suite score 8.8 or more.
+
+    ``aperture_check``: Measured 2026-12-24 against off, everything else at its default: the dev
+    set 27/30 declared, mean delay 12.3, false alarms 30 (FAR 0.53) either way, 2.43 against
+    3.03 others per video (dog-agility's poles 8 -> 2, mallard-water's ripples 26 -> 21,
+    rollerblade 4 -> 2, tennis' court lines 5 -> 4; but scooter-gray's false alarms 1 -> 4: the
+    building's columns behind the rider, refused, come back in other pieces, not all of them
+    one-dimensional); CDnet highway unchanged (precision 0.95, 18 of 49 cars, 20 declarations
+    against 21); the synthetic suite's plane half unchanged (FAR 0.00, rate 0.94, delay 8.0),
+    its realistic half 18 false alarms against 19 (FAR 0.33, rate 0.71, delay 14.5). On the
+    dev set the masks of the 27 right declarations had a median coherence of 0.19 (90th
+    percentile 0.37); the two above 0.6, drift-turn's car (0.83) and mallard-fly's flying duck
+    (0.78), are blurred by their own motion, which runs along their edges (alignment 0.01 and
+    0.32). Of the declarations it refuses none was right; of the "others" matched to their
+    masks, 17 of 66 (0.5 and 0.7: 22; 0.7 and 0.8: 11). Refused regions followed unannounced
+    for 5 frames, so that their evidence is not found again at once: dev set false alarms 25,
+    2.27 others per video, but CDnet highway 17 of 49 cars (and followed for as long as their
+    residual marks them, 13 of 49: a car refused once was never declared); left out.
 
     ``scene_change_ratio``: The per-frame noise scales themselves adapt to a cut (the flow's
     residual spread and σ_n both grow), so the residuals alone do not show one. The
@@ -469,6 +497,7 @@ class DetectorConfig:
     photometric_drift: float = 2.0
     min_intensity_sigma: float = 1.0 / 255.0
     min_motion_support: float = 5.0
+    aperture_check: bool = True
     scene_change_ratio: float = 8.0
     scene_change_fraction: float = 0.6
     background_cells: int = 0
@@ -879,6 +908,16 @@ class MinimumDelayDetector:
         self._objects = kept + confirmed  # the same objects: their masks and boxes stand
         return declarations
 
+    def _misplaced_edge(self, here: np.ndarray, now: np.ndarray, shift: np.ndarray, m: _Motion) -> bool:
+        """Whether a region about to be declared (its mask ``here`` in frame t, ``now`` in
+        frame t-1, moving by ``shift``) is a one-dimensional structure displaced along its
+        gradient (``DetectorConfig.aperture_check``)."""
+        if not here.any() or not now.any():
+            return False
+        relative = shift - np.median(m.predicted[now], axis=0)
+        coherence, alignment = normal_motion(here, m.gray, relative)
+        return coherence >= APERTURE_COHERENCE and alignment >= APERTURE_ALIGNMENT
+
     def _relative_motion(self, obj: FollowedObject, m: _Motion) -> np.ndarray:
         """A followed object's motion against the background's: the median of the flow minus
         that of the background's flow over its mask."""
@@ -1134,6 +1173,8 @@ class MinimumDelayDetector:
             refined = refine_with_colour(colour(), seed, band)
             if refined is not None and shifted(refined, -shift).any():
                 now, here = shifted(refined, -shift), refined
+        if config.aperture_check and self._misplaced_edge(here, now, shift, m):
+            return None  # its evidence is spent all the same
         obj = FollowedObject.tight(now, 0, 0)
         obj.shift = shift
         full = cv2.resize(here.astype(np.uint8), self._full_size, interpolation=cv2.INTER_NEAREST).astype(bool)

@@ -13,7 +13,7 @@ import numpy as np
 
 from kinetrack.image import sample_bilinear
 
-__all__ = ["PreChangeStatistics", "brightness_difference", "exposure_gain", "local_scale", "motion_support", "photometric_residual", "select_quantiles", "warp_variance_scale"]
+__all__ = ["PreChangeStatistics", "brightness_difference", "exposure_gain", "local_scale", "motion_support", "normal_motion", "photometric_residual", "select_quantiles", "warp_variance_scale"]
 
 GAIN_RANGE = (0.2, 5.0)  # the frame-to-frame exposure gain fitted to the brightness (a fade, an exposure jump)
 SATURATED = (2 / 255, 253 / 255)  # intensities at or beyond these are clipped by the sensor
@@ -211,6 +211,66 @@ def photometric_residual(diff: np.ndarray, g2: np.ndarray, sigma_n: float, warp_
     m = band
     out[:m], out[-m:], out[:, :m], out[:, -m:] = 0, 0, 0, 0
     return out
+
+
+def normal_motion(mask: np.ndarray, gray: np.ndarray, motion: np.ndarray) -> tuple[float, float]:
+    """How one-dimensional the image is under a region, and how much of its motion is normal
+    to that structure: the coherence ``(λ1 − λ2) / (λ1 + λ2)`` of the structure tensor summed
+    over the region's pixels (0: gradients of every orientation; 1: one straight edge, a pole,
+    a painted line) and ``|m · e1| / |m|``, with ``e1`` the tensor's dominant eigenvector (the
+    gradient's direction) and ``m`` the region's ``motion`` against the background's.
+
+    The aperture problem (REFERENCE.md sec. 1): at a one-dimensional structure only the
+    motion's component along the gradient shows in the brightness. A static edge that the
+    background's homography misplaces (depth parallax of a pole or a fence, a line of a second
+    plane) leaves a residual of exactly that kind: a coherent structure displaced along its
+    gradient. A mover's region holds gradients of many orientations, or, blurred by its own
+    motion, edges along that motion.
+
+    Parameters
+    ----------
+    mask : ndarray, shape (H, W), bool
+        The region's pixels in ``gray``'s frame.
+    gray : ndarray, shape (H, W), float32
+    motion : ndarray, shape (2,)
+        Its motion against the background's, px/frame.
+
+    Returns
+    -------
+    coherence, alignment : float
+        Both in [0, 1]; (0, 0) for an empty or flat region or no motion.
+
+    Examples
+    --------
+    Vertical stripes (a pole, a fence) displaced sideways, and a checkerboard displaced alike:
+
+    >>> stripes = np.tile(np.float32([0, 0, 1, 1]), (16, 4))
+    >>> mask = np.ones((16, 16), bool)
+    >>> [round(v, 2) for v in normal_motion(mask, stripes, np.array([2.0, 0.0]))]
+    [1.0, 1.0]
+    >>> [round(v, 2) for v in normal_motion(mask, stripes, np.array([0.0, 2.0]))]
+    [1.0, 0.0]
+    >>> checks = np.kron(np.float32([[0, 1] * 4, [1, 0] * 4] * 4), np.ones((2, 2), np.float32))
+    >>> round(normal_motion(mask, checks, np.array([2.0, 0.0]))[0], 2)
+    0.0
+    """
+    ys, xs = np.nonzero(mask)
+    speed = float(np.hypot(motion[0], motion[1]))
+    if len(ys) == 0 or speed == 0.0:
+        return 0.0, 0.0
+    h, w = gray.shape
+    y0, y1, x0, x1 = max(int(ys.min()) - 1, 0), min(int(ys.max()) + 2, h), max(int(xs.min()) - 1, 0), min(int(xs.max()) + 2, w)
+    window = np.ascontiguousarray(gray[y0:y1, x0:x1], dtype=np.float32)
+    inside = mask[y0:y1, x0:x1]
+    gx = cv2.Sobel(window, cv2.CV_64F, 1, 0, ksize=3)[inside]
+    gy = cv2.Sobel(window, cv2.CV_64F, 0, 1, ksize=3)[inside]
+    a, b, c = float(gx @ gx), float(gy @ gy), float(gx @ gy)
+    if a + b <= 0.0:
+        return 0.0, 0.0
+    coherence = float(np.hypot(a - b, 2.0 * c)) / (a + b)
+    theta = 0.5 * np.arctan2(2.0 * c, a - b)  # the dominant gradient's direction
+    alignment = abs(float(motion[0]) * float(np.cos(theta)) + float(motion[1]) * float(np.sin(theta))) / speed
+    return min(coherence, 1.0), min(alignment, 1.0)
 
 
 def motion_support(now: np.ndarray, shift: np.ndarray, gray: np.ndarray, previous: np.ndarray, difference: np.ndarray, sigma_n: float) -> float:
