@@ -261,6 +261,24 @@ def test_a_pole_in_parallax_is_an_edge_not_a_mover():
     assert min(d.box[2] / d.box[3] for d in unchecked) < 0.2  # the pole: a tall, thin box
 
 
+def test_under_a_still_camera_a_pole_that_moves_is_a_mover():
+    """A still camera misplaces no edge: a pale bar crossing the view side on (a walker far
+    away, whose mask is its two outlines) is declared, however one-dimensional."""
+    rng = np.random.default_rng(4)
+    w, h = SIZE
+    ground = _texture(rng, (h, w))
+    columns = np.arange(w, dtype=np.float32)
+    frames = []
+    for t in range(30):
+        bar = np.broadcast_to(np.clip(1 - np.abs(columns - (60 + 3.0 * max(t - 5, 0))) / 4.0, 0, 1), (h, w)).copy()
+        bar[:60], bar[180:] = 0, 0
+        frames.append(np.clip(ground * (1 - bar) + 0.95 * bar + rng.normal(0, 1 / 255, (h, w)), 0, 1).astype(np.float32))
+    declarations = _declarations(frames)
+    assert len(declarations) == 1
+    x, y, bw, bh = declarations[0].box
+    assert bw / bh < 0.3 and 50 <= y <= 70  # the bar
+
+
 def test_a_part_that_moves_with_a_followed_object_is_that_object():
     h, w = 100, 200
     predicted = np.zeros((h, w, 2), np.float32)

@@ -126,7 +126,8 @@ class DetectorConfig:
         by the aperture problem that is all that a static edge misplaced by the background's
         homography (depth parallax, a second plane) shows, and all that a mover of that shape
         could show. A mover blurred by its own motion has its edges along that motion, and is
-        declared.
+        declared. Only where the camera moves (the background's median motion above
+        ``min_sigma``): a still camera misplaces no edge.
     min_motion_support : float
         A region that reaches the threshold is declared only if its own motion (the median flow
         of its pixels) explains the brightness better than the background warp does, by this
@@ -273,21 +274,24 @@ class DetectorConfig:
     suite score 8.8 or more.
 
     ``aperture_check``: Measured 2026-12-24 against off, everything else at its default: the dev
-    set 27/30 declared, mean delay 12.3, false alarms 30 (FAR 0.53) either way, 2.43 against
-    3.03 others per video (dog-agility's poles 8 -> 2, mallard-water's ripples 26 -> 21,
-    rollerblade 4 -> 2, tennis' court lines 5 -> 4; but scooter-gray's false alarms 1 -> 4: the
-    building's columns behind the rider, refused, come back in other pieces, not all of them
-    one-dimensional); CDnet highway unchanged (precision 0.95, 18 of 49 cars, 20 declarations
-    against 21); the synthetic suite's plane half unchanged (FAR 0.00, rate 0.94, delay 8.0),
-    its realistic half 18 false alarms against 19 (FAR 0.33, rate 0.71, delay 14.5). On the
-    dev set the masks of the 27 right declarations had a median coherence of 0.19 (90th
+    set 27/30 declared, mean delay 12.3 either way, false alarms 31 against 30 (FAR 0.53),
+    2.47 against 3.03 others per video (dog-agility's poles 8 -> 3, mallard-water's ripples
+    26 -> 21, rollerblade 4 -> 2, tennis' court lines 5 -> 4, drift-turn's false alarms 3 -> 2;
+    but scooter-gray's 1 -> 4: the building's columns behind the rider, refused, come back in
+    other pieces, not all of them one-dimensional); CDnet highway and vtest.avi unchanged (still
+    cameras: the same declarations); the synthetic suite unchanged (its plane half FAR 0.00,
+    rate 0.94, delay 8.0; its realistic half 0.34, 0.71, 14.5) but for one object a frame later.
+    On the dev set the masks of the 27 right declarations had a median coherence of 0.19 (90th
     percentile 0.37); the two above 0.6, drift-turn's car (0.83) and mallard-fly's flying duck
     (0.78), are blurred by their own motion, which runs along their edges (alignment 0.01 and
-    0.32). Of the declarations it refuses none was right; of the "others" matched to their
-    masks, 17 of 66 (0.5 and 0.7: 22; 0.7 and 0.8: 11). Refused regions followed unannounced
-    for 5 frames, so that their evidence is not found again at once: dev set false alarms 25,
-    2.27 others per video, but CDnet highway 17 of 49 cars (and followed for as long as their
-    residual marks them, 13 of 49: a car refused once was never declared); left out.
+    0.32). Of the 66 "others" matched to their masks, 17 were one-dimensional and displaced
+    along their gradient (at 0.5 and 0.7: 22; at 0.7 and 0.8: 11), and none of the right ones.
+    Without the still-camera exception, vtest.avi lost 5 of its 38 declarations, walkers among
+    them: far away and side on, a walker's mask is its two vertical outlines (coherence 0.6-0.8,
+    alignment 0.97). Refused regions followed unannounced for 5 frames, so that their evidence is
+    not found again at once: dev set false alarms 25, 2.27 others per video, but CDnet highway 17
+    of 49 cars (and followed for as long as their residual marks them, 13 of 49: a car refused
+    once was never declared); left out.
 
     ``scene_change_ratio``: The per-frame noise scales themselves adapt to a cut (the flow's
     residual spread and σ_n both grow), so the residuals alone do not show one. The
@@ -911,8 +915,14 @@ class MinimumDelayDetector:
     def _misplaced_edge(self, here: np.ndarray, now: np.ndarray, shift: np.ndarray, m: _Motion) -> bool:
         """Whether a region about to be declared (its mask ``here`` in frame t, ``now`` in
         frame t-1, moving by ``shift``) is a one-dimensional structure displaced along its
-        gradient (``DetectorConfig.aperture_check``)."""
+        gradient (``DetectorConfig.aperture_check``) while the camera moves: the background's
+        motion (its median over the view, sampled every GRID_STEP px) above the flow's accuracy
+        ``min_sigma``. A still camera misplaces no edge: there a pole-like region that moves is
+        a mover (vtest.avi's walkers, side on, far away)."""
         if not here.any() or not now.any():
+            return False
+        sample = m.predicted[::GRID_STEP, ::GRID_STEP]
+        if float(np.median(np.hypot(sample[..., 0], sample[..., 1]))) <= self.config.min_sigma:
             return False
         relative = shift - np.median(m.predicted[now], axis=0)
         coherence, alignment = normal_motion(here, m.gray, relative)
