@@ -261,6 +261,25 @@ def test_a_pole_in_parallax_is_an_edge_not_a_mover():
     assert min(d.box[2] / d.box[3] for d in unchecked) < 0.2  # the pole: a tall, thin box
 
 
+def test_a_refused_edge_is_followed_unannounced_then_forgotten():
+    """A refused edge is followed for REFUSED_FRAMES frames, so that its evidence is not found
+    again at once, never reported among the objects, then forgotten (and the pole found and
+    refused again); with or without confirmation."""
+    from kinetrack.detection._detector import REFUSED_FRAMES
+
+    frames, _ = _pole_in_parallax(0)
+    for config in (DetectorConfig(), DetectorConfig(confirm=0)):
+        detector = MinimumDelayDetector(config)
+        seen: dict[int, int] = {}  # frames each refused edge was followed
+        for frame in frames:
+            state = detector.update(frame)
+            for o in detector._objects:
+                if o.pending is not None and not o.pending.declares:
+                    seen[id(o.pending)] = seen.get(id(o.pending), 0) + 1
+            assert all(box[2] / box[3] > 0.3 for box in state.objects)  # never the pole's tall, thin box
+        assert len(seen) >= 2 and max(seen.values()) == REFUSED_FRAMES  # forgotten in time, then found and refused again
+
+
 def test_under_a_still_camera_a_pole_that_moves_is_a_mover():
     """A still camera misplaces no edge: a pale bar crossing the view side on (a walker far
     away, whose mask is its two outlines) is declared, however one-dimensional."""

@@ -74,6 +74,7 @@ PARALLAX_CELLS = 8  # cells of the parallax field along the longer side when bac
 LOCAL_CELLS = 8  # cells along the longer side in which each place's brightness noise is learned (DetectorConfig.local_cells)
 APERTURE_COHERENCE = 0.6  # a region this one-dimensional (structure tensor's coherence, :func:`normal_motion`) ...
 APERTURE_ALIGNMENT = 0.7  # ... whose motion is this much along its gradient is a misplaced edge (DetectorConfig.aperture_check)
+REFUSED_FRAMES = 5  # frames a refused edge is followed unannounced (its evidence spent), then forgotten
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -274,24 +275,24 @@ class DetectorConfig:
     suite score 8.8 or more.
 
     ``aperture_check``: Measured 2026-12-24 against off, everything else at its default: the dev
-    set 27/30 declared, mean delay 12.3 either way, false alarms 31 against 30 (FAR 0.53),
-    2.47 against 3.03 others per video (dog-agility's poles 8 -> 3, mallard-water's ripples
-    26 -> 21, rollerblade 4 -> 2, tennis' court lines 5 -> 4, drift-turn's false alarms 3 -> 2;
-    but scooter-gray's 1 -> 4: the building's columns behind the rider, refused, come back in
-    other pieces, not all of them one-dimensional); CDnet highway and vtest.avi unchanged (still
-    cameras: the same declarations); the synthetic suite unchanged (its plane half FAR 0.00,
-    rate 0.94, delay 8.0; its realistic half 0.34, 0.71, 14.5) but for one object a frame later.
-    On the dev set the masks of the 27 right declarations had a median coherence of 0.19 (90th
+    set 27/30 declared, mean delay 12.3 either way, false alarms 25 against 30 (FAR 0.48 against
+    0.53), 2.27 against 3.03 others per video (dog-agility's poles 8 -> 1, mallard-water's
+    ripples 26 -> 21, rollerblade 4 -> 2, tennis' court lines 5 -> 4, scooter-gray's building
+    columns 1 + 1 -> 0 + 1); CDnet highway and vtest.avi unchanged (still cameras: the same
+    declarations); the synthetic suite's plane half FAR 0.00, rate 0.94, delay 8.1 against
+    8.0, its realistic half 18 false alarms against 19 (FAR 0.33, rate 0.71, delay 14.5). On
+    the dev set the masks of the 27 right declarations had a median coherence of 0.19 (90th
     percentile 0.37); the two above 0.6, drift-turn's car (0.83) and mallard-fly's flying duck
     (0.78), are blurred by their own motion, which runs along their edges (alignment 0.01 and
     0.32). Of the 66 "others" matched to their masks, 17 were one-dimensional and displaced
     along their gradient (at 0.5 and 0.7: 22; at 0.7 and 0.8: 11), and none of the right ones.
-    Without the still-camera exception, vtest.avi lost 5 of its 38 declarations, walkers among
+    Without the still-camera exception vtest.avi lost 5 of its 38 declarations, walkers among
     them: far away and side on, a walker's mask is its two vertical outlines (coherence 0.6-0.8,
-    alignment 0.97). Refused regions followed unannounced for 5 frames, so that their evidence is
-    not found again at once: dev set false alarms 25, 2.27 others per video, but CDnet highway 17
-    of 49 cars (and followed for as long as their residual marks them, 13 of 49: a car refused
-    once was never declared); left out.
+    alignment 0.97); and CDnet highway fell from 18 to 17 of 49 cars (to 13 with the refused
+    edges followed for as long as their residual marks them: a car refused once was never
+    declared). Refused regions not followed at all (only their evidence spent): false alarms 31,
+    2.47 others per video (scooter-gray's columns, refused, came back at once in other pieces,
+    not all one-dimensional: 1 -> 4 false alarms).
 
     ``scene_change_ratio``: The per-frame noise scales themselves adapt to a cut (the flow's
     residual spread and σ_n both grow), so the residuals alone do not show one. The
@@ -611,6 +612,17 @@ class _Pending:
     frames: int = 0
     motion: np.ndarray = field(default_factory=lambda: np.zeros(2))
     relative: np.ndarray | None = None  # its motion against the background's when last marked (px per frame, working resolution)
+    declares = True
+
+
+@dataclass
+class _Refused:
+    """A region refused as a misplaced edge (``DetectorConfig.aperture_check``), followed
+    unannounced for REFUSED_FRAMES frames so that its evidence is not found again at once (it
+    comes back, refused or not, in other pieces); then forgotten."""
+
+    frames_left: int = 0
+    declares = False
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -838,6 +850,7 @@ class MinimumDelayDetector:
         self._objects, declared, inside = follow_objects(self._objects, motion.flow, strong, self._min_area, motion.predicted, (self._before, motion.previous, motion.sigma_n) if self.config.follow_by_match and self._before is not None else None, self.config.follow_memory, self.config.part_memory)
         if self.config.follow_by_brightness and self._objects:
             declared, inside = self._sharpen_followed(motion)
+        self._forget_refused()
         confirmed = []
         if self.config.confirm:
             confirmed = self._confirm(motion)
@@ -871,6 +884,18 @@ class MinimumDelayDetector:
             self._lookahead = (upcoming, following, job)
         return gray, computing
 
+    def _forget_refused(self) -> None:
+        """Count down the frames of the refused edges followed unannounced; forget those
+        whose time is up."""
+        kept = []
+        for obj in self._objects:
+            if obj.pending is not None and not obj.pending.declares:
+                obj.pending.frames_left -= 1
+                if obj.pending.frames_left <= 0:
+                    continue
+            kept.append(obj)
+        self._objects = kept
+
     def _confirm(self, m: _Motion) -> list[Declaration]:
         """Declare the found objects that their residual has marked in ``DetectorConfig.confirm``
         frames since, moved to the end of the followed objects in that order; a frame that
@@ -881,6 +906,9 @@ class MinimumDelayDetector:
         for obj in self._objects:
             pending = obj.pending
             if pending is None:
+                kept.append(obj)
+                continue
+            if not pending.declares:  # a refused edge (:meth:`_forget_refused`)
                 kept.append(obj)
                 continue
             pending.motion = pending.motion + obj.moved * d  # what carried its mask into this frame
@@ -1183,14 +1211,16 @@ class MinimumDelayDetector:
             refined = refine_with_colour(colour(), seed, band)
             if refined is not None and shifted(refined, -shift).any():
                 now, here = shifted(refined, -shift), refined
-        if config.aperture_check and self._misplaced_edge(here, now, shift, m):
-            return None  # its evidence is spent all the same
+        refused = config.aperture_check and self._misplaced_edge(here, now, shift, m)
         obj = FollowedObject.tight(now, 0, 0)
         obj.shift = shift
-        full = cv2.resize(here.astype(np.uint8), self._full_size, interpolation=cv2.INTER_NEAREST).astype(bool)
-        change = int(np.median(start[trail]))
         self._objects.append(obj)
         obj.paste(self._declared)
+        if refused:  # a misplaced edge: followed a while, unannounced
+            obj.pending = _Refused(REFUSED_FRAMES)
+            return None
+        full = cv2.resize(here.astype(np.uint8), self._full_size, interpolation=cv2.INTER_NEAREST).astype(bool)
+        change = int(np.median(start[trail]))
         declaration = Declaration(frame=self._frame, change_frame=change, box=extend_to_border(obj.box(d), self._full_size), mask=full, log_likelihood_ratio=score)
         if config.confirm:  # declared ``confirm`` frames later, once its residual has marked it in as many
             obj.pending = _Pending(declaration, obj.box(d))

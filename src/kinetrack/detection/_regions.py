@@ -69,7 +69,7 @@ class FollowedObject:
         self.shift = np.zeros(2) if shift is None else shift
         self.moved = np.zeros(2)  # the displacement that carried its mask into this frame (px, working resolution)
         self.lost = lost  # frames since its own residual last marked it
-        self.pending = None  # found but not yet declared (DetectorConfig.confirm): what it will declare, opaque here
+        self.pending = None  # found but not yet declared (DetectorConfig.confirm), or never to be: opaque here but for its ``declares``
         self.quiet = quiet
         self.zones: list[np.ndarray] | None = None  # its part zones of the last frames, carried with it (follow_objects' ``part_memory``)
 
@@ -463,8 +463,11 @@ def union(a: FollowedObject, b: FollowedObject) -> FollowedObject:
             own = np.where(o.mask, 0 if o.quiet is None else o.quiet, np.iinfo(np.int32).max)
             quiet[window] = np.minimum(quiet[window], own)
     joint = FollowedObject(union, ux0, uy0, weight * a.shift + (1 - weight) * b.shift, min(a.lost, b.lost), quiet)
-    # pending only if both are: a found object that merges with a declared one is its part
-    joint.pending = a.pending if b.pending is not None else None
+    # pending only if both are: a found object that merges with a declared one is its part;
+    # of two pending ones, one that will declare (``declares``) rather than one that never does
+    joint.pending = None
+    if a.pending is not None and b.pending is not None:
+        joint.pending = b.pending if b.pending.declares and not a.pending.declares else a.pending
     joint.moved = weight * a.moved + (1 - weight) * b.moved
     if a.zones is not None or b.zones is not None:
         joint.zones = (a.zones or []) + (b.zones or [])
