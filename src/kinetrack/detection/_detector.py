@@ -292,7 +292,10 @@ class DetectorConfig:
     edges followed for as long as their residual marks them: a car refused once was never
     declared). Refused regions not followed at all (only their evidence spent): false alarms 31,
     2.47 others per video (scooter-gray's columns, refused, came back at once in other pieces,
-    not all one-dimensional: 1 -> 4 false alarms).
+    not all one-dimensional: 1 -> 4 false alarms). The thresholds (dev set, all 27 right ones
+    kept in each): coherence 0.5, 25 false alarms and 2.10 others per video; alignment 0.5, 24
+    and 2.13; both 0.5, 23 and 2.03; refused edges followed 10 frames, 25 and 2.23. 0.6 and 0.7
+    stay: lucia's walker, right, is at coherence 0.41 with alignment 1.0 (a moving camera).
 
     ``scene_change_ratio``: The per-frame noise scales themselves adapt to a cut (the flow's
     residual spread and σ_n both grow), so the residuals alone do not show one. The
