@@ -271,11 +271,13 @@ def test_a_refused_edge_is_followed_unannounced_then_forgotten():
     for config in (DetectorConfig(), DetectorConfig(confirm=0)):
         detector = MinimumDelayDetector(config)
         seen: dict[int, int] = {}  # frames each refused edge was followed
+        kept = []  # ... each kept alive, so that no id is reused
         for frame in frames:
             state = detector.update(frame)
             for o in detector._objects:
                 if o.pending is not None and not o.pending.declares:
                     seen[id(o.pending)] = seen.get(id(o.pending), 0) + 1
+                    kept.append(o.pending)
             assert all(box[2] / box[3] > 0.3 for box in state.objects)  # never the pole's tall, thin box
         assert len(seen) >= 2 and max(seen.values()) == REFUSED_FRAMES  # forgotten in time, then found and refused again
 
