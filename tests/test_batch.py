@@ -42,6 +42,8 @@ def test_a_corrupt_video_is_reported_while_the_others_finish(tmp_path):
     status = {os.path.basename(o.source): o.status for o in result.outcomes}
     assert status == {"broken.mp4": "failed", "clip0.mp4": "done", "clip1.mp4": "done", "clip2.mp4": "done", "clip3.mp4": "done"}
     assert "not a readable video" in result.failed[0].error
+    assert [o.ok for o in result.outcomes].count(False) == 1 and not result.failed[0].ok
+    assert all(o.reason == "" for o in result.outcomes if o.ok) and "not a readable video" in result.failed[0].reason
     summary = json.loads(result.summary.read_text())
     assert summary["videos"] == 5 and summary["failed"] == 1
     assert (tmp_path / "out" / "batch.csv").read_text().count("\n") == 6
@@ -112,6 +114,7 @@ def test_a_failed_video_records_the_frames_it_processed_and_the_stage(tmp_path):
     (outcome,) = result.outcomes
     assert outcome.status == "failed" and "every frame must have the size of the first" in outcome.error
     assert outcome.frames == 6 and outcome.stage == "read"
+    assert not outcome.ok and outcome.reason.startswith("read: ") and "every frame must have the size" in outcome.reason
     assert json.loads((tmp_path / "out" / "mixed" / "run.json").read_text())["failed_stage"] == "read"
 
 

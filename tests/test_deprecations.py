@@ -116,3 +116,69 @@ def test_pda_update_is_pda_update_result():
     assert "PDAUpdate" not in tracking.__all__ and "PDAUpdateResult" in tracking.__all__
     with pytest.warns(DeprecationWarning, match=r"kinetrack.tracking.PDAUpdate is deprecated: use kinetrack.tracking.PDAUpdateResult"):
         assert tracking.PDAUpdate is tracking.PDAUpdateResult
+
+
+
+@pytest.mark.parametrize("kind", ["OccupancyMap", "SemanticMap"])
+def test_maps_flat_settings_are_a_config(kind):
+    from kinetrack.mapping import OccupancyConfig, OccupancyMap, SemanticConfig, SemanticMap
+
+    rng = np.random.default_rng(0)
+    xy = rng.uniform(0, 4, (800, 2))
+    classes = np.digitize(xy[:, 0], [1.5, 3.0])
+    probe = rng.uniform(0, 4, (50, 2))
+    if kind == "OccupancyMap":
+        new, labels = OccupancyMap(OccupancyConfig(tile_size=2.0, margin=0.5)), classes > 0
+        with pytest.warns(DeprecationWarning, match=r"OccupancyMap\(tile_size=..., margin=...\) is deprecated: use OccupancyMap\(OccupancyConfig\("):
+            old = OccupancyMap(tile_size=2.0, margin=0.5)
+        with pytest.raises(TypeError, match="a config and settings"):
+            OccupancyMap(OccupancyConfig(), tile_size=2.0)
+    else:
+        new, labels = SemanticMap(3, SemanticConfig(noise=0.5, tile_size=2.0)), classes
+        with pytest.warns(DeprecationWarning, match=r"SemanticMap\(noise=..., tile_size=...\) is deprecated: use SemanticMap\(SemanticConfig\("):
+            old = SemanticMap(3, noise=0.5, tile_size=2.0)
+        with pytest.raises(TypeError, match="a config and settings"):
+            SemanticMap(3, SemanticConfig(), noise=0.5)
+    assert old.config == new.config
+    for a, b in zip(old.fit(xy, labels).predict(probe), new.fit(xy, labels).predict(probe)):
+        assert np.array_equal(a, b)
+
+
+def test_detection_background_motion_is_background_result():
+    from kinetrack import detection
+
+    assert "BackgroundMotion" not in detection.__all__ and "BackgroundResult" in detection.__all__
+    with pytest.warns(DeprecationWarning, match="kinetrack.detection.BackgroundResult"):
+        old = detection.BackgroundMotion
+    assert old is detection.BackgroundResult
+    lost = np.full((48, 64, 2), np.nan, np.float32)  # no finite flow: nothing to fit the homography to
+    result = detection.estimate_background(np.zeros((48, 64), np.float32), lost)
+    assert isinstance(result, old) and result.ok is False and result.reason
+    textured = np.random.default_rng(0).random((48, 64)).astype(np.float32)
+    fitted = detection.estimate_background(textured, np.ones((48, 64, 2), np.float32))
+    assert fitted.ok and fitted.reason == "" and np.allclose(fitted.H, [[1, 0, 1], [0, 1, 1], [0, 0, 1]], atol=1e-6)
+
+
+def test_colour_is_spelt_colour():
+    """One spelling (#20 item 4): the old "color" names warn and give what the new ones give."""
+    from kinetrack import flow, report
+
+    field = np.stack([np.cos(np.linspace(0, 6, 16)), np.sin(np.linspace(0, 6, 16))], -1).reshape(4, 4, 2).astype(np.float32)
+    assert "flow_to_color" not in flow.__all__ and "track_color" not in report.__all__
+    with pytest.warns(DeprecationWarning, match="kinetrack.flow.flow_to_colour"):
+        old = flow.flow_to_color
+    assert old is flow.flow_to_colour and np.array_equal(old(field), flow.flow_to_colour(field))
+    with pytest.warns(DeprecationWarning, match="kinetrack.report.track_colour"):
+        assert report.track_color is report.track_colour
+
+
+def test_read_image_color_is_colour(tmp_path):
+    from kinetrack.video import read_image, write_image
+
+    image = np.random.default_rng(0).integers(0, 256, (6, 8, 3), dtype=np.uint8)
+    write_image(tmp_path / "a.png", image)
+    with pytest.warns(DeprecationWarning, match=r"read_image\(colour=...\)"):
+        old = read_image(tmp_path / "a.png", color=False)
+    assert np.array_equal(old, read_image(tmp_path / "a.png", colour=False)) and old.ndim == 2
+    with pytest.raises(TypeError, match="both color="):
+        read_image(tmp_path / "a.png", color=False, colour=False)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from kinetrack.datasets import read_middlebury, read_sintel
-from kinetrack.flow import angular_error, dense, endpoint_error, flow_to_color, forward_backward_error, track_points
+from kinetrack.flow import angular_error, dense, endpoint_error, flow_to_colour, forward_backward_error, track_points
 from kinetrack.geometry import warp_image
 
 MARGIN = 24  # px ignored at the borders, where a warp uncovers unknown content
@@ -111,9 +111,9 @@ def test_metrics_and_colour_coding():
     truth[0, 0] = np.nan
     assert endpoint_error(flow, truth) == pytest.approx(1.0)  # unknown truth is skipped
     assert np.nanmax(forward_backward_error(flow, -flow)) < 1e-6
-    colours = flow_to_color(np.stack([np.cos(np.linspace(0, 6, 16)), np.sin(np.linspace(0, 6, 16))], -1).reshape(4, 4, 2).astype(np.float32))
+    colours = flow_to_colour(np.stack([np.cos(np.linspace(0, 6, 16)), np.sin(np.linspace(0, 6, 16))], -1).reshape(4, 4, 2).astype(np.float32))
     assert colours.shape == (4, 4, 3) and colours.dtype == np.uint8 and len(np.unique(colours.reshape(-1, 3), axis=0)) > 8
-    assert (flow_to_color(np.zeros((2, 2, 2), np.float32)) == 255).all()  # still is white
+    assert (flow_to_colour(np.zeros((2, 2, 2), np.float32)) == 255).all()  # still is white
 
 
 @pytest.mark.real_data

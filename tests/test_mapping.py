@@ -13,7 +13,9 @@ from kinetrack.mapping import (
     LogOddsGrid,
     Matern32,
     Matern52,
+    OccupancyConfig,
     OccupancyMap,
+    SemanticConfig,
     SemanticGrid,
     SemanticMap,
     SparseCovariance,
@@ -237,7 +239,7 @@ def test_occupancy_map_tile_is_the_exact_laplace_classifier():
     X = rng.uniform(0, 6, (50, 2))
     y = np.sin(X[:, 0]) + np.cos(X[:, 1]) > np.median(np.sin(X[:, 0]) + np.cos(X[:, 1]))
     kernel = Matern52(1.2, 3.0)
-    m = OccupancyMap(kernel=kernel, tile_size=10.0, margin=0.0, cell_size=1e-4).fit(X, y)
+    m = OccupancyMap(OccupancyConfig(kernel=kernel, tile_size=10.0, margin=0.0, cell_size=1e-4)).fit(X, y)
     assert m.n_tiles == 1 and m.n_cells == 50 and m.prior_mean_[0] == 0.0
     exact = GPClassifier(kernel, optimize=False).fit(X, y)
     Xs = rng.uniform(0, 6, (40, 2))
@@ -276,7 +278,7 @@ def test_occupancy_map_update_refits_only_the_touched_tiles(tmp_path):
     np.savez(tmp_path / "old.npz", **arrays)
     with pytest.raises(ValueError, match=r"kinetrack-gp-map/1\), not a OccupancyMap \(kinetrack-gp-map/2"):
         OccupancyMap.load(tmp_path / "old.npz")
-    ard = OccupancyMap(kernel=SquaredExponential([0.2, 0.3])).fit(s.points, s.occupied)
+    ard = OccupancyMap(OccupancyConfig(kernel=SquaredExponential([0.2, 0.3]))).fit(s.points, s.occupied)
     again = OccupancyMap.load(ard.save(tmp_path / "ard.npz"))
     np.testing.assert_allclose(again.kernel.length_scale, [0.2, 0.3])
     np.testing.assert_allclose(again.predict(q)[0], ard.predict(q)[0], atol=1e-10)
@@ -303,7 +305,13 @@ def test_maps_reject_bad_input():
     with pytest.raises(ValueError, match="labels must be bool or 0/1"):
         OccupancyMap().fit(np.zeros((2, 2)), np.array([0, 2]))
     with pytest.raises(ValueError, match="margin"):
-        OccupancyMap(tile_size=1.0, margin=2.0)
+        OccupancyConfig(tile_size=1.0, margin=2.0)
+    with pytest.raises(ValueError, match="max_newton"):
+        OccupancyConfig(max_newton=0)
+    with pytest.raises(ValueError, match="noise"):
+        SemanticConfig(noise=-1.0)
+    with pytest.raises(TypeError, match="config must be a SemanticConfig"):
+        SemanticMap(3, OccupancyConfig())
     with pytest.raises(RuntimeError, match="not fitted"):
         OccupancyMap().predict(np.zeros((1, 2)))
 
@@ -333,15 +341,13 @@ def test_intel_scans(data_root):
 
 def test_fit_never_overwrites_the_constructor_arguments():
     """sklearn's contract: what ``fit`` learns ends in ``_`` (``kernel_``, ``noise_``)."""
-    from kinetrack.mapping import Matern52, OccupancyMap
-
     rng = np.random.default_rng(0)
     xy = rng.uniform(0, 4, (600, 2))
     labels = (np.hypot(xy[:, 0] - 2, xy[:, 1] - 2) < 1).astype(int)
     given = Matern52(length_scale=0.5, variance=2.0)
-    m = OccupancyMap(kernel=given, optimize=True, tile_size=2.0, margin=0.5, inducing_spacing=0.5, cell_size=0.1)
+    m = OccupancyMap(OccupancyConfig(kernel=given, optimize=True, tile_size=2.0, margin=0.5, inducing_spacing=0.5, cell_size=0.1))
     m.fit(xy, labels)
     assert m.kernel is given and np.allclose(given.theta, Matern52(length_scale=0.5, variance=2.0).theta)
     assert not np.allclose(m.kernel_.theta, given.theta)  # the optimiser moved it, into kernel_
-    again = OccupancyMap(kernel=given, optimize=False, tile_size=2.0, margin=0.5, inducing_spacing=0.5, cell_size=0.1).fit(xy, labels)
+    again = OccupancyMap(OccupancyConfig(kernel=given, optimize=False, tile_size=2.0, margin=0.5, inducing_spacing=0.5, cell_size=0.1)).fit(xy, labels)
     assert again.kernel_ is given  # nothing learned: the constructor's

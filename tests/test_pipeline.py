@@ -264,7 +264,17 @@ def test_stabilize_undoes_the_camera(tmp_path):
     est = corners @ result.homographies[-1].T
     moved = np.abs(true[:, :2] / true[:, 2:] - corners[:, :2]).max()
     error = np.abs(true[:, :2] / true[:, 2:] - est[:, :2] / est[:, 2:]).max()
-    assert result.ok.all() and moved > 10 and error < 1.0, (moved, error)
+    assert result.ok and result.reason == "" and result.fitted.shape == (10,) and result.fitted.all()
+    assert moved > 10 and error < 1.0, (moved, error)
+
+
+def test_stabilization_result_is_ok_only_when_every_frame_was_fitted(tmp_path):
+    from kinetrack.pipeline import StabilizationResult
+
+    failed = StabilizationResult(path=tmp_path / "s.mp4", homographies=np.tile(np.eye(3), (3, 1, 1)), fitted=np.array([True, False, True]))
+    assert failed.ok is False and failed.reason.startswith("1 of 3 frames") and "frame 1" in failed.reason
+    fine = StabilizationResult(path=tmp_path / "s.mp4", homographies=np.tile(np.eye(3), (2, 1, 1)), fitted=np.array([True, True]))
+    assert fine.ok is True and fine.reason == ""
 
 
 def test_a_static_scene_with_a_moving_camera_declares_nothing(tmp_path):

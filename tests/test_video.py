@@ -125,5 +125,5 @@ def test_read_image_errors(tmp_path):
         read_image(tmp_path / "x.png")
     gray = np.arange(12, dtype=np.uint8).reshape(3, 4)
     write_image(tmp_path / "g.png", gray)
-    assert np.array_equal(read_image(tmp_path / "g.png", color=False), gray)
+    assert np.array_equal(read_image(tmp_path / "g.png", colour=False), gray)
     assert read_image(tmp_path / "g.png").shape == (3, 4, 3)

@@ -7,7 +7,7 @@ import warnings
 from collections.abc import Callable
 from typing import Any
 
-__all__ = ["moved", "renamed_keyword"]
+__all__ = ["config_from_settings", "moved", "renamed_keyword"]
 
 
 def renamed_keyword(function: str, old: str, new: str, old_value: Any, new_value: Any, default: Any) -> Any:
@@ -37,3 +37,37 @@ def moved(old: str, new: str, target: Callable[[], Any]) -> Any:
     for a module's ``__getattr__``."""
     warnings.warn(f"{old} is deprecated: use {new}; the old name goes in the next release", DeprecationWarning, stacklevel=3)
     return target()
+
+
+def config_from_settings(cls: type, config: Any, settings: dict[str, Any], owner: str, renamed: dict[str, str] | None = None) -> Any:
+    """The config of a stateful class: ``config`` (an instance of ``cls``, or None for the
+    defaults), or, deprecated, one built from the flat keyword ``settings`` the class took
+    before (``renamed`` maps an old keyword to its field's name), with a warning naming the new
+    form. Both given is an error.
+
+    Examples
+    --------
+    >>> import dataclasses, warnings
+    >>> @dataclasses.dataclass(frozen=True)
+    ... class C:
+    ...     size: int = 1
+    >>> config_from_settings(C, None, {}, "Thing")
+    C(size=1)
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     config_from_settings(C, None, {"size": 3}, "Thing")
+    C(size=3)
+    >>> str(caught[0].message)
+    'Thing(size=...) is deprecated: use Thing(C(size=...)); the old form goes in the next release'
+    """
+    if config is not None and not isinstance(config, cls):
+        raise TypeError(f"config must be a {cls.__name__}; got {type(config).__name__}")
+    if not settings:
+        return cls() if config is None else config
+    if config is not None:
+        raise TypeError(f"{owner}() got a config and settings as keywords; give the config only")
+    renamed = renamed or {}
+    old = ", ".join(f"{k}=..." for k in settings)
+    new = ", ".join(f"{renamed.get(k, k)}=..." for k in settings)
+    warnings.warn(f"{owner}({old}) is deprecated: use {owner}({cls.__name__}({new})); the old form goes in the next release", DeprecationWarning, stacklevel=3)
+    return cls(**{renamed.get(k, k): v for k, v in settings.items()})

@@ -216,7 +216,7 @@ def flow_command(
     field = flow.dense(read_image(image0), read_image(image1), method=method)
     write_flo(out, field)
     if png is not None:
-        write_image(png, flow.flow_to_color(field))
+        write_image(png, flow.flow_to_colour(field))
     magnitude = np.hypot(field[..., 0], field[..., 1])
     _console().print(f"{field.shape[1]}x{field.shape[0]} flow, median |flow| {np.median(magnitude):.2f} px, max {magnitude.max():.2f} px -> {out}")
 
@@ -393,8 +393,7 @@ def stabilize_command(
     """Warp every frame of SOURCE into its first frame (background homographies from dense flow)."""
     with _progress("stabilizing", 0) as progress:
         result = stabilize(_source(source), out, max_frames=max_frames, progress=progress)
-    failed = int((~result.ok).sum())
-    _console().print(f"{len(result.ok)} frames -> {result.path}" + (f" ({failed} frames without a background fit kept the previous warp)" if failed else ""))
+    _console().print(f"{len(result.fitted)} frames -> {result.path}" + (f" ({result.reason})" if not result.ok else ""))
 
 
 @app.command("config")

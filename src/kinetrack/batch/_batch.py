@@ -38,6 +38,10 @@ class VideoOutcome:
         Frames processed and objects declared, a failed video's up to its failure.
     seconds : float
         Wall time of its run (0 when skipped).
+    ok : bool
+        Whether the video is done (run now or before): ``status != "failed"``.
+    reason : str
+        Why not ``ok``: the stage and the error ("" when it is).
     """
 
     source: str
@@ -48,6 +52,16 @@ class VideoOutcome:
     frames: int = 0
     declarations: int = 0
     seconds: float = 0.0
+
+    @property
+    def ok(self) -> bool:
+        return self.status != "failed"
+
+    @property
+    def reason(self) -> str:
+        if self.ok:
+            return ""
+        return f"{self.stage or 'run'}: {self.error or 'failed'}"
 
 
 @dataclass(frozen=True, kw_only=True)

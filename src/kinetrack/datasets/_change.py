@@ -105,11 +105,11 @@ def read_davis(folder: str | os.PathLike[str]) -> ChangeSequence:
     folder = Path(folder)
     masks = _sorted_files(folder / "masks", (".png",))
     if not (folder / "frames").is_dir() and (folder / "video.mp4").is_file():
-        return ChangeSequence(name=folder.name, frames=_VideoFrames(folder / "video.mp4", len(masks)), labels=_ImageFrames(masks, color=False), evaluated=(0, len(masks) - 1))
+        return ChangeSequence(name=folder.name, frames=_VideoFrames(folder / "video.mp4", len(masks)), labels=_ImageFrames(masks, colour=False), evaluated=(0, len(masks) - 1))
     frames = _sorted_files(folder / "frames", (".jpg", ".png"))
     if len(frames) != len(masks) or not frames:
         raise ValueError(f"{folder}: {len(frames)} frames but {len(masks)} masks")
-    return ChangeSequence(name=folder.name, frames=_ImageFrames(frames), labels=_ImageFrames(masks, color=False), evaluated=(0, len(frames) - 1))
+    return ChangeSequence(name=folder.name, frames=_ImageFrames(frames), labels=_ImageFrames(masks, colour=False), evaluated=(0, len(frames) - 1))
 
 
 def read_cdnet(folder: str | os.PathLike[str]) -> ChangeSequence:
@@ -127,4 +127,4 @@ def read_cdnet(folder: str | os.PathLike[str]) -> ChangeSequence:
         if len(values) != 2:
             raise ValueError(f"{roi} must hold two frame numbers; got {roi.read_text()!r}")
         first, last = int(values[0]), int(values[1])
-    return ChangeSequence(name=folder.name, frames=_ImageFrames(frames), labels=_ImageFrames(labels, color=False), evaluated=(first - 1, last - 1))
+    return ChangeSequence(name=folder.name, frames=_ImageFrames(frames), labels=_ImageFrames(labels, colour=False), evaluated=(first - 1, last - 1))

@@ -59,9 +59,9 @@ def read_sintel(folder: str | os.PathLike[str], frame: int) -> FlowPair:
     valid = np.isfinite(flow).all(axis=2)
     invalid = folder / "gt" / "invalid" / f"{name}.png"
     if invalid.is_file():
-        valid &= read_image(invalid, color=False) == 0
+        valid &= read_image(invalid, colour=False) == 0
     occlusions = folder / "gt" / "occlusions" / f"{name}.png"
-    occluded = read_image(occlusions, color=False) > 0 if occlusions.is_file() else np.zeros_like(valid)
+    occluded = read_image(occlusions, colour=False) > 0 if occlusions.is_file() else np.zeros_like(valid)
     return FlowPair(
         image0=read_image(_need(folder / f"{name}.png")),
         image1=read_image(_need(folder / f"frame_{frame + 1:04d}.png")),

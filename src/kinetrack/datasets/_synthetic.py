@@ -172,11 +172,11 @@ class GroundTruth:
 
 class _ImageFrames(Sequence[np.ndarray]):
     """Images read from files on access: RGB frames, or one-channel label images with
-    ``color=False``."""
+    ``colour=False``."""
 
-    def __init__(self, paths: list[Path], *, color: bool = True) -> None:
+    def __init__(self, paths: list[Path], *, colour: bool = True) -> None:
         self._paths = paths
-        self._color = color
+        self._colour = colour
 
     def __len__(self) -> int:
         return len(self._paths)
@@ -189,8 +189,8 @@ class _ImageFrames(Sequence[np.ndarray]):
 
     def __getitem__(self, index: int | slice) -> np.ndarray | list[np.ndarray]:
         if isinstance(index, slice):
-            return [read_image(p, color=self._color) for p in self._paths[index]]
-        return read_image(self._paths[index], color=self._color)
+            return [read_image(p, colour=self._colour) for p in self._paths[index]]
+        return read_image(self._paths[index], colour=self._colour)
 
 
 class _FolderDense:
@@ -201,7 +201,7 @@ class _FolderDense:
         return read_flo(self._folder / "flow" / FLOW_PATTERN.format(t))
 
     def labels(self, t: int) -> np.ndarray:
-        return read_image(self._folder / "masks" / FRAME_PATTERN.format(t), color=False)
+        return read_image(self._folder / "masks" / FRAME_PATTERN.format(t), colour=False)
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)

@@ -6,7 +6,7 @@ and :class:`MinimumDelayDetector`, which accumulates the residual of the backgro
 per scene point and declares regions whose log-likelihood ratio reaches the threshold.
 """
 
-from kinetrack.detection._background import BackgroundMotion, estimate_background
+from kinetrack.detection._background import BackgroundResult, estimate_background
 from kinetrack.detection._baselines import BaselineConfig, FrameDifferenceDetector, Mog2Detector
 from kinetrack.detection._calibrate import threshold_for_false_alarm_rate
 from kinetrack.detection._detector import (
@@ -26,7 +26,7 @@ from kinetrack.detection._quickest import (
 )
 
 __all__ = [
-    "BackgroundMotion",
+    "BackgroundResult",
     "BaselineConfig",
     "Cusum",
     "Declaration",
@@ -44,3 +44,11 @@ __all__ = [
     "mean_change_f",
     "threshold_for_false_alarm_rate",
 ]
+
+
+def __getattr__(name: str):
+    if name == "BackgroundMotion":  # the old name of BackgroundResult, kept for one release (#20: results are *Result)
+        from kinetrack._deprecation import moved
+
+        return moved("kinetrack.detection.BackgroundMotion", "kinetrack.detection.BackgroundResult", lambda: BackgroundResult)
+    raise AttributeError(f"module 'kinetrack.detection' has no attribute {name!r}")

@@ -10,7 +10,7 @@ import numpy as np
 
 from kinetrack.geometry import find_homography
 
-__all__ = ["BackgroundMotion", "background_field", "estimate_background", "fit_epipole", "parallax_field"]
+__all__ = ["BackgroundResult", "background_field", "estimate_background", "fit_epipole", "parallax_field"]
 
 GRID_STEP = 8  # px between flow samples
 STRUCTURE_WINDOW = 7  # px, window of the structure tensor that rates a sample
@@ -26,8 +26,9 @@ MIN_EPIPOLE_SUPPORT = 0.6  # of the significant residuals: an epipole explaining
 
 
 @dataclass(frozen=True, kw_only=True)
-class BackgroundMotion:
-    """The background's homography from frame t to t + 1 and how well it explains the flow.
+class BackgroundResult:
+    """The background's homography from frame t to t + 1 and how well it explains the flow
+    (:func:`estimate_background`; before #20 named ``BackgroundMotion``).
 
     Attributes
     ----------
@@ -36,11 +37,15 @@ class BackgroundMotion:
     inlier_ratio : float
         Fraction of the reliable flow samples the homography explains.
     ok : bool
+        Whether the robust fit found a homography.
+    reason : str
+        Why not ``ok`` (the robust fit's reason; "" when it is).
     """
 
     H: np.ndarray
     inlier_ratio: float
     ok: bool
+    reason: str = ""
 
 
 def _sample_window_sums(values: np.ndarray, window: int, step: int) -> np.ndarray:
@@ -59,7 +64,7 @@ def _sample_window_sums(values: np.ndarray, window: int, step: int) -> np.ndarra
     return rows[:, o : o + gw * step].reshape(gh, gw, step)[:, :, :window].sum(axis=2)
 
 
-def estimate_background(gray: np.ndarray, flow: np.ndarray, *, rng: np.random.Generator | int | None = 0) -> BackgroundMotion:
+def estimate_background(gray: np.ndarray, flow: np.ndarray, *, rng: np.random.Generator | int | None = 0) -> BackgroundResult:
     """Fit the background homography to flow sampled on a grid where the image has texture.
 
     Parameters
@@ -70,6 +75,10 @@ def estimate_background(gray: np.ndarray, flow: np.ndarray, *, rng: np.random.Ge
         Flow from t to t + 1.
     rng : Generator, int or None
         For the robust fit.
+
+    Returns
+    -------
+    BackgroundResult
     """
     h, w = gray.shape
     gx = cv2.Sobel(gray, cv2.CV_32F, 1, 0, ksize=3)
@@ -84,8 +93,8 @@ def estimate_background(gray: np.ndarray, flow: np.ndarray, *, rng: np.random.Ge
     dst = src + vectors[keep]
     result = find_homography(src, dst, sigma=HOMOGRAPHY_SIGMA, max_iterations=MAX_HYPOTHESES, rng=rng)
     if not result.ok:
-        return BackgroundMotion(H=np.eye(3), inlier_ratio=0.0, ok=False)
-    return BackgroundMotion(H=result.H, inlier_ratio=float(result.inliers.mean()), ok=True)
+        return BackgroundResult(H=np.eye(3), inlier_ratio=0.0, ok=False, reason=result.reason)
+    return BackgroundResult(H=result.H, inlier_ratio=float(result.inliers.mean()), ok=True)
 
 
 

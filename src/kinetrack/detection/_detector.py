@@ -30,7 +30,7 @@ import numpy as np
 
 from kinetrack.detection._background import (
     GRID_STEP,
-    BackgroundMotion,
+    BackgroundResult,
     background_field,
     estimate_background,
     fit_epipole,
@@ -636,7 +636,7 @@ class DetectorState:
     ----------
     frame : int
         Index of the frame just given.
-    background : BackgroundMotion or None
+    background : BackgroundResult or None
         From the previous frame to this one, in full-resolution pixels (None for the first
         frame).
     candidates : int
@@ -661,7 +661,7 @@ class DetectorState:
     """
 
     frame: int
-    background: BackgroundMotion | None
+    background: BackgroundResult | None
     candidates: int
     max_log_likelihood_ratio: float
     declarations: list[Declaration] = field(default_factory=list)
@@ -681,7 +681,7 @@ class _Motion:
     gray: np.ndarray
     previous: np.ndarray
     flow: np.ndarray
-    background: BackgroundMotion
+    background: BackgroundResult
     predicted: np.ndarray
     residual: np.ndarray
     sigma: float
@@ -770,13 +770,13 @@ class MinimumDelayDetector:
             gray = cv2.resize(gray, self._working_size, interpolation=cv2.INTER_AREA)
         return gray
 
-    def _at_full_resolution(self, background: BackgroundMotion) -> BackgroundMotion:
+    def _at_full_resolution(self, background: BackgroundResult) -> BackgroundResult:
         """The background's homography from working to full-resolution pixels: S H S^-1."""
         if self._scale == 1.0:
             return background
         S = np.diag([self._scale, self._scale, 1.0])
         H = S @ background.H @ np.diag([1.0 / self._scale, 1.0 / self._scale, 1.0])
-        return BackgroundMotion(H=H / H[2, 2], inlier_ratio=background.inlier_ratio, ok=background.ok)
+        return BackgroundResult(H=H / H[2, 2], inlier_ratio=background.inlier_ratio, ok=background.ok, reason=background.reason)
 
     def _colour(self, frame: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
         """``frame`` as uint8 RGB at the working resolution ``shape`` (gray is repeated)."""

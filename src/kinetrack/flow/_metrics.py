@@ -6,7 +6,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-__all__ = ["angular_error", "check_flow", "endpoint_error", "flow_to_color", "forward_backward_error"]
+__all__ = ["angular_error", "check_flow", "endpoint_error", "flow_to_colour", "forward_backward_error"]
 
 
 def check_flow(flow: np.ndarray, name: str = "flow") -> np.ndarray:
@@ -86,7 +86,7 @@ def _color_wheel() -> np.ndarray:
 _WHEEL = _color_wheel()
 
 
-def flow_to_color(flow: np.ndarray, *, max_motion: float | None = None) -> np.ndarray:
+def flow_to_colour(flow: np.ndarray, *, max_motion: float | None = None) -> np.ndarray:
     """Middlebury colour coding: hue = direction, saturation = magnitude (white = still).
 
     Parameters

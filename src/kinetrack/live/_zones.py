@@ -70,7 +70,7 @@ def read_mask(path: str | os.PathLike[str], size: tuple[int, int]) -> np.ndarray
     ndarray, shape (H, W), bool
         True where nothing is declared.
     """
-    image = read_image(path, color=False)
+    image = read_image(path, colour=False)
     width, height = size
     if image.shape != (height, width):
         image = cv2.resize(image, (width, height), interpolation=cv2.INTER_NEAREST)

@@ -13,7 +13,7 @@ from kinetrack.mapping._covariance import (
 from kinetrack.mapping._gpc import GPClassifier
 from kinetrack.mapping._gpr import GPRegressor
 from kinetrack.mapping._grid import LogOddsGrid, SemanticGrid
-from kinetrack.mapping._maps import MapRaster, OccupancyMap, SemanticMap
+from kinetrack.mapping._maps import MapRaster, OccupancyConfig, OccupancyMap, SemanticConfig, SemanticMap
 from kinetrack.mapping._samples import LaserSamples, scans_to_samples
 from kinetrack.mapping._sparse import SparseGP, fit_probit_squash, grid_inducing, probit_squash
 
@@ -26,9 +26,11 @@ __all__ = [
     "MapRaster",
     "Matern32",
     "Matern52",
+    "OccupancyConfig",
     "OccupancyMap",
     "Product",
     "Scaled",
+    "SemanticConfig",
     "SemanticGrid",
     "SemanticMap",
     "SparseCovariance",

@@ -11,11 +11,13 @@ import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from scipy import linalg, optimize, special
 from scipy.spatial import cKDTree
 
+from kinetrack._deprecation import config_from_settings
 from kinetrack._files import atomic_path
 from kinetrack.mapping._covariance import (
     Covariance,
@@ -38,7 +40,7 @@ from kinetrack.mapping._sparse import (
     probit_squash,
 )
 
-__all__ = ["MapRaster", "OccupancyMap", "SemanticMap"]
+__all__ = ["MapRaster", "OccupancyConfig", "OccupancyMap", "SemanticConfig", "SemanticMap"]
 
 _KERNELS = {k.name: k for k in (SquaredExponential, Matern32, Matern52, SparseCovariance)}
 _FORMAT = "kinetrack-gp-map/2"  # 2: the occupancy map became a Laplace classifier
@@ -75,6 +77,107 @@ class MapRaster:
     resolution: float
 
 
+def _check_tiling(kernel: Covariance | None, noise: float | None, tile_size: float, margin: float, inducing_spacing: float | None, cell_size: float) -> None:
+    """Refuse settings the tiled maps cannot use, naming the setting."""
+    if kernel is not None and type(kernel).__name__ not in {c.__name__ for c in _KERNELS.values()}:
+        raise TypeError(f"kernel must be one of {sorted(_KERNELS)} (a base covariance), got {kernel!r}")
+    if inducing_spacing is not None and not (np.isfinite(inducing_spacing) and inducing_spacing > 0):
+        raise ValueError(f"inducing_spacing must be a positive number or None, got {inducing_spacing!r}")
+    if noise is not None and not (np.isfinite(noise) and noise > 0):
+        raise ValueError(f"noise must be a positive number, got {noise!r}")
+    for name, value in (("tile_size", tile_size), ("cell_size", cell_size)):
+        if not (np.isfinite(value) and value > 0):
+            raise ValueError(f"{name} must be a positive number, got {value!r}")
+    if not 0 <= margin < tile_size:
+        raise ValueError(f"margin must be in [0, tile_size), got {margin!r}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class OccupancyConfig:
+    """The settings of an :class:`OccupancyMap`.
+
+    Parameters
+    ----------
+    kernel : Covariance, optional
+        One of the base covariances of the latent log-odds; None:
+        ``Matern52(length_scale=0.2, variance=6.0)`` (metres; chosen on the Intel benchmark's
+        dense and sparse splits, see benchmarks/RESULTS.md).
+    tile_size : float
+        Side of the square tiles, each a local sparse GP (metres).
+    margin : float
+        Each tile also trains on the cells within this distance outside it, and predictions are
+        fused across tiles within ``margin / 2`` of their borders. In ``[0, tile_size)``.
+    inducing_spacing : float, optional
+        Inducing points on a grid of this spacing, kept where there are data; None: a tile's
+        cells are its inducing points (the exact GP of the tile).
+    cell_size : float
+        Samples within one cell of this size are pooled (mean position, label counts), which is
+        what makes the cost grow with the mapped area rather than the number of samples.
+    optimize : bool
+        Choose the kernel's hyperparameters by the Laplace approximate marginal likelihood of
+        the most populated tiles (L-BFGS-B) before fitting.
+    tol : float
+        The Newton iteration of each tile stops when no latent value moves by more than this...
+    max_newton : int
+        ... or after this many steps.
+
+    Examples
+    --------
+    >>> OccupancyConfig(tile_size=2.0).margin
+    0.3
+    """
+
+    kernel: Covariance | None = None
+    tile_size: float = 1.0
+    margin: float = 0.3
+    inducing_spacing: float | None = None
+    cell_size: float = 0.1
+    optimize: bool = False
+    tol: float = 1e-3
+    max_newton: int = 30
+
+    def __post_init__(self) -> None:
+        _check_tiling(self.kernel, None, self.tile_size, self.margin, self.inducing_spacing, self.cell_size)
+        if not (np.isfinite(self.tol) and self.tol > 0):
+            raise ValueError(f"tol must be a positive number, got {self.tol!r}")
+        if not (isinstance(self.max_newton, (int, np.integer)) and not isinstance(self.max_newton, bool) and self.max_newton >= 1):
+            raise ValueError(f"max_newton must be an integer >= 1, got {self.max_newton!r}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class SemanticConfig:
+    """The settings of a :class:`SemanticMap`.
+
+    Parameters
+    ----------
+    kernel : Covariance, optional
+        None: ``SquaredExponential(length_scale=0.2, variance=1.0)`` (metres).
+    noise : float
+        Noise variance of one ±1 sample; a cell pooling c samples gets ``noise / c``.
+    tile_size, margin, inducing_spacing, cell_size : float
+        As in :class:`OccupancyConfig`.
+    optimize : bool
+        Choose the kernel's hyperparameters and the noise by the marginal likelihood of the most
+        populated tiles before fitting.
+
+    Examples
+    --------
+    >>> SemanticConfig(noise=0.5).tile_size
+    1.0
+    """
+
+    kernel: Covariance | None = None
+    noise: float = 1.0
+    tile_size: float = 1.0
+    margin: float = 0.3
+    inducing_spacing: float | None = None
+    cell_size: float = 0.1
+    optimize: bool = False
+
+    def __post_init__(self) -> None:
+        _check_tiling(self.kernel, self.noise, self.tile_size, self.margin, self.inducing_spacing, self.cell_size)
+
+
 class _TiledGPMap:
     """Shared engine: samples are pooled into cells (position mean, label counts), space is cut
     into square tiles, each tile is a FITC sparse GP (inducing points on a grid) over its cells
@@ -99,17 +202,7 @@ class _TiledGPMap:
         optimize_tiles: int = 8,
         jitter: float = 1e-6,
     ) -> None:
-        if type(kernel).__name__ not in {c.__name__ for c in _KERNELS.values()}:
-            raise TypeError(f"kernel must be one of {sorted(_KERNELS)} (a base covariance), got {kernel!r}")
-        if inducing_spacing is not None and not (np.isfinite(inducing_spacing) and inducing_spacing > 0):
-            raise ValueError(f"inducing_spacing must be a positive number or None, got {inducing_spacing!r}")
-        if noise is not None and not (np.isfinite(noise) and noise > 0):
-            raise ValueError(f"noise must be a positive number, got {noise!r}")
-        for name, value in (("tile_size", tile_size), ("cell_size", cell_size)):
-            if not (np.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a positive number, got {value!r}")
-        if not 0 <= margin < tile_size:
-            raise ValueError(f"margin must be in [0, tile_size), got {margin!r}")
+        _check_tiling(kernel, noise, tile_size, margin, inducing_spacing, cell_size)
         self.kernel = kernel
         self.noise = None if noise is None else float(noise)
         self.tile_size = float(tile_size)
@@ -531,26 +624,10 @@ class OccupancyMap(_TiledGPMap):
 
     Parameters
     ----------
-    kernel : Covariance, optional
-        One of the base covariances of the latent log-odds;
-        ``Matern52(length_scale=0.2, variance=6.0)`` by default (metres; chosen on the Intel
-        benchmark's dense and sparse splits, see benchmarks/RESULTS.md).
-    tile_size : float
-        Side of the square tiles, each a local sparse GP (metres).
-    margin : float
-        Each tile also trains on the cells within this distance outside it, and predictions are
-        fused across tiles within ``margin / 2`` of their borders.
-    inducing_spacing : float
-        Inducing points on a grid of this spacing, kept where there are data.
-    cell_size : float
-        Samples within one cell of this size are pooled (mean position, label counts), which is
-        what makes the cost grow with the mapped area rather than the number of samples.
-    optimize : bool
-        Choose the kernel's hyperparameters by the Laplace approximate marginal likelihood of
-        the most populated tiles (L-BFGS-B) before fitting.
-    tol, max_newton : float, int
-        The Newton iteration of each tile stops when no latent value moves by more than
-        ``tol``, or after ``max_newton`` steps.
+    config : OccupancyConfig, optional
+        Its settings (the defaults when None). The flat keywords of before
+        (``OccupancyMap(tile_size=2.0)``) still work for one release, with a
+        ``DeprecationWarning``.
 
     Attributes
     ----------
@@ -577,39 +654,25 @@ class OccupancyMap(_TiledGPMap):
     >>> rng = np.random.default_rng(0)
     >>> pts = rng.uniform(0, 4, (2000, 2))
     >>> occ = pts[:, 0] > 3.0                      # a thick wall beyond x = 3
-    >>> m = OccupancyMap(tile_size=2.0).fit(pts, occ)
+    >>> m = OccupancyMap(OccupancyConfig(tile_size=2.0)).fit(pts, occ)
     >>> p, v = m.predict(np.array([[1.0, 2.0], [3.5, 2.0], [20.0, 20.0]]))
     >>> bool(p[0] < 0.2), bool(p[1] > 0.8), bool(v[2] > v[0])
     (True, True, True)
     """
 
-    def __init__(
-        self,
-        *,
-        kernel: Covariance | None = None,
-        tile_size: float = 1.0,
-        margin: float = 0.3,
-        inducing_spacing: float | None = None,
-        cell_size: float = 0.1,
-        optimize: bool = False,
-        tol: float = 1e-3,
-        max_newton: int = 30,
-    ) -> None:
-        if not (np.isfinite(tol) and tol > 0):
-            raise ValueError(f"tol must be a positive number, got {tol!r}")
-        if not (isinstance(max_newton, (int, np.integer)) and max_newton >= 1):
-            raise ValueError(f"max_newton must be an integer >= 1, got {max_newton!r}")
-        self.tol = float(tol)
-        self.max_newton = int(max_newton)
+    def __init__(self, config: OccupancyConfig | None = None, **settings: Any) -> None:
+        config = self.config = config_from_settings(OccupancyConfig, config, settings, "OccupancyMap")
+        self.tol = float(config.tol)
+        self.max_newton = int(config.max_newton)
         super().__init__(
             n_labels=2,
-            kernel=kernel if kernel is not None else Matern52(length_scale=0.2, variance=6.0),
+            kernel=config.kernel if config.kernel is not None else Matern52(length_scale=0.2, variance=6.0),
             noise=None,
-            tile_size=tile_size,
-            margin=margin,
-            inducing_spacing=inducing_spacing,
-            cell_size=cell_size,
-            optimize=optimize,
+            tile_size=config.tile_size,
+            margin=config.margin,
+            inducing_spacing=config.inducing_spacing,
+            cell_size=config.cell_size,
+            optimize=config.optimize,
         )
 
     def _reset_fit(self) -> None:
@@ -619,13 +682,15 @@ class OccupancyMap(_TiledGPMap):
     @classmethod
     def _from_meta(cls, meta, kernel):
         return cls(
-            kernel=kernel,
-            tile_size=meta["tile_size"],
-            margin=meta["margin"],
-            inducing_spacing=meta["inducing_spacing"],
-            cell_size=meta["cell_size"],
-            tol=meta.get("tol", 1e-3),
-            max_newton=meta.get("max_newton", 30),
+            OccupancyConfig(
+                kernel=kernel,
+                tile_size=meta["tile_size"],
+                margin=meta["margin"],
+                inducing_spacing=meta["inducing_spacing"],
+                cell_size=meta["cell_size"],
+                tol=meta.get("tol", 1e-3),
+                max_newton=meta.get("max_newton", 30),
+            )
         )
 
     def _prior_mean(self, total):
@@ -698,12 +763,10 @@ class SemanticMap(_TiledGPMap):
     Parameters
     ----------
     n_classes : int
-    kernel : Covariance, optional
-        ``SquaredExponential(length_scale=0.2, variance=1.0)`` by default (metres).
-    noise : float
-        Noise variance of one ±1 sample; a cell pooling c samples gets ``noise / c``.
-    tile_size, margin, inducing_spacing, cell_size, optimize
-        As for :class:`OccupancyMap` (``optimize`` also chooses the noise).
+    config : SemanticConfig, optional
+        Its settings (the defaults when None). The flat keywords of before
+        (``SemanticMap(3, noise=0.5)``) still work for one release, with a
+        ``DeprecationWarning``.
 
     Labels are integers in ``[0, n_classes)``.
 
@@ -729,30 +792,20 @@ class SemanticMap(_TiledGPMap):
     ([0, 2], True)
     """
 
-    def __init__(
-        self,
-        n_classes: int,
-        *,
-        kernel: Covariance | None = None,
-        noise: float = 1.0,
-        tile_size: float = 1.0,
-        margin: float = 0.3,
-        inducing_spacing: float | None = None,
-        cell_size: float = 0.1,
-        optimize: bool = False,
-    ) -> None:
+    def __init__(self, n_classes: int, config: SemanticConfig | None = None, **settings: Any) -> None:
         if not (isinstance(n_classes, (int, np.integer)) and n_classes >= 2):
             raise ValueError(f"n_classes must be an integer >= 2, got {n_classes!r}")
+        config = self.config = config_from_settings(SemanticConfig, config, settings, "SemanticMap")
         self.n_classes = int(n_classes)
         super().__init__(
             n_labels=self.n_classes,
-            kernel=kernel if kernel is not None else SquaredExponential(length_scale=0.2, variance=1.0),
-            noise=noise,
-            tile_size=tile_size,
-            margin=margin,
-            inducing_spacing=inducing_spacing,
-            cell_size=cell_size,
-            optimize=optimize,
+            kernel=config.kernel if config.kernel is not None else SquaredExponential(length_scale=0.2, variance=1.0),
+            noise=config.noise,
+            tile_size=config.tile_size,
+            margin=config.margin,
+            inducing_spacing=config.inducing_spacing,
+            cell_size=config.cell_size,
+            optimize=config.optimize,
         )
 
     @property
@@ -763,12 +816,14 @@ class SemanticMap(_TiledGPMap):
     def _from_meta(cls, meta, kernel):
         return cls(
             int(meta["n_labels"]),
-            kernel=kernel,
-            noise=meta["noise"],
-            tile_size=meta["tile_size"],
-            margin=meta["margin"],
-            inducing_spacing=meta["inducing_spacing"],
-            cell_size=meta["cell_size"],
+            SemanticConfig(
+                kernel=kernel,
+                noise=meta["noise"],
+                tile_size=meta["tile_size"],
+                margin=meta["margin"],
+                inducing_spacing=meta["inducing_spacing"],
+                cell_size=meta["cell_size"],
+            ),
         )
 
     def _label_counts(self, labels, n):

@@ -154,17 +154,33 @@ class StabilizationResult:
     homographies : ndarray, shape (T, 3, 3)
         Chain from the anchor frame into each frame (the inverse warps each frame into its
         anchor; :class:`PlaneChain`).
-    ok : ndarray, shape (T,), bool
+    fitted : ndarray, shape (T,), bool
         Whether the background fit into each frame succeeded (frame 0: True); a failed fit
-        repeats the previous frame's chain.
+        repeats the previous frame's chain. (Before #20 this array was ``ok``.)
     anchors : list of Anchor
         The reference planes: frame 0, then each frame where the chain degenerated.
+    ok : bool
+        Whether every frame's fit succeeded (the video is written either way).
+    reason : str
+        Why not ``ok`` ("" when it is): how many frames kept the previous frame's warp, and the
+        first of them.
     """
 
     path: Path
     homographies: np.ndarray
-    ok: np.ndarray
+    fitted: np.ndarray
     anchors: list[Anchor] = dataclasses.field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return bool(self.fitted.all())
+
+    @property
+    def reason(self) -> str:
+        failed = np.flatnonzero(~self.fitted)
+        if not len(failed):
+            return ""
+        return f"{len(failed)} of {len(self.fitted)} frames without a background fit kept the previous warp (the first: frame {int(failed[0])})"
 
 
 def stabilize(source: Any, out: str | os.PathLike[str], *, flow_method: str = "fast", max_frames: int | None = None, progress: Any = None) -> StabilizationResult:
@@ -215,7 +231,7 @@ def stabilize(source: Any, out: str | os.PathLike[str], *, flow_method: str = "f
                 progress(len(chains), total)
     if not chains:
         raise ValueError(f"{video.description} delivered no frames (empty or unreadable video)")
-    return StabilizationResult(path=Path(out), homographies=np.array(chains), ok=np.array(oks), anchors=list(chain.anchors))
+    return StabilizationResult(path=Path(out), homographies=np.array(chains), fitted=np.array(oks, bool), anchors=list(chain.anchors))
 
 
 def threshold_for_false_alarm_rate(far: float, *, size: tuple[int, int], config: PipelineConfig | None = None, camera: str = "shake", frames: int = NULL_FRAMES, rng: int = 0) -> float:

@@ -5,7 +5,7 @@ from kinetrack.report._contact import contact_sheet
 from kinetrack.report._detection import DetectionRecorder
 from kinetrack.report._html import write_report
 from kinetrack.report._maps import plot_map
-from kinetrack.report._overlay import draw_overlay, thumbnail, track_color
+from kinetrack.report._overlay import draw_overlay, thumbnail, track_colour
 from kinetrack.report._plots import plot_statistics
 from kinetrack.report._sinks import (
     MapPlotSink,
@@ -27,6 +27,14 @@ __all__ = [
     "plot_statistics",
     "run_sinks",
     "thumbnail",
-    "track_color",
+    "track_colour",
     "write_report",
 ]
+
+
+def __getattr__(name: str):
+    if name == "track_color":  # the old spelling of track_colour, kept for one release (#20: the project spells it "colour")
+        from kinetrack._deprecation import moved
+
+        return moved("kinetrack.report.track_color", "kinetrack.report.track_colour", lambda: track_colour)
+    raise AttributeError(f"module 'kinetrack.report' has no attribute {name!r}")

@@ -7,7 +7,7 @@ from collections.abc import Sequence
 import cv2
 import numpy as np
 
-__all__ = ["draw_overlay", "thumbnail", "track_color"]
+__all__ = ["draw_overlay", "thumbnail", "track_colour"]
 
 STAT_PANEL_PX = 48  # height of the statistic strip at the bottom of the frame
 STAT_HISTORY = 150  # frames of the statistic shown
@@ -15,7 +15,7 @@ MASK_ALPHA = 0.45
 NEW_COLOR = (255, 60, 40)
 
 
-def track_color(track_id: int) -> tuple[int, int, int]:
+def track_colour(track_id: int) -> tuple[int, int, int]:
     """A stable, distinct RGB colour per id (golden-angle hues)."""
     hue = int((track_id * 137.508) % 360) // 2
     rgb = cv2.cvtColor(np.uint8([[[hue, 220, 255]]]), cv2.COLOR_HSV2RGB)[0, 0]
@@ -59,7 +59,7 @@ def draw_overlay(
         canvas[mask] = (MASK_ALPHA * np.array(NEW_COLOR) + (1 - MASK_ALPHA) * canvas[mask]).astype(np.uint8)
     for box, track_id in zip(np.asarray(boxes).reshape(-1, 4), ids):
         x, y, w, h = (int(round(v)) for v in box)
-        color = track_color(int(track_id))
+        color = track_colour(int(track_id))
         cv2.rectangle(canvas, (x, y), (x + w, y + h), color, 2)
         cv2.putText(canvas, str(track_id), (x + 2, max(y - 4, 12)), cv2.FONT_HERSHEY_SIMPLEX, 0.5, color, 1, cv2.LINE_AA)
     if label:

@@ -5,13 +5,13 @@ use in a perceptual user interface", 1998); REFERENCE.md sec. 4."""
 from __future__ import annotations
 
 import math
-import warnings
 from dataclasses import dataclass
 from typing import Any
 
 import cv2
 import numpy as np
 
+from kinetrack._deprecation import config_from_settings
 from kinetrack.density import KERNELS, Kernel, get_kernel
 from kinetrack.image import as_uint8, check_image
 from kinetrack.tracking._shift import KERNEL_IDS, bin_columns, localise, pattern_arrays
@@ -255,20 +255,7 @@ class CamShiftConfig:
         _check_bins(self.bins, self.colour_space)
 
 
-def _config_of(cls: type, config: object, settings: dict, owner: str) -> object:
-    """``config``, or (deprecated) one built from flat keyword ``settings`` (``color_space``
-    spelt ``colour_space`` now), with a warning."""
-    if config is not None and not isinstance(config, cls):
-        raise TypeError(f"config must be a {cls.__name__}; got {type(config).__name__}")
-    if not settings:
-        return cls() if config is None else config
-    if config is not None:
-        raise TypeError(f"{owner}() got a config and settings as keywords; give the config only")
-    names = ", ".join(f"{k}=..." for k in settings)
-    warnings.warn(f"{owner}({names}) is deprecated: use {owner}({cls.__name__}({names.replace('color_space', 'colour_space')})); the old form goes in the next release", DeprecationWarning, stacklevel=3)
-    if "color_space" in settings:
-        settings["colour_space"] = settings.pop("color_space")
-    return cls(**settings)
+_RENAMED = {"color_space": "colour_space"}  # the flat keywords of old, spelt as the configs spell them
 
 
 class MeanShiftTracker:
@@ -307,7 +294,7 @@ class MeanShiftTracker:
     """
 
     def __init__(self, config: MeanShiftConfig | None = None, **settings: Any) -> None:
-        config = self.config = _config_of(MeanShiftConfig, config, settings, "MeanShiftTracker")
+        config = self.config = config_from_settings(MeanShiftConfig, config, settings, "MeanShiftTracker", _RENAMED)
         self._bins = _ColorBins(config.bins, config.colour_space)
         self.parts = config.parts
         self._grid = config.parts  # the grid used for the current target (coarser for small ones)
@@ -529,7 +516,7 @@ class CamShiftTracker:
     """
 
     def __init__(self, config: CamShiftConfig | None = None, **settings: Any) -> None:
-        config = self.config = _config_of(CamShiftConfig, config, settings, "CamShiftTracker")
+        config = self.config = config_from_settings(CamShiftConfig, config, settings, "CamShiftTracker", _RENAMED)
         self._bins = _ColorBins(config.bins, config.colour_space)
         self._ratio: np.ndarray | None = None
         self._q: np.ndarray | None = None

@@ -8,22 +8,25 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from kinetrack._deprecation import renamed_keyword
 from kinetrack._files import atomic_path
 from kinetrack.image import as_uint8, check_image
 
 __all__ = ["encode_jpeg", "read_image", "write_image"]
 
 
-def read_image(path: str | os.PathLike[str], *, color: bool = True) -> np.ndarray:
+def read_image(path: str | os.PathLike[str], *, colour: bool = True, color: bool | None = None) -> np.ndarray:
     """Read an image file.
 
     Parameters
     ----------
     path : path-like
         Any format OpenCV reads (PNG, JPEG, ...).
-    color : bool
+    colour : bool
         True: return RGB (gray files are expanded to three channels). False: return one
         channel, the stored value for gray files (masks, label images), the luma otherwise.
+    color : bool, optional
+        The old spelling of ``colour`` (deprecated; the project spells it "colour").
 
     Returns
     -------
@@ -36,16 +39,17 @@ def read_image(path: str | os.PathLike[str], *, color: bool = True) -> np.ndarra
     ValueError
         If the file exists but is not a readable image.
     """
+    colour = renamed_keyword("read_image", "color", "colour", color, colour, True)
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"image file not found: {path}")
-    flag = cv2.IMREAD_COLOR if color else cv2.IMREAD_GRAYSCALE
+    flag = cv2.IMREAD_COLOR if colour else cv2.IMREAD_GRAYSCALE
     image = cv2.imread(str(path), flag)
     if image is None:
         raise ValueError(f"{path} is not a readable image (damaged or unsupported format)")
     if image.dtype != np.uint8:
         raise ValueError(f"{path} has {image.dtype} pixels; only 8-bit images are supported")
-    return cv2.cvtColor(image, cv2.COLOR_BGR2RGB) if color else image
+    return cv2.cvtColor(image, cv2.COLOR_BGR2RGB) if colour else image
 
 
 def write_image(path: str | os.PathLike[str], image: np.ndarray) -> Path:
