@@ -127,3 +127,24 @@ def test_read_image_errors(tmp_path):
     write_image(tmp_path / "g.png", gray)
     assert np.array_equal(read_image(tmp_path / "g.png", colour=False), gray)
     assert read_image(tmp_path / "g.png").shape == (3, 4, 3)
+
+
+def test_open_video_takes_frames_and_open_sources(tmp_path):
+    """A list of frames, an array (T, H, W, 3) and an open source (from_frames) are sources too:
+    ``Pipeline.run(from_frames(frames))`` was refused with a TypeError (2026-12-24)."""
+    from kinetrack.pipeline import Pipeline, PipelineConfig
+    from kinetrack.video import from_frames, open_video
+
+    frames = [np.full((24, 32, 3), 10 * t, np.uint8) for t in range(4)]
+    for source in (frames, tuple(frames), np.stack(frames)):
+        with open_video(source, fps=12) as video:
+            got = [f.image for f in video]
+        assert video.fps == 12 and len(got) == 4 and all(np.array_equal(a, b) for a, b in zip(got, frames))
+    opened = from_frames(frames, fps=5)
+    assert open_video(opened) is opened
+    result = Pipeline(PipelineConfig()).run(from_frames(frames, fps=5), tmp_path, progress=False)
+    assert result.frames == 4 and result.events == []
+    with pytest.raises(TypeError, match="a sequence of frames; got dict"):
+        open_video({"frames": frames})
+    with pytest.raises(TypeError, match="got ndarray"):
+        open_video(frames[0])  # one image is not a video

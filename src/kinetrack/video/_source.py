@@ -320,7 +320,7 @@ def open_video(source: Any, *, fps: float | None = None) -> VideoSource:
 
     Parameters
     ----------
-    source : str, path-like, int, SceneConfig or SyntheticVideo
+    source : str, path-like, int, SceneConfig, SyntheticVideo, VideoSource or frames
         - a video file (anything OpenCV's FFmpeg back end decodes);
         - a folder of images (``.png``, ``.jpg``, ...), read in natural order;
         - a glob pattern of images, e.g. ``"frames/*.jpg"``;
@@ -330,7 +330,9 @@ def open_video(source: Any, *, fps: float | None = None) -> VideoSource:
         - a :class:`kinetrack.synth.SceneConfig` (rendered) or a rendered
           :class:`kinetrack.synth.SyntheticVideo`: any object with a
           ``to_video_source(fps=None)`` method, which is called;
-        - any sequence of frames: :func:`from_frames`.
+        - a list or tuple of frames, or an array (T, H, W, 3): :func:`from_frames`;
+        - an open :class:`VideoSource` (:func:`from_frames`, :func:`open_stream`), returned
+          as it is.
     fps : float, optional
         Frame rate for sources that do not carry one (image sequences: 30 by default);
         ignored for video files and cameras, which report their own.
@@ -358,15 +360,19 @@ def open_video(source: Any, *, fps: float | None = None) -> VideoSource:
     """
     if fps is not None and not (isinstance(fps, (int, float)) and fps > 0):
         raise ValueError(f"fps must be a positive number; got {fps!r}")
+    if isinstance(source, VideoSource):
+        return source  # already open (from_frames, open_stream): as it is
     # a source that knows how to be one (synth's SceneConfig and SyntheticVideo): video
     # imports nothing of synth, which renders with video's writers (no import cycle)
     to_source = getattr(source, "to_video_source", None)
     if callable(to_source) and not isinstance(source, (str, os.PathLike, int)):
         return to_source(fps=fps)
+    if (isinstance(source, np.ndarray) and source.ndim == 4) or (isinstance(source, (list, tuple)) and all(isinstance(f, np.ndarray) for f in source)):
+        return from_frames(source, fps=fps or DEFAULT_IMAGE_FPS)
     if isinstance(source, bool) or not isinstance(source, (str, os.PathLike, int)):
         raise TypeError(
-            "source must be a path, a glob pattern, a camera index (int), a SceneConfig "
-            f"or a SyntheticVideo; got {type(source).__name__}"
+            "source must be a path, a glob pattern, a camera index (int), a stream URL, a SceneConfig, "
+            f"a SyntheticVideo, a VideoSource or a sequence of frames; got {type(source).__name__}"
         )
     if isinstance(source, str) and stream_url(source):
         return open_stream(source)
