@@ -77,23 +77,33 @@ class MapRaster:
     resolution: float
 
 
-def _check_tiling(kernel: Covariance | None, noise: float | None, tile_size: float, margin: float, inducing_spacing: float | None, cell_size: float) -> None:
-    """Refuse settings the tiled maps cannot use, naming the setting."""
-    if kernel is not None and type(kernel).__name__ not in {c.__name__ for c in _KERNELS.values()}:
-        raise TypeError(f"kernel must be one of {sorted(_KERNELS)} (a base covariance), got {kernel!r}")
-    if inducing_spacing is not None and not (np.isfinite(inducing_spacing) and inducing_spacing > 0):
-        raise ValueError(f"inducing_spacing must be a positive number or None, got {inducing_spacing!r}")
-    if noise is not None and not (np.isfinite(noise) and noise > 0):
-        raise ValueError(f"noise must be a positive number, got {noise!r}")
-    for name, value in (("tile_size", tile_size), ("cell_size", cell_size)):
-        if not (np.isfinite(value) and value > 0):
-            raise ValueError(f"{name} must be a positive number, got {value!r}")
-    if not 0 <= margin < tile_size:
-        raise ValueError(f"margin must be in [0, tile_size), got {margin!r}")
+@dataclass(frozen=True, kw_only=True)
+class _TilingConfig:
+    """The settings both tiled maps have (documented in :class:`OccupancyConfig`), checked
+    when a config is built, naming the setting."""
+
+    kernel: Covariance | None = None
+    tile_size: float = 1.0
+    margin: float = 0.3
+    inducing_spacing: float | None = None
+    cell_size: float = 0.1
+    optimize: bool = False
+
+    def __post_init__(self) -> None:
+        if self.kernel is not None and type(self.kernel).__name__ not in {c.__name__ for c in _KERNELS.values()}:
+            raise TypeError(f"kernel must be one of {sorted(_KERNELS)} (a base covariance), got {self.kernel!r}")
+        if self.inducing_spacing is not None and not (np.isfinite(self.inducing_spacing) and self.inducing_spacing > 0):
+            raise ValueError(f"inducing_spacing must be a positive number or None, got {self.inducing_spacing!r}")
+        for name in ("tile_size", "cell_size"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a positive number, got {value!r}")
+        if not 0 <= self.margin < self.tile_size:
+            raise ValueError(f"margin must be in [0, tile_size), got {self.margin!r}")
 
 
 @dataclass(frozen=True, kw_only=True)
-class OccupancyConfig:
+class OccupancyConfig(_TilingConfig):
     """The settings of an :class:`OccupancyMap`.
 
     Parameters
@@ -127,17 +137,11 @@ class OccupancyConfig:
     0.3
     """
 
-    kernel: Covariance | None = None
-    tile_size: float = 1.0
-    margin: float = 0.3
-    inducing_spacing: float | None = None
-    cell_size: float = 0.1
-    optimize: bool = False
     tol: float = 1e-3
     max_newton: int = 30
 
     def __post_init__(self) -> None:
-        _check_tiling(self.kernel, None, self.tile_size, self.margin, self.inducing_spacing, self.cell_size)
+        super().__post_init__()
         if not (np.isfinite(self.tol) and self.tol > 0):
             raise ValueError(f"tol must be a positive number, got {self.tol!r}")
         if not (isinstance(self.max_newton, (int, np.integer)) and not isinstance(self.max_newton, bool) and self.max_newton >= 1):
@@ -145,7 +149,7 @@ class OccupancyConfig:
 
 
 @dataclass(frozen=True, kw_only=True)
-class SemanticConfig:
+class SemanticConfig(_TilingConfig):
     """The settings of a :class:`SemanticMap`.
 
     Parameters
@@ -154,7 +158,7 @@ class SemanticConfig:
         None: ``SquaredExponential(length_scale=0.2, variance=1.0)`` (metres).
     noise : float
         Noise variance of one ±1 sample; a cell pooling c samples gets ``noise / c``.
-    tile_size, margin, inducing_spacing, cell_size : float
+    tile_size, margin, inducing_spacing, cell_size
         As in :class:`OccupancyConfig`.
     optimize : bool
         Choose the kernel's hyperparameters and the noise by the marginal likelihood of the most
@@ -166,16 +170,12 @@ class SemanticConfig:
     1.0
     """
 
-    kernel: Covariance | None = None
     noise: float = 1.0
-    tile_size: float = 1.0
-    margin: float = 0.3
-    inducing_spacing: float | None = None
-    cell_size: float = 0.1
-    optimize: bool = False
 
     def __post_init__(self) -> None:
-        _check_tiling(self.kernel, self.noise, self.tile_size, self.margin, self.inducing_spacing, self.cell_size)
+        super().__post_init__()
+        if not (np.isfinite(self.noise) and self.noise > 0):
+            raise ValueError(f"noise must be a positive number, got {self.noise!r}")
 
 
 class _TiledGPMap:
@@ -202,8 +202,7 @@ class _TiledGPMap:
         optimize_tiles: int = 8,
         jitter: float = 1e-6,
     ) -> None:
-        _check_tiling(kernel, noise, tile_size, margin, inducing_spacing, cell_size)
-        self.kernel = kernel
+        self.kernel = kernel  # the settings come checked, from an OccupancyConfig or a SemanticConfig
         self.noise = None if noise is None else float(noise)
         self.tile_size = float(tile_size)
         self.margin = float(margin)
