@@ -44,17 +44,39 @@ def _sample(image, x, y):  # pragma: no cover - compiled
     return (1 - ay) * ((1 - ax) * image[y0, x0] + ax * image[y0, x0 + 1]) + ay * ((1 - ax) * image[y0 + 1, x0] + ax * image[y0 + 1, x0 + 1])
 
 
+@numba.njit(cache=True, fastmath=_FAST, nogil=True, inline="always")
+def _fill_patch(I1, px, py, size, u, v, buffer):  # pragma: no cover - compiled
+    """Sample I1 over the patch at (px, py) moved by (u, v) into ``buffer`` (size * size);
+    returns the samples' mean. Inside the image one shift moves every pixel of the patch, so
+    the four bilinear weights are computed once; near the border each sample is clamped."""
+    h, w = I1.shape
+    X, Y = px + u, py + v
+    total = 0.0
+    if X >= 0.0 and Y >= 0.0 and X + size < w - 1.001 and Y + size < h - 1.001:
+        x0, y0 = int(X), int(Y)
+        ax, ay = X - x0, Y - y0
+        w00, w01, w10, w11 = (1 - ay) * (1 - ax), (1 - ay) * ax, ay * (1 - ax), ay * ax
+        for j in range(size):
+            r = y0 + j
+            for i in range(size):
+                c = x0 + i
+                value = w00 * I1[r, c] + w01 * I1[r, c + 1] + w10 * I1[r + 1, c] + w11 * I1[r + 1, c + 1]
+                buffer[j * size + i] = value
+                total += value
+    else:
+        for j in range(size):
+            for i in range(size):
+                value = _sample(I1, px + i + u, py + j + v)
+                buffer[j * size + i] = value
+                total += value
+    return total / (size * size)
+
+
 @numba.njit(cache=True, fastmath=_FAST, nogil=True)
 def _patch_cost(I0, I1, px, py, size, u, v, mean0, buffer):  # pragma: no cover - compiled
     """Mean-normalised sum of squared differences of a patch under flow (u, v); ``buffer``
     (size * size) receives the patch's samples of I1, each taken once."""
-    mean1 = 0.0
-    for j in range(size):
-        for i in range(size):
-            value = _sample(I1, px + i + u, py + j + v)
-            buffer[j * size + i] = value
-            mean1 += value
-    mean1 /= size * size
+    mean1 = _fill_patch(I1, px, py, size, u, v, buffer)
     cost = 0.0
     for j in range(size):
         for i in range(size):
@@ -116,13 +138,7 @@ def _inverse_search(I0, I1, Ix, Iy, initial, size, stride, iterations, out):  # 
             u0, v0 = out[j, i, 0], out[j, i, 1]
             u, v = u0, v0
             for _ in range(iterations):
-                mean1 = 0.0
-                for b in range(size):
-                    for a in range(size):
-                        value = _sample(I1, px + a + u, py + b + v)
-                        buffer[b * size + a] = value
-                        mean1 += value
-                mean1 /= size * size
+                mean1 = _fill_patch(I1, px, py, size, u, v, buffer)
                 bx = by = 0.0
                 for b in range(size):
                     for a in range(size):
@@ -149,14 +165,16 @@ def _densify(I0, I1, patches, size, stride, out):  # pragma: no cover - compiled
     ny, nx = patches.shape[0], patches.shape[1]
     total = np.zeros((h, w))
     acc = np.zeros((h, w, 2))
+    buffer = np.empty(size * size)
     for j in range(ny):
         for i in range(nx):
             u, v = patches[j, i, 0], patches[j, i, 1]
+            _fill_patch(I1, i * stride, j * stride, size, u, v, buffer)
             for b in range(size):
                 y = j * stride + b
                 for a in range(size):
                     x = i * stride + a
-                    d = abs(_sample(I1, x + u, y + v) - I0[y, x])
+                    d = abs(buffer[b * size + a] - I0[y, x])
                     weight = 1.0 / max(1.0, d)
                     total[y, x] += weight
                     acc[y, x, 0] += weight * u
@@ -190,9 +208,25 @@ def _refine(I0, I1, flow, iterations, alpha, omega):  # pragma: no cover - compi
         for y in range(h):
             for x in range(w):
                 u, v = flow[y, x, 0], flow[y, x, 1]
-                warped[y, x] = _sample(I1, x + u, y + v)
-                gx[y, x] = 0.5 * (_sample(I1, x + u + 1.0, y + v) - _sample(I1, x + u - 1.0, y + v))
-                gy[y, x] = 0.5 * (_sample(I1, x + u, y + v + 1.0) - _sample(I1, x + u, y + v - 1.0))
+                X, Y = x + u, y + v
+                if X >= 1.0 and Y >= 1.0 and X < w - 2.001 and Y < h - 2.001:
+                    # the five samples share their bilinear weights: interpolate along the
+                    # rows once (columns x0-1..x0+1 of rows y0, y0+1; column x0 above and below)
+                    x0, y0 = int(X), int(Y)
+                    ax, ay = X - x0, Y - y0
+                    bx = 1.0 - ax
+                    top, low = I1[y0], I1[y0 + 1]
+                    t_left, t_mid, t_right = bx * top[x0 - 1] + ax * top[x0], bx * top[x0] + ax * top[x0 + 1], bx * top[x0 + 1] + ax * top[x0 + 2]
+                    l_left, l_mid, l_right = bx * low[x0 - 1] + ax * low[x0], bx * low[x0] + ax * low[x0 + 1], bx * low[x0 + 1] + ax * low[x0 + 2]
+                    above = bx * I1[y0 - 1, x0] + ax * I1[y0 - 1, x0 + 1]
+                    below = bx * I1[y0 + 2, x0] + ax * I1[y0 + 2, x0 + 1]
+                    warped[y, x] = (1.0 - ay) * t_mid + ay * l_mid
+                    gx[y, x] = 0.5 * ((1.0 - ay) * (t_right - t_left) + ay * (l_right - l_left))
+                    gy[y, x] = 0.5 * ((1.0 - ay) * l_mid + ay * below - (1.0 - ay) * above - ay * t_mid)
+                else:
+                    warped[y, x] = _sample(I1, X, Y)
+                    gx[y, x] = 0.5 * (_sample(I1, X + 1.0, Y) - _sample(I1, X - 1.0, Y))
+                    gy[y, x] = 0.5 * (_sample(I1, X, Y + 1.0) - _sample(I1, X, Y - 1.0))
                 # robust smoothness weight from the flow's gradient (forward differences)
                 ux = flow[y, min(x + 1, w - 1), 0] - flow[y, x, 0]
                 uy = flow[min(y + 1, h - 1), x, 0] - flow[y, x, 0]
@@ -217,29 +251,37 @@ def _refine(I0, I1, flow, iterations, alpha, omega):  # pragma: no cover - compi
                 fixed[y, x, 0] = wsum
                 fixed[y, x, 1] = su
                 fixed[y, x, 2] = sv
+        # what the sweeps do not change: the temporal difference and the data term's
+        # normalisation (warped becomes I1(x + w) - I0, smooth the normalisation)
+        for y in range(h):
+            for x in range(w):
+                warped[y, x] -= I0[y, x]
+                smooth[y, x] = DATA_WEIGHT / (gx[y, x] * gx[y, x] + gy[y, x] * gy[y, x] + ZETA2)
         for _ in range(SOR_SWEEPS):
             for y in range(h):
                 up, down = max(y - 1, 0), min(y + 1, h - 1)
                 for x in range(w):
                     left, right = max(x - 1, 0), min(x + 1, w - 1)
-                    it = warped[y, x] - I0[y, x]
+                    it = warped[y, x]
                     ix, iy = gx[y, x], gy[y, x]
                     r = it + ix * du[y, x] + iy * dv[y, x]
-                    psi = DATA_WEIGHT / math.sqrt(r * r + eps2) / (ix * ix + iy * iy + ZETA2)
+                    psi = smooth[y, x] / math.sqrt(r * r + eps2)
                     kn, ks, kw, ke = weights[y, x, 0], weights[y, x, 1], weights[y, x, 2], weights[y, x, 3]
                     wsum = fixed[y, x, 0]
                     su = fixed[y, x, 1] + kn * du[up, x] + ks * du[down, x] + kw * du[y, left] + ke * du[y, right]
                     sv = fixed[y, x, 2] + kn * dv[up, x] + ks * dv[down, x] + kw * dv[y, left] + ke * dv[y, right]
-                    a11 = psi * ix * ix + wsum
-                    a12 = psi * ix * iy
-                    a22 = psi * iy * iy + wsum
-                    b1 = -psi * ix * it + su
-                    b2 = -psi * iy * it + sv
+                    pix, piy = psi * ix, psi * iy
+                    a11 = pix * ix + wsum
+                    a12 = pix * iy
+                    a22 = piy * iy + wsum
+                    b1 = su - pix * it
+                    b2 = sv - piy * it
                     det = a11 * a22 - a12 * a12
                     if det <= 0:
                         continue
-                    du[y, x] += omega * ((a22 * b1 - a12 * b2) / det - du[y, x])
-                    dv[y, x] += omega * ((a11 * b2 - a12 * b1) / det - dv[y, x])
+                    inverse = omega / det
+                    du[y, x] += (a22 * b1 - a12 * b2) * inverse - omega * du[y, x]
+                    dv[y, x] += (a11 * b2 - a12 * b1) * inverse - omega * dv[y, x]
         for y in range(h):
             for x in range(w):
                 flow[y, x, 0] += du[y, x]
