@@ -23,6 +23,7 @@ from kinetrack.pipeline import (
     stabilize,
     threshold_for_false_alarm_rate,
 )
+from kinetrack.pipeline._run import _FrameSinks
 from kinetrack.report import run_sinks
 from kinetrack.synth import SceneConfig, render
 from kinetrack.tracking import HybridTracker
@@ -101,20 +102,24 @@ def test_a_run_declares_the_mover_not_the_still_object(run, scene):
 
 def test_one_thread_and_two_write_the_same_run(run, scene, tmp_path):
     """The default run reads the next frame ahead and measures its motion on a second thread
-    (ExecutionConfig); on one thread every output is the same, the videos frame for frame."""
+    (ExecutionConfig); on one thread, and with the outputs on a third, every output is the
+    same, the videos frame for frame."""
     from kinetrack.video import open_video
 
     assert ExecutionConfig(threads=2).read_ahead and not ExecutionConfig(threads=1).read_ahead
     config = resolve_config(overrides={"output.stabilized": True, "execution.threads": 1})
     one = Pipeline(config).run(scene, tmp_path, progress=False, truth=scene.truth, sinks=run_sinks(config))
     two = run.out_dir  # threads=2: the fixture's run, where the test machines have two cores
-    for name in ("events.json", "tracks.txt"):
-        assert (one.out_dir / name).read_text() == (two / name).read_text(), name
     assert one.scores == run.scores
-    for name in ("overlay.mp4", "stabilized.mp4"):
-        with open_video(one.out_dir / name) as a, open_video(two / name) as b:
-            frames_a, frames_b = [f.image for f in a], [f.image for f in b]
-        assert len(frames_a) == len(frames_b) == 30 and all(np.array_equal(x, y) for x, y in zip(frames_a, frames_b, strict=True)), name
+    config3 = resolve_config(overrides={"output.stabilized": True, "execution.threads": 3})  # the outputs on a third thread
+    three = Pipeline(config3).run(scene, tmp_path / "three", progress=False, truth=scene.truth, sinks=run_sinks(config3)).out_dir
+    for other in (two, three):
+        for name in ("events.json", "tracks.txt"):
+            assert (one.out_dir / name).read_text() == (other / name).read_text(), name
+        for name in ("overlay.mp4", "stabilized.mp4"):
+            with open_video(one.out_dir / name) as a, open_video(other / name) as b:
+                frames_a, frames_b = [f.image for f in a], [f.image for f in b]
+            assert len(frames_a) == len(frames_b) == 30 and all(np.array_equal(x, y) for x, y in zip(frames_a, frames_b, strict=True)), name
 
 
 class _Failing(RunSink):
@@ -131,7 +136,36 @@ class _Failing(RunSink):
         self.seen.append(frame.index)
 
 
-@pytest.mark.parametrize("threads", [1, 2])
+class _Recording(RunSink):
+    """A sink that notes each frame's index and the thread that wrote it."""
+
+    def __init__(self) -> None:
+        self.seen, self.threads = [], set()
+
+    def frame(self, frame, record, events):
+        import threading
+
+        self.seen.append(frame.index)
+        self.threads.add(threading.get_ident())
+
+
+@pytest.mark.parametrize("threads", [1, 2, 3])
+def test_with_three_threads_the_sinks_write_on_their_own_thread_in_order(tmp_path, threads):
+    """With a third thread the sinks' per-frame work (overlay, masks) leaves the detector's
+    thread: every frame still reaches every sink, in order, before the run returns."""
+    import threading
+
+    scene = SceneConfig(size=(160, 120), n_frames=12, n_objects=0, rng=1)
+    config = resolve_config(overrides={**QUIET, "execution.threads": threads})
+    recording = _Recording()
+    result = Pipeline(config).run(scene, tmp_path, progress=False, sinks=[*default_sinks(config), recording])
+    assert recording.seen == list(range(12)) == list(result.frame_indices)
+    caller = threading.get_ident()
+    assert recording.threads == ({caller} if threads < 3 else recording.threads - {caller}) and len(recording.threads) == 1
+    assert result.timings["outputs"] > 0.0
+
+
+@pytest.mark.parametrize("threads", [1, 2, 3])
 def test_a_sink_that_fails_on_a_frame_stops_the_run_at_outputs_with_what_came_before_written(tmp_path, threads):
     scene = SceneConfig(size=(160, 120), n_frames=20, n_objects=0, rng=1)
     config = resolve_config(overrides={**QUIET, "execution.threads": threads})
@@ -140,7 +174,11 @@ def test_a_sink_that_fails_on_a_frame_stops_the_run_at_outputs_with_what_came_be
         Pipeline(config).run(scene, tmp_path, progress=False, sinks=[*default_sinks(config), failing])
     meta = json.loads((tmp_path / "run.json").read_text())
     assert meta["failed_stage"] == "outputs" and not meta["complete"]
-    assert failing.seen == list(range(6)) and meta["frames"] == 7  # the frames before it written, in order
+    assert failing.seen == list(range(6))  # the frames before it written, in order
+    if threads < 3:
+        assert meta["frames"] == 7
+    else:  # the sinks' thread is behind by at most its queue (and the frame being written)
+        assert 7 <= meta["frames"] <= 7 + _FrameSinks.QUEUED_FRAMES + 1
 
 
 def test_a_frame_that_cannot_be_read_ahead_stops_the_run_after_the_one_before(tmp_path):

@@ -370,7 +370,7 @@ def run_command(
     far: Annotated[float | None, typer.Option(help="Instead of b: false declarations per frame allowed on a scene with nothing moving (calibrated on a synthetic null scene).")] = None,
     max_frames: Annotated[int | None, typer.Option(help="Stop after this many frames.")] = None,
     stabilized: Annotated[bool | None, typer.Option("--stabilized/--no-stabilized", help="Also write stabilized.mp4.")] = None,
-    threads: Annotated[int | None, typer.Option(help="1: one thread; 2: the next frame's motion is measured on a second one (same outputs). Default: 2 where there are two cores.")] = None,
+    threads: Annotated[int | None, typer.Option(help="1: one thread; 2: the next frame's motion is measured on a second one; 3: the overlay and masks are also written on a third (same outputs). Default: 2 where there are two cores.")] = None,
 ) -> None:
     """Detect, track and map what moves in SOURCE; write events, tracks, videos, map and report."""
     if threshold is not None and far is not None:

@@ -125,8 +125,18 @@ class ExecutionConfig:
         more: the next frame is read ahead and its motion (flow and background homography)
         measured on a second thread while this frame's brightness residual, evidence, objects
         and outputs are worked out (:meth:`kinetrack.detection.MinimumDelayDetector.update`,
-        ``upcoming``); no more than 2 are used. None: 2 where the machine has two cores or
-        more (``kinetrack batch``, which runs a video per core, gives each 1).
+        ``upcoming``). 3 or more: also the sinks' per-frame work (overlay, masks, stabilised
+        video) on a third thread, a few frames behind; no more threads than that. None: 2
+        where the machine has two cores or more (``kinetrack batch``, which runs a video per
+        core, gives each 1).
+
+    Notes
+    -----
+    The third thread is not the default: on two cores (2026-12-24, passes interleaved with
+    two threads) it took 640x480 from 25-26 to 22 frames/s and 1280x720 from 17.8 to 15.5,
+    and gave 1920x1080 7-10 % (12.4 -> 13.3, 14.8 -> 16.3): three busy threads on two cores
+    cost more than the outputs' time they free. It is for machines with more cores (not
+    measured here).
     """
 
     threads: int | None = None
@@ -139,6 +149,11 @@ class ExecutionConfig:
     def read_ahead(self) -> bool:
         """Whether the next frame's motion is measured on a second thread."""
         return (os.cpu_count() or 1) >= 2 if self.threads is None else self.threads >= 2
+
+    @property
+    def threaded_outputs(self) -> bool:
+        """Whether the sinks' per-frame work runs on a thread of its own (``threads`` >= 3)."""
+        return self.threads is not None and self.threads >= 3
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -7,6 +7,8 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import os
+import queue
+import threading
 import time
 import warnings
 from collections.abc import Iterator, Sequence
@@ -111,6 +113,62 @@ class _MapStage:
         if occupancy.n_cells:
             occupancy.fit()
         return occupancy, frames
+
+
+class _FrameSinks:
+    """The sinks' per-frame work, in the frames' order: on the caller's thread, or (``threaded``)
+    on a thread of its own behind a queue of QUEUED_FRAMES frames, so that the detector's
+    thread only computes (drawing and encoding the overlay of a 1920x1080 frame took 19 ms,
+    2026-12-24). A sink's error is raised on the caller's thread at the next frame or at
+    :meth:`drain`; the frames before it are written, none after it. The time the sinks take
+    goes to ``timings["outputs"]``."""
+
+    QUEUED_FRAMES = 3
+
+    def __init__(self, sinks: list[RunSink], timings: dict[str, float], threaded: bool) -> None:
+        self._sinks, self._timings = sinks, timings
+        self._error: BaseException | None = None
+        self._queue: queue.Queue | None = None
+        self._thread: threading.Thread | None = None
+        if threaded:
+            self._queue = queue.Queue(maxsize=self.QUEUED_FRAMES)
+            self._thread = threading.Thread(target=self._work, name="kinetrack outputs", daemon=True)
+            self._thread.start()
+
+    def frame(self, frame: Frame, record: FrameRecord, events: list[Event]) -> None:
+        if self._queue is None:
+            self._write((frame, record, events))
+            return
+        self._raise()
+        self._queue.put((frame, record, events))
+
+    def drain(self) -> None:
+        """Wait for the queued frames to be written (the thread then ends); raise a sink's error."""
+        if self._thread is not None:
+            self._queue.put(None)
+            self._thread.join()
+            self._thread = None
+        self._raise()
+
+    def _write(self, item: tuple[Frame, FrameRecord, list[Event]]) -> None:
+        t0 = time.perf_counter()
+        for sink in self._sinks:
+            sink.frame(*item)
+        self._timings["outputs"] += time.perf_counter() - t0
+
+    def _work(self) -> None:
+        while (item := self._queue.get()) is not None:
+            if self._error is not None:
+                continue  # after a sink's error: the frames still queued are not written
+            try:
+                self._write(item)
+            except BaseException as caught:  # noqa: BLE001 - raised on the caller's thread
+                self._error = caught
+
+    def _raise(self) -> None:
+        if self._error is not None:
+            error, self._error = self._error, None
+            raise error
 
 
 @dataclasses.dataclass
@@ -239,16 +297,21 @@ class Pipeline:
         mapping = _MapStage(config, size)
         got = _Collected()
         total = min(filter(None, (video.frame_count, config.output.max_frames)), default=None)
+        outputs = _FrameSinks(sinks, got.timings, threaded=config.execution.threaded_outputs)
         started = time.perf_counter()
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", CorruptFrameWarning)  # recorded in video.problems
             try:
                 for frame, upcoming in _frames(video, config, got):
-                    self._step(frame, upcoming, stage, mapping, sinks, got, fps)
+                    self._step(frame, upcoming, stage, mapping, outputs, got, fps)
                     if progress is not None:
                         progress(len(got.indices), total)
             except (Exception, KeyboardInterrupt) as caught:  # noqa: BLE001 - recorded with its stage, raised once what was computed is written
                 got.fail(caught, got.stage)
+            try:
+                outputs.drain()  # what was computed is written, whatever stopped the loop
+            except (Exception, KeyboardInterrupt) as caught:  # noqa: BLE001 - as above
+                got.fail(caught, "outputs")
         if got.error is None:
             try:
                 _check_sizes(video.problems, video.description)
@@ -258,8 +321,9 @@ class Pipeline:
             got.fail(ValueError(f"{video.description} delivered no frames (empty or unreadable video)"), "read")
         return self._finish(video, out, config, stage, mapping, sinks, got, truth, time.perf_counter() - started)
 
-    def _step(self, frame: Frame, upcoming: Frame | None, stage: StreamingPass, mapping: _MapStage, sinks: list[RunSink], got: _Collected, fps: float) -> None:
-        """One frame: the pass's record, the map's samples, the events, the sinks."""
+    def _step(self, frame: Frame, upcoming: Frame | None, stage: StreamingPass, mapping: _MapStage, outputs: _FrameSinks, got: _Collected, fps: float) -> None:
+        """One frame: the pass's record, the map's samples, the events, the sinks (their time
+        is counted where they run: :class:`_FrameSinks`)."""
         got.stage = "detection"
         record = stage.step(frame.image, frame.index, upcoming=None if upcoming is None else upcoming.image)
         got.indices.append(frame.index)
@@ -280,10 +344,8 @@ class Pipeline:
             change = got.indices[min(d.change_frame, len(got.indices) - 1)]
             events.append(Event(frame=frame.index, time=frame.index / fps, change_frame=change, box=d.box, log_likelihood_ratio=float(d.log_likelihood_ratio), area=int(d.mask.sum()), mask=f"masks/{number:04d}.png", track=found.track))
             got.events.append(events[-1])
-        for sink in sinks:
-            sink.frame(frame, record, events)
         got.timings["mapping"] += t1 - t0
-        got.timings["outputs"] += time.perf_counter() - t1
+        outputs.frame(frame, record, events)
         got.stage = "read"
 
     def _finish(self, video: Any, out: Path, config: PipelineConfig, stage: StreamingPass, mapping: _MapStage, sinks: list[RunSink], got: _Collected, truth: GroundTruth | None, elapsed: float) -> RunResult:
