@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from kinetrack.detection import DetectorConfig, MinimumDelayDetector
-from kinetrack.detection._background import background_field, fit_epipole, parallax_field
+from kinetrack.detection._background import background_field, fit_epipole, focus_of_expansion, parallax_field
 from kinetrack.detection._evidence import (
     MAX_LOCAL_SCALE,
     PreChangeStatistics,
@@ -222,6 +222,87 @@ def test_static_structure_in_parallax_is_never_declared():
         video = render(SceneConfig(size=SIZE, n_frames=50, camera="track", n_objects=1, start_frames=(49,), structures=4, rng=seed))
         declared += len(_declarations([video.frames[t] for t in range(49)]))
     assert declared == 0
+
+
+def _forward_camera(seed: int, mover: bool, n_frames: int = 30) -> tuple[list[np.ndarray], list[np.ndarray | None]]:
+    """A camera moving forwards (0.4 units a frame, 1.5 above the ground, focal length 200 px,
+    horizon at row 100) down a flat grey road with lane dashes, towards a textured wall 40
+    units away: the ground and the wall are two planes, which no homography explains together,
+    and the dashes (the road's only texture) show their parallax. With ``mover``, a textured
+    36 px patch crosses the road from frame 5 at 4 px/frame. The frames (rendered at twice the
+    size, then averaged down) and the patch's box in each (None before it appears)."""
+    rng = np.random.default_rng(seed)
+    w, h = SIZE
+    f, cx, cy, height, wall_at = 200.0, w / 2, 100.0, 1.5, 40.0
+    per_unit = 40.0  # ground texture: X in [-8, 8], Z in [0, 50]
+    ground = (0.35 + 0.03 * cv2.GaussianBlur(rng.standard_normal((2000, 640)).astype(np.float32), (0, 0), 2.0)).astype(np.float32)
+    dashes = np.mod(np.arange(2000) / per_unit, 9.0) < 3.0
+    for lane in (-1.75, 1.75):
+        ground[dashes, int((lane + 8 - 0.08) * per_unit) : int((lane + 8 + 0.08) * per_unit)] = 0.9
+    ground = cv2.GaussianBlur(ground, (0, 0), 1.0)
+    wall = cv2.GaussianBlur(rng.random((500, 1400)).astype(np.float32), (0, 0), 3.0)
+    wall = (wall - wall.min()) / (wall.max() - wall.min()) * 0.8 + 0.1
+    u, v = np.meshgrid((np.arange(2 * w) + 0.5) / 2 - 0.5, (np.arange(2 * h) + 0.5) / 2 - 0.5)
+    rx, ry = (u - cx) / f, (v - cy) / f
+    with np.errstate(divide="ignore"):
+        depth = np.where(ry > 1e-6, height / np.maximum(ry, 1e-6), np.inf)  # of the ground seen at each pixel
+    patch = cv2.GaussianBlur(rng.random((36, 36)).astype(np.float32), (0, 0), 1.0)
+    frames, boxes = [], []
+    for t in range(n_frames):
+        z, to_wall = 0.4 * t, wall_at - 0.4 * t
+        on_ground = depth < to_wall
+        map_x = np.where(on_ground, (rx * depth + 8) * per_unit, (rx * to_wall + 35) * 20.0).astype(np.float32)
+        map_y = np.where(on_ground, (z + depth) * per_unit, (ry * to_wall + 22) * 20.0).astype(np.float32)
+        image = np.where(on_ground, cv2.remap(ground, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT), cv2.remap(wall, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT))
+        image = cv2.resize(image, (w, h), interpolation=cv2.INTER_AREA)
+        box = None
+        if mover and t >= 5:
+            x = 40 + 4 * (t - 5)
+            image[140:176, x : x + 36] = patch
+            box = np.array([x, 140, 36, 36], np.float64)
+        frames.append(np.clip(image + rng.normal(0, 0.005, image.shape), 0, 1).astype(np.float32))
+        boxes.append(box)
+    return frames, boxes
+
+
+def test_a_focus_of_expansion_is_the_scene_s_not_a_mover_s():
+    """A camera moving forwards over a road: the road's residuals leave the focus of expansion
+    (sign +1), backwards they head for it (-1); a camera moving sideways has its epipole at
+    infinity, and a mover coming nearer, whose residuals also leave a point, fills a disc a
+    fraction of the view wide: no focus either way."""
+    rng = np.random.default_rng(3)
+    road = np.column_stack([rng.uniform(0, 320, 800), rng.uniform(110, 240, 800)])
+    parallax = (road - [150.0, 95.0]) * (0.003 * (road[:, 1:] - 95.0))
+    noise = rng.normal(0, 0.05, road.shape)
+    forwards = focus_of_expansion(road, parallax + noise, 0.05, SIZE)
+    assert forwards is not None and np.abs(forwards.point - [150.0, 95.0]).max() < 2.0 and forwards.sign == 1.0
+    assert forwards.across < 0.2  # the flow's error, not the parallax
+    backwards = focus_of_expansion(road, -parallax + noise, 0.05, SIZE)
+    assert backwards is not None and backwards.sign == -1.0
+    assert focus_of_expansion(road, np.tile([1.0, 0.0], (800, 1)) * (0.01 * (road[:, 1:] - 95.0)) + noise, 0.05, SIZE) is None
+    near = np.hypot(*(road - [250.0, 180.0]).T) < 30  # a mover 60 px wide coming nearer
+    growing = np.where(near[:, None], 0.1 * (road - [250.0, 180.0]), 0.0)
+    assert focus_of_expansion(road, growing + noise, 0.05, SIZE) is None
+    assert focus_of_expansion(road, (road - [500.0, 95.0]) * 0.01 + noise, 0.05, SIZE) is None  # out of view
+
+
+def test_under_a_camera_moving_forwards_the_road_is_not_declared():
+    """The road's lane dashes move as the road's parallax, along the lines from the focus of
+    expansion, as the road around them does (``parallax_check``): over six seeds no
+    declaration on the static scene, 13 without the check."""
+    with_check = sum(len(_declarations(_forward_camera(seed, mover=False)[0])) for seed in range(6))
+    without = sum(len(_declarations(_forward_camera(seed, mover=False)[0], DetectorConfig(parallax_check=False))) for seed in range(6))
+    assert with_check == 0 and without >= 10, (with_check, without)
+
+
+def test_under_a_camera_moving_forwards_a_mover_crossing_the_road_is_declared():
+    """A patch crossing the road moves across the lines from the focus of expansion: it is
+    declared (its box, grown by three frames of its motion, is met) within ten frames of its
+    appearance in every seed."""
+    for seed in range(3):
+        frames, boxes = _forward_camera(seed, mover=True)
+        met = [d.frame for d in _declarations(frames) if boxes[d.frame] is not None and iou_matrix(d.box[None], (boxes[d.frame] + [-12, -12, 24, 24])[None])[0, 0] > 0]
+        assert met and met[0] <= 15, (seed, met)
 
 
 def _pole_in_parallax(seed: int, n_frames: int = 30) -> tuple[list[np.ndarray], np.ndarray]:

@@ -10,7 +10,7 @@ import numpy as np
 
 from kinetrack.geometry import find_homography
 
-__all__ = ["BackgroundResult", "background_field", "estimate_background", "fit_epipole", "parallax_field"]
+__all__ = ["BackgroundResult", "FocusOfExpansion", "background_field", "estimate_background", "fit_epipole", "focus_of_expansion", "parallax_field"]
 
 GRID_STEP = 8  # px between flow samples
 STRUCTURE_WINDOW = 7  # px, window of the structure tensor that rates a sample
@@ -23,6 +23,9 @@ EPIPOLE_HYPOTHESES = 200  # pairs of residual lines tried
 EPIPOLE_SAMPLES = 2000  # significant residuals the hypotheses are scored on, at most
 MIN_PARALLAX_SHARE = 0.05  # of the samples: fewer significant residuals show no parallax worth a model
 MIN_EPIPOLE_SUPPORT = 0.6  # of the significant residuals: an epipole explaining fewer is not the scene's
+FOCUS_SECTOR_SHARE = 0.03  # of the parallax on the lines to a focus of expansion: a 45-degree sector around it with this much holds some
+FOCUS_MIN_SECTORS = 4  # sectors holding parallax: the scene's surrounds its focus over half a turn or more, an object's does not
+FOCUS_MIN_WIDTH = 0.4  # of the view's width: the spread (5-95 %) of that parallax, the scene's, not one object's
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -239,6 +242,93 @@ def fit_epipole(points: np.ndarray, residuals: np.ndarray, sigma: float, *, rng:
     T = np.array([[scale, 0.0, centre[0]], [0.0, scale, centre[1]], [0.0, 0.0, 1.0]])
     e = T @ e
     return e / np.linalg.norm(e)
+
+
+@dataclass(frozen=True)
+class FocusOfExpansion:
+    """The epipole of a camera moving forwards or backwards, in the view.
+
+    Attributes
+    ----------
+    point : ndarray, shape (2,)
+        Where it is, in the pixels of the frame the residuals end in.
+    sign : float
+        +1 where most of the static scene's parallax points away from it (points nearer than
+        the homography's plane, the camera moving forwards), -1 where most points towards it.
+    across : float
+        How far (px, a robust standard deviation) the residuals of the static scene stray
+        across the lines through it: the flow's error there.
+    """
+
+    point: np.ndarray
+    sign: float
+    across: float
+
+
+def focus_of_expansion(points: np.ndarray, residuals: np.ndarray, sigma: float, size: tuple[int, int], *, rng: np.random.Generator | int | None = 0) -> FocusOfExpansion | None:
+    """The focus of expansion of a camera moving along its axis (a car's, a walker's), from
+    the homography's residuals, or None when there is none in view.
+
+    :func:`fit_epipole`'s epipole, kept only when it lies in the view and the parallax on the
+    lines through it is the scene's: it surrounds the point over half a turn or more (at least
+    FOCUS_MIN_SECTORS of the eight 45-degree sectors around it hold FOCUS_SECTOR_SHARE of it)
+    and spreads over FOCUS_MIN_WIDTH of the view's width. A camera that pans, or translates
+    sideways, has its epipole far outside the view; the parallel residuals of one large mover
+    meet far away, or, for a mover coming nearer, fill a compact disc around it.
+
+    Parameters
+    ----------
+    points : ndarray, shape (N, 2)
+        ``H(x)``, in frame t + 1's pixels.
+    residuals : ndarray, shape (N, 2)
+        ``x' - H(x)``, px.
+    sigma : float
+        Noise scale of one component of the residual, px.
+    size : (int, int)
+        The view's width and height, px.
+    rng : Generator, int or None
+
+    Returns
+    -------
+    FocusOfExpansion or None
+
+    Examples
+    --------
+    A car's camera moving forwards over a road: the road's points (the lower half of the view)
+    move away from the focus, at (160, 100), the more the nearer they are.
+
+    >>> rng = np.random.default_rng(0)
+    >>> points = np.column_stack([rng.uniform(0, 320, 600), rng.uniform(110, 240, 600)])
+    >>> residuals = (points - [160.0, 100.0]) * (0.002 * (points[:, 1:] - 100.0))
+    >>> focus = focus_of_expansion(points, residuals + rng.normal(0, 0.05, (600, 2)), 0.05, (320, 240))
+    >>> np.round(focus.point).tolist(), focus.sign
+    ([160.0, 100.0], 1.0)
+    >>> sideways = np.tile([0.8, 0.0], (600, 1)) * (0.01 * (points[:, 1:] - 100.0))  # a dolly: at infinity
+    >>> focus_of_expansion(points, sideways + rng.normal(0, 0.05, (600, 2)), 0.05, (320, 240)) is None
+    True
+    """
+    points = np.asarray(points, np.float64).reshape(-1, 2)
+    residuals = np.asarray(residuals, np.float64).reshape(-1, 2)
+    e = fit_epipole(points, residuals, sigma, rng=rng)
+    width, height = size
+    if e is None or abs(e[2]) < 1e-9:
+        return None
+    point = e[:2] / e[2]
+    if not (0.0 <= point[0] <= width and 0.0 <= point[1] <= height):
+        return None
+    length = np.hypot(residuals[:, 0], residuals[:, 1])
+    on_lines = (length > PARALLAX_SIGNIFICANCE * sigma) & (np.abs(_across(e[None], points, residuals)[0]) < PARALLAX_CUT * sigma)
+    if on_lines.sum() < 8:
+        return None
+    d = points[on_lines] - point
+    sector = np.floor((np.arctan2(d[:, 1], d[:, 0]) + np.pi) / (np.pi / 4)).astype(np.int64) % 8
+    share = np.bincount(sector, minlength=8) / len(sector)
+    lo, hi = np.percentile(points[on_lines, 0], [5, 95])
+    if (share >= FOCUS_SECTOR_SHARE).sum() < FOCUS_MIN_SECTORS or hi - lo < FOCUS_MIN_WIDTH * width:
+        return None
+    outwards = float(np.mean((residuals[on_lines] * d).sum(axis=1) > 0))
+    across = float(np.median(np.abs(_across(e[None], points[on_lines], residuals[on_lines])[0]))) / 0.6745
+    return FocusOfExpansion(point=point, sign=1.0 if outwards >= 0.5 else -1.0, across=across)
 
 
 def _across(epipoles: np.ndarray, p: np.ndarray, r: np.ndarray) -> np.ndarray:

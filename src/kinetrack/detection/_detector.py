@@ -31,9 +31,11 @@ import numpy as np
 from kinetrack.detection._background import (
     GRID_STEP,
     BackgroundResult,
+    FocusOfExpansion,
     background_field,
     estimate_background,
     fit_epipole,
+    focus_of_expansion,
     parallax_field,
 )
 from kinetrack.detection._evidence import (
@@ -75,6 +77,10 @@ LOCAL_CELLS = 8  # cells along the longer side in which each place's brightness 
 APERTURE_COHERENCE = 0.6  # a region this one-dimensional (structure tensor's coherence, :func:`normal_motion`) ...
 APERTURE_ALIGNMENT = 0.7  # ... whose motion is this much along its gradient is a misplaced edge (DetectorConfig.aperture_check)
 REFUSED_FRAMES = 5  # frames a refused edge is followed unannounced (its evidence spent), then forgotten
+PARALLAX_ACROSS = 0.2  # a region's residual within this fraction of its length of the line to the focus of expansion is along it ...
+PARALLAX_ACROSS_SPREADS = 2.5  # ... or within this many times the static scene's spread across those lines (FocusOfExpansion.across)
+FOCUS_MEMORY = 10  # frames a focus of expansion found stands in for one a frame does not show
+PARALLAX_RING_RATIO = 8.0  # ... a static point's parallax when at most this many times the parallax of the background around it (DetectorConfig.parallax_check)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -129,6 +135,16 @@ class DetectorConfig:
         could show. A mover blurred by its own motion has its edges along that motion, and is
         declared. Only where the camera moves (the background's median motion above
         ``min_sigma``): a still camera misplaces no edge.
+    parallax_check : bool
+        Do not declare a region whose motion is a static point's parallax under a camera moving
+        forwards or backwards (a car's, a walker's): where the homography's residuals show a
+        focus of expansion in the view (:func:`focus_of_expansion`), a region whose residual
+        runs along the line from the focus (within PARALLAX_ACROSS of its length, or one noise
+        scale), in the direction of the scene's parallax, and is no more than
+        PARALLAX_RING_RATIO times the parallax of the background around it (its neighbours,
+        half its size away: a static point's depth is near theirs, a mover's motion is its
+        own). A mover that crosses the lines from the focus is declared; one moving along them
+        as fast as the scene's parallax there cannot be told from it in two frames.
     min_motion_support : float
         A region that reaches the threshold is declared only if its own motion (the median flow
         of its pixels) explains the brightness better than the background warp does, by this
@@ -296,6 +312,26 @@ class DetectorConfig:
     kept in each): coherence 0.5, 25 false alarms and 2.10 others per video; alignment 0.5, 24
     and 2.13; both 0.5, 23 and 2.03; refused edges followed 10 frames, 25 and 2.23. 0.6 and 0.7
     stay: lucia's walker, right, is at coherence 0.41 with alignment 1.0 (a moving camera).
+
+    ``parallax_check``: Measured 2026-12-24 against off, everything else at its default. OTB
+    Car4 (659 frames, a car's camera following a car down a road, not in the dev set): 29
+    declarations against 64, every one of them on static structure either way (lane dashes,
+    a bridge's edges, pillars, road arrows, shadows). The dev set: the same 27 right
+    declarations at the same frames (27/30, mean delay 12.3), 1.63 others per video against
+    2.27 (mallard-water's water 21 -> 3, rollerblade's wall corner and grass 2 -> 1), false
+    alarms 28 against 25 (mallard-water 1 -> 4: large water boxes that overlap the duck, which
+    is never declared either way). CDnet highway, vtest.avi, DAVIS car-roundabout and
+    car-shadow and the synthetic suite: the same declarations (no focus of expansion in view).
+    Variants, measured along the way (Car4 declarations; dev set where said): a focus that
+    must be surrounded by parallax in all four quadrants is never found on a road (its
+    parallax is the lower half-turn); residuals on the lines counted from 2 noise scales
+    instead of :func:`fit_epipole`'s 3: 21, dev set 1.60 others and 27 false alarms, but noise
+    then spreads a mover's own focus over the view (the unit test's approaching disc); the
+    across bound at one flow noise scale (5-6 px where the road's parallax sets it) instead of
+    2.5 spreads refused the test's mover crossing the road; neighbours in a ring beyond half
+    the region's size (past its flow's halo): 54; no focus memory: 27 where 20 with it (2
+    noise scales); the ring ratio at 4, 8 and 16 (an early form): 2.07, 1.97 and 1.97 others
+    per video on the dev set.
 
     ``scene_change_ratio``: The per-frame noise scales themselves adapt to a cut (the flow's
     residual spread and σ_n both grow), so the residuals alone do not show one. The
@@ -506,6 +542,7 @@ class DetectorConfig:
     min_intensity_sigma: float = 1.0 / 255.0
     min_motion_support: float = 5.0
     aperture_check: bool = True
+    parallax_check: bool = True
     scene_change_ratio: float = 8.0
     scene_change_fraction: float = 0.6
     background_cells: int = 0
@@ -734,6 +771,8 @@ class MinimumDelayDetector:
         self._noise: deque[float] = deque(maxlen=NOISE_HISTORY)  # σ_n of the last frames of this scene
         self._settling = 0  # frames left after a scene change in which no evidence is kept
         self._prechange: PreChangeStatistics | None = None
+        self._focus_of: tuple[_Motion, FocusOfExpansion | None] | None = None  # the last frame's focus of expansion (:meth:`_focus`)
+        self._last_focus: tuple[int, FocusOfExpansion] | None = None  # the last one found, and its frame
         self.timings: dict[str, float] = {"flow": 0.0, "background": 0.0, "evidence": 0.0}
         """Seconds spent so far in each step of :meth:`update`, on whichever thread ran it (with
         ``upcoming``, flow and background run ahead on a worker: the steps' sum is then more
@@ -844,6 +883,7 @@ class MinimumDelayDetector:
         changed, reset = self._scene_change(motion.sigma_n, unexplained)
         if reset:
             self._before, self._previous = self._previous, gray
+            self._last_focus = None  # a cut: the camera's motion before it says nothing of the new scene's
             self.timings["evidence"] += time.perf_counter() - t0
             return DetectorState(frame=self._frame, background=self._at_full_resolution(motion.background), candidates=0, max_log_likelihood_ratio=0.0, unexplained=unexplained, scene_change=changed)
         self._noise.append(motion.sigma_n)
@@ -958,6 +998,65 @@ class MinimumDelayDetector:
         relative = shift - np.median(m.predicted[now], axis=0)
         coherence, alignment = normal_motion(here, m.gray, relative)
         return coherence >= APERTURE_COHERENCE and alignment >= APERTURE_ALIGNMENT
+
+    def _focus(self, m: _Motion) -> FocusOfExpansion | None:
+        """This frame's focus of expansion (:func:`focus_of_expansion`, computed once a frame)
+        from the homography's residuals on the GRID_STEP grid inside the border band, the
+        followed objects and the evidence's candidates left out."""
+        if self._focus_of is not None and self._focus_of[0] is m:
+            return self._focus_of[1]
+        b = max(self._band, GRID_STEP // 2)
+        sample = (slice(b, -b, GRID_STEP), slice(b, -b, GRID_STEP))
+        keep = ~self._declared[sample] & ~(self._evidence[sample] > 0)
+        residuals = (m.flow - m.predicted)[sample][keep]
+        points = (self._grid + m.predicted)[sample][keep]
+        focus = None
+        if len(points) >= 8:
+            sigma = max(float(np.median(np.hypot(residuals[:, 0], residuals[:, 1]))) / 1.1774, self.config.min_sigma)  # a Rayleigh's median
+            focus = focus_of_expansion(points, residuals, sigma, m.gray.shape[::-1], rng=self.config.rng)
+        if focus is not None:
+            self._last_focus = (self._frame, focus)
+        elif self._last_focus is not None and self._frame - self._last_focus[0] <= FOCUS_MEMORY:
+            focus = self._last_focus[1]  # the camera still moves along its axis: its focus moves slowly
+        self._focus_of = (m, focus)
+        return focus
+
+    def _static_parallax(self, now: np.ndarray, m: _Motion) -> bool:
+        """Whether a region about to be declared (its mask ``now`` in frame t-1) moves as a
+        static point's parallax under a camera moving along its axis
+        (``DetectorConfig.parallax_check``): its median residual along the line from the
+        frame's focus of expansion (:meth:`_focus`), in the direction of the scene's parallax,
+        and no more than PARALLAX_RING_RATIO times the median parallax (along the same lines)
+        of the background in a ring half its size around it."""
+        focus = self._focus(m)
+        if focus is None:
+            return False
+        ys, xs = np.nonzero(now)
+        if len(ys) == 0:
+            return False
+        residual = np.median(m.flow[ys, xs] - m.predicted[ys, xs], axis=0)
+        centre = np.array([xs.mean(), ys.mean()]) + np.median(m.predicted[ys, xs], axis=0)
+        direction = centre - focus.point
+        direction = direction / max(float(np.hypot(*direction)), 1e-9)
+        along = float(residual @ direction)
+        across = float(residual[0] * direction[1] - residual[1] * direction[0])
+        if abs(across) > max(PARALLAX_ACROSS_SPREADS * focus.across, PARALLAX_ACROSS * float(np.hypot(*residual))):
+            return False
+        # the background around it, half its size away, sampled every 4 px
+        h, w = now.shape
+        k = max(3, int(max(xs.max() - xs.min(), ys.max() - ys.min()) + 1) // 2) | 1
+        x0, y0, x1, y1 = max(int(xs.min()) - k, 0), max(int(ys.min()) - k, 0), min(int(xs.max()) + k + 1, w), min(int(ys.max()) + k + 1, h)
+        window = now[y0:y1, x0:x1].astype(np.uint8)
+        ring = cv2.dilate(window, np.ones((k, k), np.uint8)).astype(bool) & ~now[y0:y1, x0:x1] & ~self._declared[y0:y1, x0:x1]
+        ry, rx = np.nonzero(ring[::4, ::4])
+        if len(ry) < 10:
+            return False
+        ry, rx = ry * 4 + y0, rx * 4 + x0
+        around = (m.flow[ry, rx] - m.predicted[ry, rx]).astype(np.float64)
+        offsets = np.column_stack([rx, ry]) + m.predicted[ry, rx] - focus.point
+        offsets /= np.maximum(np.hypot(offsets[:, 0], offsets[:, 1]), 1e-9)[:, None]
+        ring_along = float(np.median((around * offsets).sum(axis=1)))
+        return ring_along * along > 0 and abs(along) <= PARALLAX_RING_RATIO * abs(ring_along)
 
     def _relative_motion(self, obj: FollowedObject, m: _Motion) -> np.ndarray:
         """A followed object's motion against the background's: the median of the flow minus
@@ -1214,7 +1313,7 @@ class MinimumDelayDetector:
             refined = refine_with_colour(colour(), seed, band)
             if refined is not None and shifted(refined, -shift).any():
                 now, here = shifted(refined, -shift), refined
-        refused = config.aperture_check and self._misplaced_edge(here, now, shift, m)
+        refused = (config.aperture_check and self._misplaced_edge(here, now, shift, m)) or (config.parallax_check and self._static_parallax(now, m))
         obj = FollowedObject.tight(now, 0, 0)
         obj.shift = shift
         self._objects.append(obj)
