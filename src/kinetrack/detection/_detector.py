@@ -139,11 +139,11 @@ class DetectorConfig:
         Do not declare a region whose motion is a static point's parallax under a camera moving
         forwards or backwards (a car's, a walker's): where the homography's residuals show a
         focus of expansion in the view (:func:`focus_of_expansion`), a region whose residual
-        runs along the line from the focus (within PARALLAX_ACROSS of its length, or one noise
-        scale), in the direction of the scene's parallax, and is no more than
-        PARALLAX_RING_RATIO times the parallax of the background around it (its neighbours,
-        half its size away: a static point's depth is near theirs, a mover's motion is its
-        own). A mover that crosses the lines from the focus is declared; one moving along them
+        runs along the line from the focus (within PARALLAX_ACROSS of its length, or
+        PARALLAX_ACROSS_SPREADS times the static scene's spread across those lines), with the
+        sign of the parallax of the background around it and no more than PARALLAX_RING_RATIO
+        times it (its neighbours, within a quarter of its size: a static point's depth is near
+        theirs, a mover's motion is its own). A mover that crosses the lines from the focus is declared; one moving along them
         as fast as the scene's parallax there cannot be told from it in two frames.
     min_motion_support : float
         A region that reaches the threshold is declared only if its own motion (the median flow
@@ -328,8 +328,8 @@ class DetectorConfig:
     instead of :func:`fit_epipole`'s 3: 21, dev set 1.60 others and 27 false alarms, but noise
     then spreads a mover's own focus over the view (the unit test's approaching disc); the
     across bound at one flow noise scale (5-6 px where the road's parallax sets it) instead of
-    2.5 spreads refused the test's mover crossing the road; neighbours in a ring beyond half
-    the region's size (past its flow's halo): 54; no focus memory: 27 where 20 with it (2
+    2.5 spreads refused the test's mover crossing the road; neighbours in a ring from a quarter
+    of the region's size to its size (past its flow's halo): 54; no focus memory: 27 where 20 with it (2
     noise scales); the ring ratio at 4, 8 and 16 (an early form): 2.07, 1.97 and 1.97 others
     per video on the dev set.
 
@@ -1025,9 +1025,9 @@ class MinimumDelayDetector:
         """Whether a region about to be declared (its mask ``now`` in frame t-1) moves as a
         static point's parallax under a camera moving along its axis
         (``DetectorConfig.parallax_check``): its median residual along the line from the
-        frame's focus of expansion (:meth:`_focus`), in the direction of the scene's parallax,
-        and no more than PARALLAX_RING_RATIO times the median parallax (along the same lines)
-        of the background in a ring half its size around it."""
+        frame's focus of expansion (:meth:`_focus`), with the sign of the median parallax
+        (along the same lines) of the background within a quarter of its size around it and
+        no more than PARALLAX_RING_RATIO times it."""
         focus = self._focus(m)
         if focus is None:
             return False
@@ -1042,7 +1042,7 @@ class MinimumDelayDetector:
         across = float(residual[0] * direction[1] - residual[1] * direction[0])
         if abs(across) > max(PARALLAX_ACROSS_SPREADS * focus.across, PARALLAX_ACROSS * float(np.hypot(*residual))):
             return False
-        # the background around it, half its size away, sampled every 4 px
+        # the background around it, within a quarter of its size (a k x k dilation), every 4 px
         h, w = now.shape
         k = max(3, int(max(xs.max() - xs.min(), ys.max() - ys.min()) + 1) // 2) | 1
         x0, y0, x1, y1 = max(int(xs.min()) - k, 0), max(int(ys.min()) - k, 0), min(int(xs.max()) + k + 1, w), min(int(ys.max()) + k + 1, h)
