@@ -177,8 +177,9 @@ def test_a_sink_that_fails_on_a_frame_stops_the_run_at_outputs_with_what_came_be
     assert failing.seen == list(range(6))  # the frames before it written, in order
     if threads < 3:
         assert meta["frames"] == 7
-    else:  # the sinks' thread is behind by at most its queue (and the frame being written)
-        assert 7 <= meta["frames"] <= 7 + _FrameSinks.QUEUED_FRAMES + 1
+    else:  # the caller is ahead of the failing frame by at most the queue, the frame whose put the
+        # error's first skipped frame freed, and the one it then computes (the error is raised there)
+        assert 7 <= meta["frames"] <= 7 + _FrameSinks.QUEUED_FRAMES + 2
 
 
 def test_a_frame_that_cannot_be_read_ahead_stops_the_run_after_the_one_before(tmp_path):
