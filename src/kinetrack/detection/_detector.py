@@ -1005,14 +1005,9 @@ class MinimumDelayDetector:
         followed objects and the evidence's candidates left out."""
         if self._focus_of is not None and self._focus_of[0] is m:
             return self._focus_of[1]
-        b = max(self._band, GRID_STEP // 2)
-        sample = (slice(b, -b, GRID_STEP), slice(b, -b, GRID_STEP))
-        keep = ~self._declared[sample] & ~(self._evidence[sample] > 0)
-        residuals = (m.flow - m.predicted)[sample][keep]
-        points = (self._grid + m.predicted)[sample][keep]
+        points, residuals, sigma = self._residual_samples(m.flow - m.predicted, m.predicted, self._declared | (self._evidence > 0))
         focus = None
         if len(points) >= 8:
-            sigma = max(float(np.median(np.hypot(residuals[:, 0], residuals[:, 1]))) / 1.1774, self.config.min_sigma)  # a Rayleigh's median
             focus = focus_of_expansion(points, residuals, sigma, m.gray.shape[::-1], rng=self.config.rng)
         if focus is not None:
             self._last_focus = (self._frame, focus)
@@ -1146,20 +1141,27 @@ class MinimumDelayDetector:
         """The smooth ``field`` along the epipolar lines of the epipole that the homography's
         residual ``vectors`` show (sampled every GRID_STEP px inside the border band, the
         ``declared`` objects left out), or None when they show none."""
-        b = max(self._band, GRID_STEP // 2)
-        sample = (slice(b, -b, GRID_STEP), slice(b, -b, GRID_STEP))
-        keep = ~declared[sample]
-        residuals = vectors[sample][keep]
-        mapped = self._grid + predicted  # H(x): the epipole is in frame t
-        points = mapped[sample][keep]
+        points, residuals, sigma = self._residual_samples(vectors, predicted, declared)
         if len(residuals) < 8:
             return None
-        length = np.hypot(residuals[:, 0], residuals[:, 1])
-        sigma = max(float(np.median(length)) / 1.1774, self.config.min_sigma)  # a Rayleigh's median
         epipole = fit_epipole(points, residuals, sigma, rng=self.config.rng)
         if epipole is None:
             return None
-        return parallax_field(field, epipole, mapped)
+        return parallax_field(field, epipole, self._grid + predicted)
+
+    def _residual_samples(self, vectors: np.ndarray, predicted: np.ndarray, exclude: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+        """The homography's residual ``vectors`` sampled every GRID_STEP px inside the border
+        band, where ``exclude`` is False: where each sample is in frame t (``H(x)``, the
+        epipole's frame), its residual, and their noise scale (a Rayleigh's median, at least
+        ``min_sigma``; ``min_sigma`` when there are none)."""
+        b = max(self._band, GRID_STEP // 2)
+        sample = (slice(b, -b, GRID_STEP), slice(b, -b, GRID_STEP))
+        keep = ~exclude[sample]
+        residuals = vectors[sample][keep]
+        points = (self._grid + predicted)[sample][keep]
+        length = np.hypot(residuals[:, 0], residuals[:, 1])
+        sigma = max(float(np.median(length)) / 1.1774, self.config.min_sigma) if len(length) else self.config.min_sigma
+        return points, residuals, sigma
 
     def _pixel_evidence(self, m: _Motion) -> tuple[np.ndarray, np.ndarray]:
         """The per-pixel log-likelihood ratio of "moving" against "background" in frame t's
