@@ -252,18 +252,20 @@ def _default(name: str):
     return DetectorConfig.threshold if name.endswith(("(ours)", "residual")) else BaselineConfig.persistence
 
 
-def _declarations(detector, frames) -> tuple[list[int], list[np.ndarray], list[np.ndarray], float]:
+def _declarations(detector, frames) -> tuple[list[int], list[np.ndarray], list[np.ndarray], float, list[np.ndarray]]:
     """Frames, boxes and masks of a detector's declarations over ``frames`` (any iterable),
-    and its frames/s."""
-    fs, boxes, masks = [], [], []
+    its frames/s, and the boxes it followed its objects by in each frame."""
+    fs, boxes, masks, objects = [], [], [], []
     start, n = time.perf_counter(), 0
     for t, frame in enumerate(frames):
         n += 1
-        for d in detector.update(frame).declarations:
+        state = detector.update(frame)
+        objects.append(state.objects)
+        for d in state.declarations:
             fs.append(t)
             boxes.append(d.box)
             masks.append(d.mask)
-    return fs, boxes, masks, n / (time.perf_counter() - start)
+    return fs, boxes, masks, n / (time.perf_counter() - start), objects
 
 
 def _sheet(name: str, frames, fs, boxes, masks, kinds) -> Path | None:
@@ -317,18 +319,20 @@ def davis_dev(videos: list[str] | None = None) -> tuple[str, str]:
             for detector_name, label, _, make in _detectors():
                 default = _default(detector_name)
                 for knob in (default, *(k for k in (DAVIS_B_SWEEP if label == "b" else DAVIS_K_SWEEP) if k != default)):
-                    fs, boxes, dmasks, fps = _declarations(make(knob), frames)
-                    m = annotated_object_metrics(np.array(fs), np.array(boxes).reshape(-1, 4), masks)
-                    entry = totals.setdefault((detector_name, knob), {"declared": 0, "delays": [], "fa": 0, "others": 0, "fps": [], "frames": 0})
+                    fs, boxes, dmasks, fps, objects = _declarations(make(knob), frames)
+                    m = annotated_object_metrics(np.array(fs), np.array(boxes).reshape(-1, 4), masks, objects=objects)
+                    entry = totals.setdefault((detector_name, knob), {"declared": 0, "delays": [], "fa": 0, "others": 0, "fps": [], "frames": 0, "follow": []})
                     entry["declared"] += m.declared
                     entry["delays"].append(m.delay)
                     entry["fa"] += m.false_alarms
                     entry["others"] += m.others
                     entry["fps"].append(fps)
                     entry["frames"] += len(frames)
+                    if np.isfinite(m.follow_iou):
+                        entry["follow"].append(m.follow_iou)
                     if detector_name.endswith("(ours)") and knob == default:
                         _sheet(f"davis-{name}", frames, fs, boxes, dmasks, m.kinds)
-                        per_video.append([name, len(frames), "yes" if m.declared else "no", f"{m.delay:.0f}", m.false_alarms, m.others, f"{fps:.1f}"])
+                        per_video.append([name, len(frames), "yes" if m.declared else "no", f"{m.delay:.0f}", m.false_alarms, m.others, "-" if np.isnan(m.follow_iou) else f"{m.follow_iou:.2f}", f"{fps:.1f}"])
                         others += [[name, t, " ".join(f"{v:.0f}" for v in box)] for t, box, kind in zip(fs, boxes, m.kinds) if kind == "other"]
             clear()
             print(f"  {name}: {per_video[-1]}", flush=True)
@@ -346,17 +350,20 @@ def davis_dev(videos: list[str] | None = None) -> tuple[str, str]:
             continue
         n = len(e["delays"])
         far = e["fa"] / max(e["declared"] + e["fa"], 1)
-        rows.append([detector_name, f"{e['declared']}/{n}", f"{np.mean(e['delays']):.1f}", e["fa"], f"{far:.2f}", f"{e['others'] / n:.1f}", f"{np.median(e['fps']):.1f}"])
-    total = markdown_table(["detector (default knob)", "declared", "mean delay (frames)", "false alarms", "FAR", "others per video", "frames/s (median; the others reuse ours' flow)"], rows)
+        follow = f"{np.mean(e['follow']):.2f}" if e["follow"] else "-"
+        rows.append([detector_name, f"{e['declared']}/{n}", f"{np.mean(e['delays']):.1f}", e["fa"], f"{far:.2f}", f"{e['others'] / n:.1f}", follow, f"{np.median(e['fps']):.1f}"])
+    total = markdown_table(
+        ["detector (default knob)", "declared", "mean delay (frames)", "false alarms", "FAR", "others per video", "followed IoU (mean over the declared)", "frames/s (median; the others reuse ours' flow)"], rows
+    )
     sweep_rows = [[name, f"{'b' if name.endswith(('(ours)', 'residual')) else 'k'} = {knob:g}", f"{v[1] * len(names):.0f}/{len(names)}", f"{v[2]:.1f}", f"{v[0]:.2f}", f"{v[3]:.1f}"] for (name, knob), v in sorted(points.items(), key=lambda kv: (kv[0][0], kv[0][1]))]
     sweep = markdown_table(["detector", "knob", "declared", "mean delay (frames)", "FAR", "others per video"], sweep_rows)
-    videos_table = markdown_table(["video (ours)", "frames", "declared", "delay", "false alarms", "others", "frames/s"], per_video)
+    videos_table = markdown_table(["video (ours)", "frames", "declared", "delay", "false alarms", "others", "followed IoU", "frames/s"], per_video)
     return f"{total}\n\nThe knobs swept (delay against FAR: `{DAVIS_PLOT.name}`):\n\n{sweep}\n\n![dev set: delay against FAR]({DAVIS_PLOT.name})", videos_table
 
 
 def cdnet_highway() -> str:
     """CDnet highway over its scored frames (``evaluation.motion_label_metrics``)."""
-    from kinetrack.evaluation import motion_label_metrics
+    from kinetrack.evaluation import followed_box_metrics, motion_label_metrics
 
     highway = read_cdnet(data_root() / "change" / "cdnet2014" / "highway")
     first, last = CDNET_FRAMES
@@ -365,16 +372,34 @@ def cdnet_highway() -> str:
     rows = []
     with threads(1), _cached_motion() as clear:
         for detector_name, _, _, make in _detectors():
-            fs, boxes, dmasks, fps = _declarations(make(_default(detector_name)), frames)
+            fs, boxes, dmasks, fps, objects = _declarations(make(_default(detector_name)), frames)
             m = motion_label_metrics(np.array(fs), np.array(boxes).reshape(-1, 4), labels)
+            followed = followed_box_metrics(objects, labels)
             lasting = motion_label_metrics(np.array(fs), np.array(boxes).reshape(-1, 4), labels, min_frames=CDNET_MIN_FRAMES)
             delay = np.nanmean(m.delays) if np.isfinite(m.delays).any() else float("nan")
-            rows.append([detector_name, len(fs), f"{m.precision:.2f}", f"{m.recalled}/{m.objects}", f"{m.recall:.2f}", f"{lasting.recalled}/{lasting.objects}", f"{delay:.1f}", f"{fps:.1f}"])
+            rows.append(
+                [detector_name, len(fs), f"{m.precision:.2f}", f"{m.recalled}/{m.objects}", f"{m.recall:.2f}", f"{lasting.recalled}/{lasting.objects}", f"{delay:.1f}", f"{followed.purity:.2f}", f"{followed.empty:.2f}", f"{followed.merged:.2f}", f"{fps:.1f}"]
+            )
             if detector_name.endswith("(ours)"):
                 kinds = ["correct" if r else "false alarm" for r in m.right]
                 _sheet("cdnet-highway", frames, fs, boxes, dmasks, kinds)
         clear()
-    return markdown_table(["detector (default knob)", "declarations", "precision", "objects recalled", "recall", f"recalled of those in view >= {CDNET_MIN_FRAMES} frames", "mean delay of recalled (frames)", "frames/s (the others reuse ours' flow)"], rows)
+    return markdown_table(
+        [
+            "detector (default knob)",
+            "declarations",
+            "precision",
+            "objects recalled",
+            "recall",
+            f"recalled of those in view >= {CDNET_MIN_FRAMES} frames",
+            "mean delay of recalled (frames)",
+            "followed boxes: moving share",
+            "empty (< 30 % moving)",
+            "holding >= 2 cars",
+            "frames/s (the others reuse ours' flow)",
+        ],
+        rows,
+    )
 
 
 def real() -> str:
@@ -387,14 +412,18 @@ def real() -> str:
         f"#### DAVIS 2016 train (dev set, 30 videos, 854x480), DAVIS protocol\n\n"
         "A declaration is correct when its box has IoU >= 0.5 with the annotated mask's box at its frame and the object "
         "was not declared before; one that holds annotated pixels but is not correct (a part, a merge, a repeat) is a "
-        "false alarm; one disjoint from the mask is an other (an unannotated mover or a false alarm). Delay: "
+        "false alarm; one disjoint from the mask is an other (an unannotated mover or a false alarm). Followed IoU: from "
+        "the correct declaration on, the mean over frames of the best IoU of a followed box with the annotation's box "
+        "(`AnnotatedObjectMetrics.follow_iou`). Delay: "
         "declaration frame - first frame with the object; a miss costs the rest of the video. FAR = FA / (correct + FA). "
         f"Contact sheets of our declarations: `results/detection/davis-<video>.png` (not in git); every \"other\" of ours, "
         f"with frame and box: `{OTHERS.name}`.\n\n{total}\n\n{per_video}\n\n"
         f"#### CDnet 2014 highway, frames {CDNET_FRAMES[0] + 1}-{CDNET_FRAMES[1] + 1} (320x240, fixed camera)\n\n"
         "A declaration is right when >= 30 % of its box is ground-truth motion (label 255 dilated 3 px); objects are the "
         "connected components of label 255 linked over frames (IoU >= 0.3) that enter during the frames; one is recalled "
-        "when a declaration matches it (IoU >= 0.3).\n\n"
+        "when a declaration matches it (IoU >= 0.3). The followed boxes (`DetectorState.objects`, what a tracker is given "
+        "every frame; `evaluation.followed_box_metrics`): the mean share of a box's pixels that move, the share of boxes "
+        "on empty ground, the share that hold most of two or more cars.\n\n"
         f"{cdnet_highway()}"
     )
 

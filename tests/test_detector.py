@@ -660,6 +660,38 @@ def test_motion_label_objects_that_last_a_moment_can_be_left_out():
         motion_label_metrics(frames, boxes, labels, min_frames=0)
 
 
+def test_followed_boxes_are_scored_against_the_labels():
+    """``followed_box_metrics`` and ``follow_iou``: the detector's followed boxes over a rendered
+    scene sit on their objects (purity and IoU high, none empty, none holding both movers); the
+    same boxes grown three times their size around their centres score lower on both; a list
+    of boxes whose length is not the video's is refused."""
+    from kinetrack.evaluation import annotated_object_metrics, followed_box_metrics
+
+    scene = render(SceneConfig(size=(320, 240), n_frames=40, n_objects=2, rng=3))
+    detector = MinimumDelayDetector()
+    objects, frames, boxes = [], [], []
+    for t, image in enumerate(scene.frames):
+        state = detector.update(image)
+        objects.append(state.objects)
+        frames += [t] * len(state.declarations)
+        boxes += [d.box for d in state.declarations]
+    labels = [np.where(scene.truth.labels(t) > 0, 255, 0).astype(np.uint8) for t in range(40)]
+    first = [(scene.truth.labels(t) == 1).astype(np.uint8) for t in range(40)]
+    tight = followed_box_metrics(objects, labels)
+    followed = annotated_object_metrics(np.array(frames), np.array(boxes).reshape(-1, 4), first, objects=objects)
+    assert tight.boxes > 20 and tight.purity > 0.7 and tight.empty == 0.0 and tight.merged == 0.0
+    assert followed.declared and followed.follow_iou > 0.7
+    grown = [np.column_stack([b[:, :2] - b[:, 2:], 3 * b[:, 2:]]) if len(b) else b for b in objects]
+    loose = followed_box_metrics(grown, labels)
+    assert loose.purity < tight.purity - 0.3
+    assert annotated_object_metrics(np.array(frames), np.array(boxes).reshape(-1, 4), first, objects=grown).follow_iou < followed.follow_iou - 0.3
+    assert np.isnan(annotated_object_metrics(np.array(frames), np.array(boxes).reshape(-1, 4), first).follow_iou)
+    with pytest.raises(ValueError, match="objects must hold one array of boxes per frame"):
+        followed_box_metrics(objects[:-1], labels)
+    with pytest.raises(ValueError, match="objects must hold one array of boxes per frame"):
+        annotated_object_metrics(np.array(frames), np.array(boxes).reshape(-1, 4), first, objects=objects[:-1])
+
+
 def _patch_frames(offsets):
     """A textured 50 x 50 patch at ``130 + offsets[t]`` px over a still textured scene."""
     rng = np.random.default_rng(4)

@@ -6,8 +6,10 @@ from kinetrack.evaluation._detection import DetectionMetrics, detection_metrics
 from kinetrack.evaluation._mot import MotMetrics, mot_metrics
 from kinetrack.evaluation._real import (
     AnnotatedObjectMetrics,
+    FollowedBoxMetrics,
     MotionLabelMetrics,
     annotated_object_metrics,
+    followed_box_metrics,
     mask_box,
     motion_label_metrics,
 )
@@ -17,12 +19,14 @@ from kinetrack.evaluation._sot import SotMetrics, sot_metrics
 __all__ = [
     "AnnotatedObjectMetrics",
     "DetectionMetrics",
+    "FollowedBoxMetrics",
     "MotMetrics",
     "MotionLabelMetrics",
     "SotMetrics",
     "annotated_object_metrics",
     "box_iou",
     "detection_metrics",
+    "followed_box_metrics",
     "iou_matrix",
     "mask_box",
     "mot_metrics",

@@ -11,7 +11,7 @@ import numpy as np
 
 from kinetrack.evaluation._boxes import iou_matrix
 
-__all__ = ["AnnotatedObjectMetrics", "MotionLabelMetrics", "annotated_object_metrics", "mask_box", "motion_label_metrics"]
+__all__ = ["AnnotatedObjectMetrics", "FollowedBoxMetrics", "MotionLabelMetrics", "annotated_object_metrics", "followed_box_metrics", "mask_box", "motion_label_metrics"]
 
 CORRECT, FALSE_ALARM, OTHER = "correct", "false alarm", "other"
 
@@ -58,6 +58,13 @@ class AnnotatedObjectMetrics:
     false_alarms, others : int
     onset : int
         First frame with the object (-1 when it never appears).
+    follow_iou : float
+        With the boxes the detector followed its objects by (``objects``): the mean, over the
+        frames from the correct declaration on in which the object is in view, of the largest
+        IoU of a followed box with the annotation's box (0 in a frame with none). It scores what
+        the declaration's box alone does not: whether the object is still followed, and by a box
+        its size, not one grown over its surroundings. NaN without ``objects`` or a correct
+        declaration.
     """
 
     kinds: list[str]
@@ -66,9 +73,12 @@ class AnnotatedObjectMetrics:
     false_alarms: int
     others: int
     onset: int
+    follow_iou: float = float("nan")
 
 
-def annotated_object_metrics(frames: np.ndarray, boxes: np.ndarray, masks: Sequence[np.ndarray], *, iou: float = 0.5) -> AnnotatedObjectMetrics:
+def annotated_object_metrics(
+    frames: np.ndarray, boxes: np.ndarray, masks: Sequence[np.ndarray], *, iou: float = 0.5, objects: Sequence[np.ndarray] | None = None
+) -> AnnotatedObjectMetrics:
     """Score the declarations of a video with one annotated object.
 
     Parameters
@@ -80,6 +90,9 @@ def annotated_object_metrics(frames: np.ndarray, boxes: np.ndarray, masks: Seque
     masks : sequence of ndarray, shape (H, W)
         The object's mask in every frame (nonzero: the object).
     iou : float
+    objects : sequence of ndarray, shape (K_t, 4), optional
+        Per frame, the boxes ``(x, y, w, h)`` of the objects the detector follows
+        (:attr:`kinetrack.detection.DetectorState.objects`): scored as ``follow_iou``.
 
     Returns
     -------
@@ -94,6 +107,13 @@ def annotated_object_metrics(frames: np.ndarray, boxes: np.ndarray, masks: Seque
     >>> m = annotated_object_metrics(frames, boxes, masks)
     >>> m.kinds, m.declared, m.delay, m.false_alarms, m.others
     (['false alarm', 'correct', 'false alarm', 'other'], True, 2.0, 2, 1)
+
+    Followed on from frame 4 by its own box for three frames, then by one four times its area,
+    then by none:
+
+    >>> objects = [np.zeros((0, 4))] * 4 + [np.array([[5, 5, 5, 5.0]])] * 3 + [np.array([[5, 5, 10, 10.0]]), np.zeros((0, 4)), np.zeros((0, 4))]
+    >>> round(annotated_object_metrics(frames, boxes, masks, objects=objects).follow_iou, 4)
+    0.5417
     """
     frames = np.asarray(frames, dtype=np.int64).reshape(-1)
     boxes = np.asarray(boxes, dtype=np.float64).reshape(len(frames), 4)
@@ -121,7 +141,22 @@ def annotated_object_metrics(frames: np.ndarray, boxes: np.ndarray, masks: Seque
         delay = float(T - onset)
     else:
         delay = float(declared_at - onset)
-    return AnnotatedObjectMetrics(kinds=kinds, declared=declared_at is not None, delay=delay, false_alarms=kinds.count(FALSE_ALARM), others=kinds.count(OTHER), onset=onset)
+    follow_iou = float("nan")
+    if objects is not None:
+        if len(objects) != T:
+            raise ValueError(f"objects must hold one array of boxes per frame of the masks ({T}); got {len(objects)}")
+        if declared_at is not None:
+            scored = [t for t in range(declared_at, T) if np.isfinite(truth[t, 0])]
+            follow_iou = float(np.mean([_best_iou(objects[t], truth[t]) for t in scored])) if scored else float("nan")
+    return AnnotatedObjectMetrics(
+        kinds=kinds, declared=declared_at is not None, delay=delay, false_alarms=kinds.count(FALSE_ALARM), others=kinds.count(OTHER), onset=onset, follow_iou=follow_iou
+    )
+
+
+def _best_iou(boxes: np.ndarray, box: np.ndarray) -> float:
+    """The largest IoU of ``boxes`` (K x 4) with ``box``; 0 when there are none."""
+    boxes = np.asarray(boxes, np.float64).reshape(-1, 4)
+    return float(iou_matrix(boxes, box[None]).max()) if len(boxes) else 0.0
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -269,3 +304,102 @@ def motion_label_metrics(
         recall=recalled / len(entering) if entering else float("nan"),
         delays=delays,
     )
+
+
+@dataclass(frozen=True, kw_only=True)
+class FollowedBoxMetrics:
+    """The boxes a detector follows its declared objects by, frame by frame, against labels of
+    every moving pixel (CDnet).
+
+    Attributes
+    ----------
+    boxes : int
+        Boxes scored, over all frames.
+    purity : float
+        Mean fraction of a box's pixels that are labelled moving (dilated): near 1 for a box
+        the size of its object, low for one grown over the ground around it (NaN without boxes).
+    empty : float
+        Fraction of the boxes less than ``min_moving`` moving: boxes left on empty ground.
+    merged : float
+        Fraction of the boxes that hold most of two or more moving objects (connected
+        components of the label): movers followed as one.
+    """
+
+    boxes: int
+    purity: float
+    empty: float
+    merged: float
+
+
+def followed_box_metrics(
+    objects: Sequence[np.ndarray],
+    labels: Sequence[np.ndarray],
+    *,
+    moving_label: int = 255,
+    min_moving: float = 0.3,
+    dilate_px: int = 3,
+    min_area: int = 30,
+    within: float = 0.5,
+) -> FollowedBoxMetrics:
+    """Score the boxes a detector follows its objects by against per-pixel motion labels.
+
+    Declarations (:func:`motion_label_metrics`) say when an object was found; these boxes are
+    what a tracker is given in every frame after, and numbers of declarations hide a box that
+    grew over the road and the cars next to it.
+
+    Parameters
+    ----------
+    objects : sequence of ndarray, shape (K_t, 4)
+        Per frame, the followed boxes ``(x, y, w, h)``
+        (:attr:`kinetrack.detection.DetectorState.objects`).
+    labels : sequence of ndarray, shape (H, W)
+        Per frame; ``moving_label`` marks moving pixels (CDnet: 255).
+    moving_label : int
+    min_moving : float
+        A box less than this fraction moving (after dilating the label by ``dilate_px``) is
+        empty, as :func:`motion_label_metrics` calls a declaration wrong.
+    dilate_px : int
+    min_area : int
+        Components smaller than this (px) are not objects.
+    within : float
+        A box holds an object when it covers this fraction of the object's component box.
+
+    Returns
+    -------
+    FollowedBoxMetrics
+
+    Examples
+    --------
+    Two cars; one box on the first, one over both and the road between them, one on the road:
+
+    >>> label = np.zeros((40, 60), np.uint8); label[10:20, 5:15] = 255; label[10:20, 40:50] = 255
+    >>> objects = [np.array([[5, 10, 10, 10], [5, 10, 45, 10], [20, 25, 10, 10.0]])]
+    >>> m = followed_box_metrics(objects, [label], dilate_px=0)
+    >>> m.boxes, round(m.purity, 3), round(m.empty, 3), round(m.merged, 3)
+    (3, 0.481, 0.333, 0.333)
+    """
+    if len(objects) != len(labels):
+        raise ValueError(f"objects must hold one array of boxes per frame of the labels ({len(labels)}); got {len(objects)}")
+    kernel = np.ones((2 * dilate_px + 1, 2 * dilate_px + 1), np.uint8)
+    purity, empty, merged = [], 0, 0
+    for boxes, label in zip(objects, labels):
+        boxes = np.asarray(boxes, np.float64).reshape(-1, 4)
+        if not len(boxes):
+            continue
+        moving = np.asarray(label) == moving_label
+        grown = cv2.dilate(moving.astype(np.uint8), kernel).astype(bool)
+        comps = _components(moving, min_area)
+        for box in boxes:
+            covered = grown[_window(box, grown.shape)]
+            if covered.size == 0:
+                continue  # wholly outside the view
+            share = float(covered.mean())
+            purity.append(share)
+            empty += share < min_moving
+            if len(comps):
+                ix = np.clip(np.minimum(box[0] + box[2], comps[:, 0] + comps[:, 2]) - np.maximum(box[0], comps[:, 0]), 0, None)
+                iy = np.clip(np.minimum(box[1] + box[3], comps[:, 1] + comps[:, 3]) - np.maximum(box[1], comps[:, 1]), 0, None)
+                merged += int((ix * iy >= within * comps[:, 2] * comps[:, 3]).sum() >= 2)
+    n = len(purity)
+    nan = float("nan")
+    return FollowedBoxMetrics(boxes=n, purity=float(np.mean(purity)) if n else nan, empty=empty / n if n else nan, merged=merged / n if n else nan)
