@@ -224,6 +224,24 @@ def test_static_structure_in_parallax_is_never_declared():
     assert declared == 0
 
 
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 18: two movers side by side (6 px apart, headings 8 degrees apart, the same speed) are declared as one "
+    "and followed by one box in 5 of 6 seeds (followed_box_metrics: merged 0.93-1.0): their motions agree within the "
+    "flow's accuracy, the flow's halo fills the gap, and nothing else in the following tells them apart",
+)
+def test_a_group_side_by_side_is_followed_as_two_objects():
+    from kinetrack.evaluation import followed_box_metrics
+
+    for seed in range(3):
+        video = render(SceneConfig(size=SIZE, n_frames=60, n_objects=2, group_size=2, rng=seed))
+        detector = MinimumDelayDetector()
+        states = [detector.update(image) for image in video.frames]
+        labels = [np.where(video.truth.labels(t) > 0, 255, 0).astype(np.uint8) for t in range(60)]
+        assert sum(len(s.declarations) for s in states) == 2
+        assert followed_box_metrics([s.objects for s in states], labels).merged < 0.2
+
+
 def _forward_camera(seed: int, mover: bool, n_frames: int = 30) -> tuple[list[np.ndarray], list[np.ndarray | None]]:
     """A camera moving forwards (0.4 units a frame, 1.5 above the ground, focal length 200 px,
     horizon at row 100) down a flat grey road with lane dashes, towards a textured wall 40
