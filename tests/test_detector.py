@@ -432,6 +432,65 @@ def test_a_quiet_part_is_marked_again_only_by_residual_moving_with_its_object():
     assert between_columns(crossed, 12) < 0.1
 
 
+def test_two_overlapping_followed_objects_share_their_pixels_by_motion():
+    """Two followed masks that overlap but move apart (not merged) each keep the pixels whose
+    flow moves with them, not all they grew over (vtest.avi: one box over a walker and its
+    neighbours); an object that would keep too little keeps its mask; a lost one takes no
+    part."""
+    from kinetrack.detection._regions import FollowedObject, share_contested
+
+    flow = np.zeros((60, 100, 2), np.float32)
+    flow[:, :45, 0] = 3.0  # the left mover
+    flow[:, 45:, 0] = -2.0  # the right one
+    flow[:, 45:, 1] = 0.5
+    left = FollowedObject(np.ones((20, 40), bool), 10, 20)  # columns 10-49
+    right = FollowedObject(np.ones((20, 40), bool), 40, 20)  # columns 40-79: 40-49 held by both
+    share_contested([left, right], flow, 30)
+    assert left.bounds == (10, 20, 45, 40) and left.mask.all()
+    assert right.bounds == (45, 20, 80, 40) and right.mask.all()
+    small = FollowedObject(np.ones((20, 8), bool), 42, 20)  # inside the right one, moving with it
+    other = FollowedObject(np.ones((20, 40), bool), 10, 20)
+    share_contested([other, small], flow, 200)  # small would keep 5 x 20 < 200 px: keeps its 160
+    assert small.mask.sum() == 160 and other.bounds == (10, 20, 45, 40)
+    lost = FollowedObject(np.ones((20, 40), bool), 40, 20, lost=3)
+    again = FollowedObject(np.ones((20, 40), bool), 10, 20)
+    share_contested([again, lost], flow, 30)
+    assert again.bounds == (10, 20, 50, 40) and lost.bounds == (40, 20, 80, 40)
+
+
+def test_a_mover_that_walked_off_from_a_followed_object_is_dropped_from_its_mask():
+    """A piece of a followed mask far from its main piece that moves otherwise has left the
+    object (two walkers merged while they overlapped walk apart); a far piece moving with it
+    (a bus's ends, its flat middle leaving no residual), a far speck, or a piece nearby stay."""
+    from kinetrack.detection._regions import FollowedObject, drop_departed
+
+    def two_pieces(gap: int, motion: float, second: int = 30) -> FollowedObject:
+        mask = np.zeros((40, 30 + gap + second), bool)
+        mask[:, :30] = True  # the main piece, 1200 px
+        mask[5:35, 30 + gap :] = True  # the other, 30 px high
+        return FollowedObject(mask, 10, 10)
+
+    flow = np.zeros((80, 200, 2), np.float32)
+    predicted = np.zeros_like(flow)
+    flow[10:50, 10:40, 0] = 3.0  # the main piece's motion
+
+    def after(gap: int, motion: float, second: int = 30) -> tuple[int, int, int, int]:
+        f = flow.copy()
+        f[10:50, 40 + gap : 40 + gap + second, 0] = motion
+        obj = two_pieces(gap, motion, second)
+        drop_departed(obj, f, predicted, 30)
+        return obj.bounds
+
+    assert after(40, -1.0) == (10, 10, 40, 50)  # far, moving otherwise: gone
+    assert after(40, 3.2) == (10, 10, 110, 50)  # far, moving with it (within 25 % + 0.5 px)
+    assert after(10, -1.0) == (10, 10, 80, 50)  # near (a third of its width): a part, kept
+    assert after(40, -1.0, second=4) == (10, 10, 84, 50)  # a far speck (120 px, < 20 %): kept
+    lost = two_pieces(40, -1.0)
+    lost.lost = 2
+    drop_departed(lost, flow, predicted, 30)
+    assert lost.bounds == (10, 10, 110, 50)
+
+
 def test_a_car_in_the_next_lane_is_not_a_part_of_the_followed_one_through_the_flows_halo():
     """Two cars move alike, side by side, over textured static ground that dense flow smooths
     their motion into (its halo): by the flow the ground between them moves with them and the

@@ -15,6 +15,7 @@ __all__ = [
     "BORDER_MARGIN_PX",
     "FollowedObject",
     "candidate_regions",
+    "drop_departed",
     "extend_to_border",
     "follow_objects",
     "group_parts",
@@ -25,6 +26,7 @@ __all__ = [
     "reported_boxes",
     "same_motion",
     "segment_by_motion",
+    "share_contested",
     "shifted",
     "split_movers",
     "union",
@@ -43,6 +45,10 @@ LOST_FRAMES = 25  # frames a followed object without residual is kept (carried b
 ADJACENT_FRACTION = 0.5  # a region more than this much touching a declared object is its fringe
 MERGE_SLACK_PX = 1.0  # followed objects' motions agree within this much beyond AGREE_FRACTION (px/frame; the flow's accuracy)
 MERGE_OVERLAP = 0.5  # followed objects sharing this much of the smaller one's mask are one object
+DEPART_GAP = 0.5  # a piece of a followed mask this far from its main piece (fraction of the main piece's size) ...
+DEPART_FRACTION = 0.2  # ... holding this much of the mask ...
+DEPART_AGREE = 0.25  # ... whose motion differs from the main piece's by more than this fraction of the larger ...
+DEPART_SLACK_PX = 0.5  # ... plus this much (px/frame), has left the object (:func:`drop_departed`)
 LEAVING_PX = 1.0  # a new region at the border moving out faster than this (px/frame) is leaving the view
 LEAVING_FRAMES = 3  # if it will be wholly in the border band within this many frames
 DENSITY_WINDOW = 5  # px: a followed object grows only where most of this window has strong residual
@@ -88,6 +94,16 @@ class FollowedObject:
         if mask.sum() < MIN_MARKED_PX:
             return self
         return FollowedObject(mask, self.x0, self.y0, self.shift, self.lost)
+
+    def restrict(self, keep: np.ndarray) -> None:
+        """Keep only the pixels of its mask where ``keep`` (the mask's shape, bool; at least
+        one) is True, cropped to them; its motion and history stay."""
+        ys, xs = np.nonzero(keep)
+        window = (slice(ys.min(), ys.max() + 1), slice(xs.min(), xs.max() + 1))
+        self.mask = keep[window]
+        if self.quiet is not None:
+            self.quiet = self.quiet[window]
+        self.x0, self.y0 = self.x0 + int(xs.min()), self.y0 + int(ys.min())
 
     @property
     def bounds(self) -> tuple[int, int, int, int]:
@@ -140,10 +156,97 @@ def follow_objects(
     many frames, carried with it (:func:`inside_objects` marks them too)."""
     dense = cv2.boxFilter(strong.astype(np.float32), -1, (DENSITY_WINDOW, DENSITY_WINDOW)) > 0.5
     followed = merge_overlapping([o for o in (_follow(o, flow, strong, dense, min_area, brightness, memory, predicted, part_memory) for o in objects) if o is not None], predicted)
+    followed = share_contested(followed, flow, min_area)
+    if predicted is not None:
+        for o in followed:
+            drop_departed(o, flow, predicted, min_area)
     declared = np.zeros(strong.shape, bool)
     for o in followed:
         o.paste(declared)
     return followed, declared, inside_objects(followed, strong.shape)
+
+
+def share_contested(objects: list[FollowedObject], flow: np.ndarray, min_area: int) -> list[FollowedObject]:
+    """Give each pixel that two or more followed masks hold to one of them, the one whose
+    motion (the median ``flow`` under its mask) the pixel's flow is nearest: objects that still
+    overlap after :func:`merge_overlapping` move apart, and a pixel moves with one of them.
+    Without it each mask keeps what it grew over of the other, and a box over one walker
+    spreads over its neighbours (``vtest.avi``: the 90th percentile of the followed boxes'
+    area 84 600 px, 37 600 with it). Lost objects take no part (no residual marks them); an
+    object that would keep fewer than ``min_area`` px keeps its mask. Changes the objects in
+    place; returns them."""
+    live = [o for o in objects if not o.lost]
+    if len(live) < 2:
+        return objects
+    h, w = flow.shape[:2]
+    held = np.zeros((h, w), np.int16)
+    for o in live:
+        x0, y0, x1, y1 = o.bounds
+        held[y0:y1, x0:x1] += o.mask
+    if held.max() < 2:
+        return objects
+    nearest = np.full((h, w), np.inf, np.float32)
+    owner = np.full((h, w), -1, np.int32)
+    motions = [_median_under(o, flow) for o in live]
+    for k, (o, v) in enumerate(zip(live, motions)):
+        x0, y0, x1, y1 = o.bounds
+        f = flow[y0:y1, x0:x1]
+        distance = np.where(o.mask, np.hypot(f[..., 0] - v[0], f[..., 1] - v[1]), np.inf)
+        better = distance < nearest[y0:y1, x0:x1]
+        nearest[y0:y1, x0:x1][better] = distance[better]
+        owner[y0:y1, x0:x1][better] = k
+    for k, o in enumerate(live):
+        x0, y0, x1, y1 = o.bounds
+        keep = o.mask & (owner[y0:y1, x0:x1] == k)
+        n = int(keep.sum())
+        if n < int(o.mask.sum()) and n >= min_area:
+            o.restrict(keep)
+    return objects
+
+
+def drop_departed(obj: FollowedObject, flow: np.ndarray, predicted: np.ndarray, min_area: int) -> None:
+    """Drop from a followed object's mask the pieces that have left it: a piece (a connected
+    component, gaps of up to 4 px bridged) that holds DEPART_FRACTION or more of the mask, is
+    farther than DEPART_GAP of the main piece's size from it along x or y, and moves otherwise
+    than the main piece (:func:`agree` with DEPART_AGREE and DEPART_SLACK_PX, against the
+    background's flow ``predicted``). Two movers whose masks overlapped and agreed within the
+    flow's accuracy were merged (:func:`merge_overlapping`); once they walk apart, the union
+    would hold both for as long as it is followed, one box over two walkers and the ground
+    between (``vtest.avi``). What is dropped is free evidence again: the mover that left is
+    declared as itself. Small pieces stay, and so do pieces that move with the main one (a
+    bus's ends, its flat sides leaving no residual). Lost objects are left as they are; so is
+    one that would keep fewer than ``min_area`` px. Changes ``obj`` in place."""
+    if obj.lost:
+        return
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(cv2.dilate(obj.mask.astype(np.uint8), np.ones((5, 5), np.uint8)), connectivity=8)
+    if n <= 2:
+        return
+    labels = np.where(obj.mask, labels, 0)
+    counts = np.bincount(labels.ravel(), minlength=n)
+    counts[0] = 0
+    main = int(np.argmax(counts))
+    mx, my, mw, mh = (int(v) for v in stats[main, :4])
+    h, w = flow.shape[:2]
+
+    def motion(piece: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        ys, xs = np.nonzero(piece)
+        ys, xs = np.clip(ys + obj.y0, 0, h - 1), np.clip(xs + obj.x0, 0, w - 1)
+        return np.median(flow[ys, xs], axis=0), np.median(predicted[ys, xs], axis=0)
+
+    main_motion = None
+    keep = np.ones(n, bool)
+    for k in range(1, n):
+        if k == main or counts[k] < DEPART_FRACTION * counts.sum():
+            continue
+        x, y, bw, bh = (int(v) for v in stats[k, :4])
+        gap_x, gap_y = max(x - (mx + mw), mx - (x + bw), 0), max(y - (my + mh), my - (y + bh), 0)
+        if gap_x <= DEPART_GAP * mw and gap_y <= DEPART_GAP * mh:
+            continue
+        main_motion = motion(labels == main) if main_motion is None else main_motion
+        keep[k] = agree(*main_motion, *motion(labels == k), DEPART_SLACK_PX, DEPART_AGREE)
+    kept = keep[labels] & obj.mask
+    if not keep.all() and kept.sum() >= min_area:
+        obj.restrict(kept)
 
 
 def large_components(mask: np.ndarray, min_area: int) -> tuple[np.ndarray, list[tuple[int, tuple[int, int, int, int]]]]:
@@ -439,11 +542,11 @@ def _median_under(obj: FollowedObject, field: np.ndarray) -> np.ndarray:
     return np.median(field[np.clip(ys + obj.y0, 0, h - 1), np.clip(xs + obj.x0, 0, w - 1)], axis=0)
 
 
-def agree(v: np.ndarray, p: np.ndarray, u: np.ndarray, q: np.ndarray, sigma: float) -> bool:
+def agree(v: np.ndarray, p: np.ndarray, u: np.ndarray, q: np.ndarray, sigma: float, fraction: float = AGREE_FRACTION) -> bool:
     """Whether motions ``v`` and ``u`` (px/frame; the background's there: ``p`` and ``q``) are
-    one object's: they differ by less than AGREE_FRACTION of the larger of the two against the
-    background, plus the flow's noise ``sigma``."""
-    return float(np.linalg.norm(v - u)) <= AGREE_FRACTION * max(float(np.linalg.norm(v - p)), float(np.linalg.norm(u - q))) + sigma
+    one object's: they differ by less than ``fraction`` (AGREE_FRACTION) of the larger of the
+    two against the background, plus the flow's noise ``sigma``."""
+    return float(np.linalg.norm(v - u)) <= fraction * max(float(np.linalg.norm(v - p)), float(np.linalg.norm(u - q))) + sigma
 
 
 def union(a: FollowedObject, b: FollowedObject) -> FollowedObject:
