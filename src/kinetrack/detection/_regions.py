@@ -176,28 +176,33 @@ def share_contested(objects: list[FollowedObject], flow: np.ndarray, min_area: i
     object that would keep fewer than ``min_area`` px keeps its mask. Changes the objects in
     place; returns them."""
     live = [o for o in objects if not o.lost]
+    bounds = [o.bounds for o in live]
+    touching = [any(i != j and a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3] for j, b in enumerate(bounds)) for i, a in enumerate(bounds)]
+    live = [o for o, t in zip(live, touching) if t]  # only objects whose boxes meet another's can share pixels
     if len(live) < 2:
         return objects
-    h, w = flow.shape[:2]
-    held = np.zeros((h, w), np.int16)
+    wx0, wy0 = min(o.bounds[0] for o in live), min(o.bounds[1] for o in live)  # the window they are in
+    wx1, wy1 = max(o.bounds[2] for o in live), max(o.bounds[3] for o in live)
+    held = np.zeros((wy1 - wy0, wx1 - wx0), np.int16)
     for o in live:
         x0, y0, x1, y1 = o.bounds
-        held[y0:y1, x0:x1] += o.mask
+        held[y0 - wy0 : y1 - wy0, x0 - wx0 : x1 - wx0] += o.mask
     if held.max() < 2:
         return objects
-    nearest = np.full((h, w), np.inf, np.float32)
-    owner = np.full((h, w), -1, np.int32)
+    nearest = np.full(held.shape, np.inf, np.float32)
+    owner = np.full(held.shape, -1, np.int32)
     motions = [_median_under(o, flow) for o in live]
     for k, (o, v) in enumerate(zip(live, motions)):
         x0, y0, x1, y1 = o.bounds
         f = flow[y0:y1, x0:x1]
+        window = (slice(y0 - wy0, y1 - wy0), slice(x0 - wx0, x1 - wx0))
         distance = np.where(o.mask, np.hypot(f[..., 0] - v[0], f[..., 1] - v[1]), np.inf)
-        better = distance < nearest[y0:y1, x0:x1]
-        nearest[y0:y1, x0:x1][better] = distance[better]
-        owner[y0:y1, x0:x1][better] = k
+        better = distance < nearest[window]
+        nearest[window][better] = distance[better]
+        owner[window][better] = k
     for k, o in enumerate(live):
         x0, y0, x1, y1 = o.bounds
-        keep = o.mask & (owner[y0:y1, x0:x1] == k)
+        keep = o.mask & (owner[y0 - wy0 : y1 - wy0, x0 - wx0 : x1 - wx0] == k)
         n = int(keep.sum())
         if n < int(o.mask.sum()) and n >= min_area:
             o.restrict(keep)
