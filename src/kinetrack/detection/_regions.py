@@ -147,7 +147,9 @@ def follow_objects(
     """Follow every declared object into this frame and merge those that became one; returns
     the objects, the union of their masks, and where their boxes are (:func:`inside_objects`).
     With ``predicted`` (the background's flow, H x W x 2), overlapping objects merge only if
-    they move alike (:func:`merge_overlapping`). With ``brightness`` (the frame the masks are in,
+    they move alike (:func:`merge_overlapping`); those that still overlap share the pixels by
+    motion (:func:`share_contested`), and a piece that moves off from its object is dropped
+    from it (:func:`drop_departed`, with ``predicted``). With ``brightness`` (the frame the masks are in,
     the next one and the brightness noise scale σ_n), each object moves by its own last motion
     as its pixels' brightness confirms or corrects it (:func:`matched_shift`), not by the median
     flow of the frame after. With ``memory`` > 0 (and ``predicted``), a pixel of an object's mask
