@@ -448,7 +448,7 @@ def test_two_overlapping_followed_objects_share_their_pixels_by_motion():
     share_contested([left, right], flow, 30)
     assert left.bounds == (10, 20, 45, 40) and left.mask.all()
     assert right.bounds == (45, 20, 80, 40) and right.mask.all()
-    small = FollowedObject(np.ones((20, 8), bool), 42, 20)  # inside the right one, moving with it
+    small = FollowedObject(np.ones((20, 8), bool), 42, 20)  # columns 42-49: moves with the right half's flow
     other = FollowedObject(np.ones((20, 40), bool), 10, 20)
     share_contested([other, small], flow, 200)  # small would keep 5 x 20 < 200 px: keeps its 160
     assert small.mask.sum() == 160 and other.bounds == (10, 20, 45, 40)
@@ -464,7 +464,7 @@ def test_a_mover_that_walked_off_from_a_followed_object_is_dropped_from_its_mask
     (a bus's ends, its flat middle leaving no residual), a far speck, or a piece nearby stay."""
     from kinetrack.detection._regions import FollowedObject, drop_departed
 
-    def two_pieces(gap: int, motion: float, second: int = 30) -> FollowedObject:
+    def two_pieces(gap: int, second: int = 30) -> FollowedObject:
         mask = np.zeros((40, 30 + gap + second), bool)
         mask[:, :30] = True  # the main piece, 1200 px
         mask[5:35, 30 + gap :] = True  # the other, 30 px high
@@ -477,7 +477,7 @@ def test_a_mover_that_walked_off_from_a_followed_object_is_dropped_from_its_mask
     def after(gap: int, motion: float, second: int = 30) -> tuple[int, int, int, int]:
         f = flow.copy()
         f[10:50, 40 + gap : 40 + gap + second, 0] = motion
-        obj = two_pieces(gap, motion, second)
+        obj = two_pieces(gap, second)
         drop_departed(obj, f, predicted, 30)
         return obj.bounds
 
@@ -485,7 +485,7 @@ def test_a_mover_that_walked_off_from_a_followed_object_is_dropped_from_its_mask
     assert after(40, 3.2) == (10, 10, 110, 50)  # far, moving with it (within 25 % + 0.5 px)
     assert after(10, -1.0) == (10, 10, 80, 50)  # near (a third of its width): a part, kept
     assert after(40, -1.0, second=4) == (10, 10, 84, 50)  # a far speck (120 px, < 20 %): kept
-    lost = two_pieces(40, -1.0)
+    lost = two_pieces(40)
     lost.lost = 2
     drop_departed(lost, flow, predicted, 30)
     assert lost.bounds == (10, 10, 110, 50)
