@@ -231,26 +231,24 @@ def drop_departed(obj: FollowedObject, flow: np.ndarray, predicted: np.ndarray, 
     labels = np.where(obj.mask, labels, 0)
     counts = np.bincount(labels.ravel(), minlength=n)
     counts[0] = 0
-    main = int(np.argmax(counts))
+    main, total = int(np.argmax(counts)), int(counts.sum())
     mx, my, mw, mh = (int(v) for v in stats[main, :4])
-    h, w = flow.shape[:2]
 
-    def motion(piece: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        ys, xs = np.nonzero(piece)
-        ys, xs = np.clip(ys + obj.y0, 0, h - 1), np.clip(xs + obj.x0, 0, w - 1)
-        return np.median(flow[ys, xs], axis=0), np.median(predicted[ys, xs], axis=0)
+    def motion(k: int) -> tuple[np.ndarray, np.ndarray]:  # a piece's flow and the background's under it
+        piece = FollowedObject(labels == k, obj.x0, obj.y0)
+        return _median_under(piece, flow), _median_under(piece, predicted)
 
     main_motion = None
     keep = np.ones(n, bool)
     for k in range(1, n):
-        if k == main or counts[k] < DEPART_FRACTION * counts.sum():
+        if k == main or counts[k] < DEPART_FRACTION * total:
             continue
         x, y, bw, bh = (int(v) for v in stats[k, :4])
         gap_x, gap_y = max(x - (mx + mw), mx - (x + bw), 0), max(y - (my + mh), my - (y + bh), 0)
         if gap_x <= DEPART_GAP * mw and gap_y <= DEPART_GAP * mh:
             continue
-        main_motion = motion(labels == main) if main_motion is None else main_motion
-        keep[k] = agree(*main_motion, *motion(labels == k), DEPART_SLACK_PX, DEPART_AGREE)
+        main_motion = motion(main) if main_motion is None else main_motion
+        keep[k] = agree(*main_motion, *motion(k), DEPART_SLACK_PX, DEPART_AGREE)
     kept = keep[labels] & obj.mask
     if not keep.all() and kept.sum() >= min_area:
         obj.restrict(kept)
