@@ -105,7 +105,7 @@ def test_followed_by_brightness_a_box_stays_on_its_object():
         states = [detector.update(frame) for frame in frames]
         return np.array([iou_matrix(s.objects[:1], boxes[t])[0, 0] for t, s in enumerate(states) if len(s.objects)])
 
-    sharp, trailing = overlaps(DetectorConfig(follow_by_brightness=True, follow_by_match=False)), overlaps(DetectorConfig(follow_by_match=False))
+    sharp, trailing = overlaps(DetectorConfig(follow_by_brightness=True, follow_by_match=False)), overlaps(DetectorConfig(follow_by_brightness=False, follow_by_match=False))
     assert len(sharp) >= 28 and sharp.min() >= 0.7
     assert trailing.min() < 0.5  # what it fixes
 
@@ -124,10 +124,11 @@ def test_followed_by_its_brightness_match_a_box_keeps_up_with_its_object():
     followed object falls behind its patch (10 px/frame) and the patch is declared again;
     moved by the shift its brightness matches (``follow_by_match``) it keeps up, and is
     declared once. (Declared at once, ``confirm`` = 0: held back, the pieces the lagging mask
-    leaves join it before they are declared, and the lag shows in its box alone.)"""
+    leaves join it before they are declared, and the lag shows in its box alone. The mask is not
+    cut by brightness, ``follow_by_brightness``, which keeps the box on its patch too.)"""
     frames, boxes = _patches([lambda t: (40.0 + 10.0 * max(t - 5, 0), 100.0)], 30)
-    matched, declared = _followed_overlaps(frames, boxes, DetectorConfig(follow_by_match=True, confirm=0))
-    lagging, declared_lagging = _followed_overlaps(frames, boxes, DetectorConfig(follow_by_match=False, confirm=0))
+    matched, declared = _followed_overlaps(frames, boxes, DetectorConfig(follow_by_match=True, follow_by_brightness=False, confirm=0))
+    lagging, declared_lagging = _followed_overlaps(frames, boxes, DetectorConfig(follow_by_match=False, follow_by_brightness=False, confirm=0))
     assert declared == 1
     assert len(matched) >= 22 and matched.min() >= 0.4
     assert declared_lagging > 1 and lagging.min() < 0.2  # what it fixes
@@ -137,10 +138,11 @@ def test_a_shaking_followed_object_moves_by_its_own_last_motion():
     """A patch that jerks (8 px/frame every other frame, still in between; a shaking camera's
     objects do): its mask is moved by the motion it made into the frame its mask is in, which
     its brightness confirms, not by the flow of the next frame (one frame off, 8 px wrong
-    each time)."""
+    each time). The mask is not cut by brightness (``follow_by_brightness``), which would hide
+    the drift."""
     frames, boxes = _patches([lambda t: (60.0 + 8.0 * (max(t - 5, 0) // 2) + 8.0 * (max(t - 5, 0) % 2), 100.0)], 30)
-    matched, declared = _followed_overlaps(frames, boxes, DetectorConfig(follow_by_match=True))
-    drifting, _ = _followed_overlaps(frames, boxes, DetectorConfig(follow_by_match=False))
+    matched, declared = _followed_overlaps(frames, boxes, DetectorConfig(follow_by_match=True, follow_by_brightness=False))
+    drifting, _ = _followed_overlaps(frames, boxes, DetectorConfig(follow_by_match=False, follow_by_brightness=False))
     assert declared == 1
     assert len(matched) >= 10 and matched.min() >= 0.45  # reported in the frames it moves into
     assert drifting.min() < 0.2  # what it fixes: by the next frame's flow, its box slides off it

@@ -167,7 +167,8 @@ class DetectorConfig:
     follow_by_brightness : bool
         Also cut each followed object's mask, every frame, to the pixels its own warp explains
         by brightness, so that its trail does not drag its motion towards the background's
-        (:meth:`MinimumDelayDetector._sharpen_followed`). Off by default.
+        (:meth:`MinimumDelayDetector._sharpen_followed`), and its box stays on the object
+        instead of spreading over its halo and the ground around it.
     follow_by_match : bool
         Move each followed object by its own motion into the frame (the median flow of its
         pixels then), confirmed or corrected by the shift that best explains its pixels'
@@ -353,15 +354,26 @@ class DetectorConfig:
     detection rate 0.67 -> 0.71, delay 14.9 -> 13.1, its plane half 0.04 -> 0.06, 0.96 -> 0.94,
     4.5 -> 5.2.
 
-    ``follow_by_brightness``: The followed boxes stay on their objects (a patch moving 6
-    px/frame: IoU 0.74-0.83 with its box for 30 frames, against 0.37-0.80 off; on vtest.avi's
-    walkers the median box area went from 11 494 to 4 064 px, the largest from 202 509 to 77
-    197). Off, as measured (2026-12-17): on the dev set 24/30 declared, delay 15.8, FA 54, 7.4
-    others per video against 25/30, 13.0, 72, 6.7 off (the repeats of motorbike, rollerblade,
-    scooter-gray and drift-turn are gone, but so is the second, right declaration of
-    mallard-fly, whose first box held part of the bird, and swing's comes 43 frames later); and
-    on vtest.avi 149 declarations against 43: slow walkers (0.5-1.5 px/frame), whose brightness
-    barely changes, lose their masks and are declared again.
+    ``follow_by_brightness``: On since 2026-12-25, measured against off with everything else
+    at its default: the dev set 27/30 declared, delay 12.3 either way, false alarms 16 against
+    25 (FAR 0.37 against 0.48), 1.73 against 1.77 others per video, followed IoU 0.67 against
+    0.60 (breakdance-flare's parts declared 5 -> 1 and its followed IoU 0.30 -> 0.69,
+    mallard-fly 4 -> 1 and 0.20 -> 0.53, soccerball 0.41 -> 0.71; dance-jump's followed IoU
+    0.70 -> 0.49, its others 6 -> 9); CDnet highway precision 0.92 against 0.95, recall 17/49
+    either way, and its followed boxes 0.52 moving against 0.45, 6 % on empty ground against
+    20 %, 21 % holding two or more cars against 29 %; the synthetic suite (48 videos) realistic
+    half 16 false alarms against 18 (FAR 0.30 against 0.33), its plane half detection rate 0.96
+    against 0.94 and delay 8.6 against 8.1; vtest.avi's followed boxes median area 4 428 px
+    against 8 772, 90th percentile 11 854 against 20 902 (one box per walker where there was one
+    over two and the ground between), but 81 declarations against 53: the fluttering barrier
+    tape 31 times against 13 (its mask cut to the few pixels its own warp explains, it is lost
+    and declared again, where a residual-grown blob stayed over it and was reported as an
+    object). A patch moving 6 px/frame: IoU 0.74-0.83 with its box for 30 frames, against
+    0.37-0.80 off. It costs time: the dev set's median 11.7 frames/s against 12.6 (the same
+    probe, two videos at a time). Off, as measured 2026-12-17, before the followed objects were
+    matched by brightness and shared their pixels: on the dev set 24/30 declared, delay 15.8,
+    FA 54, 7.4 others per video against 25/30, 13.0, 72, 6.7 off, and on vtest.avi 149
+    declarations against 43 (slow walkers lost their masks and were declared again).
 
     ``follow_by_match``: The flow under a mask that also holds its object's trail and the flow's
     halo moves with the background; the mask falls behind and the object is declared again
@@ -555,7 +567,7 @@ class DetectorConfig:
     prechange_frames: int = 0
     split_movers: bool = False
     brightness_refinement: bool = True
-    follow_by_brightness: bool = False
+    follow_by_brightness: bool = True
     follow_by_match: bool = True
     follow_memory: int = 0
     confirm: int = 2
