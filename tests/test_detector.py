@@ -802,3 +802,39 @@ def test_the_detector_takes_rng_as_every_random_function_does(monkeypatch):
     for frame in render(SceneConfig(size=(96, 72), n_frames=3, n_objects=0, rng=1)).frames:
         detector.update(frame)
     assert seen == [7, 7]  # one robust fit per frame pair, seeded as asked
+
+
+def test_brightness_refinement_in_a_window_is_the_frame_s():
+    """A textured square moving 3 px right over a still textured background, and the halo a
+    blurred flow marks around it: cut by brightness, the square (x 33-52 in frame t). The seed
+    given in a window, tight or with empty rows and columns around it, gives the mask that the
+    whole-frame form gives, where it is. A second square leaving the view at the right border is
+    refused by both forms (part of it has no brightness in the other frame)."""
+    from kinetrack.detection._refine import refine_window_with_brightness, refine_with_brightness
+
+    rng = np.random.default_rng(0)
+    previous = cv2.GaussianBlur(rng.random((60, 80)).astype(np.float32), (0, 0), 1.0)
+    gray = previous.copy()
+    gray[20:40, 33:53] = previous[20:40, 30:50]
+    gradient2 = cv2.Sobel(gray, cv2.CV_32F, 1, 0, ksize=3, scale=1 / 8) ** 2 + cv2.Sobel(gray, cv2.CV_32F, 0, 1, ksize=3, scale=1 / 8) ** 2
+    args = (gray, previous, gray - previous, gradient2, 0.01, 0.1, 30)
+    shift = np.array([3.0, 0.0])
+    halo = np.zeros((60, 80), bool)
+    halo[10:50, 20:60] = True
+    whole = refine_with_brightness(halo, shift, *args)
+    ys, xs = np.nonzero(whole)
+    assert (xs.min(), xs.max()) == (33, 52) and 19 <= ys.min() <= 20 and 39 <= ys.max() <= 40
+    padded = np.zeros((50, 50), bool)
+    padded[5:45, 5:45] = True  # the halo, with 5 empty rows and columns around it
+    for seed, x0, y0 in ((halo[10:50, 20:60], 20, 10), (padded, 15, 5)):
+        mask, x, y = refine_window_with_brightness(seed, x0, y0, shift, *args)
+        pasted = np.zeros_like(halo)
+        pasted[y : y + mask.shape[0], x : x + mask.shape[1]] = mask
+        assert mask[0].any() and mask[:, 0].any() and mask[-1].any() and mask[:, -1].any()  # cropped to its pixels
+        assert np.array_equal(pasted, whole)
+    gray[20:40, 66:80] = previous[20:40, 60:74]  # a second square, leaving the view at 6 px/frame
+    edge = np.zeros((60, 80), bool)
+    edge[15:45, 56:80] = True
+    leaving = np.array([6.0, 0.0])
+    assert refine_with_brightness(edge, leaving, *args) is None
+    assert refine_window_with_brightness(edge[15:45, 56:80], 56, 15, leaving, *args) is None

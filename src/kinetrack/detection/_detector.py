@@ -48,7 +48,7 @@ from kinetrack.detection._evidence import (
     select_quantiles,
     warp_variance_scale,
 )
-from kinetrack.detection._refine import refine_with_brightness, refine_with_colour
+from kinetrack.detection._refine import refine_window_with_brightness, refine_with_brightness, refine_with_colour
 from kinetrack.detection._regions import (
     BORDER_MARGIN_PX,
     FollowedObject,
@@ -1075,24 +1075,25 @@ class MinimumDelayDetector:
 
     def _sharpen_followed(self, m: _Motion) -> tuple[np.ndarray, np.ndarray]:
         """Cut each followed object's mask, as its residual carried it into this frame, down to
-        the pixels its own warp explains by brightness (:func:`refine_with_brightness`): the
+        the pixels its own warp explains by brightness (:func:`refine_window_with_brightness`): the
         trail and the flow's halo that its residual also marks would otherwise stay in its mask,
         and drag its median flow, its motion, towards the background's. Returns the union of
         the masks and where the objects' boxes are (:func:`inside_objects`)."""
         shape = m.gray.shape
-        band = self._band
+        h, w = shape
         for k, obj in enumerate(self._objects):
             if obj.lost:
                 continue
-            seed = np.zeros(shape, bool)
-            obj.paste(seed)
-            sharp = refine_with_brightness(seed, obj.shift, m.gray, m.previous, m.difference, m.gradient2, m.sigma_n, m.warp_variance, self._min_area, band)
-            if sharp is None:
+            found = refine_window_with_brightness(obj.mask, obj.x0, obj.y0, obj.shift, m.gray, m.previous, m.difference, m.gradient2, m.sigma_n, m.warp_variance, self._min_area, self._band)
+            if found is None:
                 continue
-            now = shifted(sharp, -obj.shift)
-            if now.sum() < self._min_area:
+            sharp, x0, y0 = found  # in frame t: back where the mask is, by its shift (the view clips it)
+            dx, dy = (int(v) for v in np.rint(-obj.shift))
+            x0, y0 = x0 + dx, y0 + dy
+            now = sharp[max(-y0, 0) : h - y0, max(-x0, 0) : w - x0]
+            if not now.any() or now.sum() < self._min_area:
                 continue
-            sharpened = FollowedObject.tight(now, 0, 0)
+            sharpened = FollowedObject.tight(now, max(x0, 0), max(y0, 0))
             sharpened.shift, sharpened.pending, sharpened.moved, sharpened.zones = obj.shift, obj.pending, obj.moved, obj.zones
             self._objects[k] = sharpened
         declared = np.zeros(shape, bool)

@@ -10,10 +10,10 @@ import cv2
 import numpy as np
 
 from kinetrack.density import bhattacharyya
-from kinetrack.detection._regions import FOLLOW_GROWTH_PX, PART_MARGIN, extend_to_border, shifted
+from kinetrack.detection._regions import FOLLOW_GROWTH_PX, PART_MARGIN, extend_to_border
 from kinetrack.image import sample_bilinear
 
-__all__ = ["refine_with_brightness", "refine_with_colour"]
+__all__ = ["refine_window_with_brightness", "refine_with_brightness", "refine_with_colour"]
 
 BRIGHTNESS_WINDOW_PX = 7  # the window (working px, about one DIS patch) over which the two warps' brightness errors are compared
 BRIGHTNESS_MARGIN = 1.0  # a pixel is the object's where its warp beats the background's by this much (mean normalised squared error)
@@ -107,23 +107,82 @@ def refine_with_brightness(
     >>> int(xs.min()), int(xs.max()), int(ys.min()), int(ys.max())
     (33, 52, 19, 40)
     """
-    h, w = seed.shape
-    either = seed | shifted(seed, shift)
-    ys, xs = np.nonzero(either)
-    x0, y0, x1, y1 = int(xs.min()), int(ys.min()), int(xs.max()) + 1, int(ys.max()) + 1
-    gx = FOLLOW_GROWTH_PX + int(PART_MARGIN * (x1 - x0))
-    gy = FOLLOW_GROWTH_PX + int(PART_MARGIN * (y1 - y0))
-    x0, y0, x1, y1 = max(x0 - gx, 0), max(y0 - gy, 0), min(x1 + gx, w), min(y1 + gy, h)
-    py, px = np.mgrid[y0:y1, x0:x1].astype(np.float32)
-    moved = sample_bilinear(previous, np.clip(px - shift[0], 0, w - 1).ravel(), np.clip(py - shift[1], 0, h - 1).ravel()).reshape(px.shape)
-    e_v = gray[y0:y1, x0:x1] - moved
+    ys, xs = np.nonzero(seed)
+    x0, y0 = int(xs.min()), int(ys.min())
+    found = refine_window_with_brightness(seed[y0 : int(ys.max()) + 1, x0 : int(xs.max()) + 1], x0, y0, shift, gray, previous, difference, gradient2, sigma_n, warp_variance, min_area, band)
+    if found is None:
+        return None
+    mask, mx, my = found
+    out = np.zeros_like(seed)
+    out[my : my + mask.shape[0], mx : mx + mask.shape[1]] = mask
+    return out
+
+
+def refine_window_with_brightness(
+    seed: np.ndarray,
+    x0: int,
+    y0: int,
+    shift: np.ndarray,
+    gray: np.ndarray,
+    previous: np.ndarray,
+    difference: np.ndarray,
+    gradient2: np.ndarray,
+    sigma_n: float,
+    warp_variance: float,
+    min_area: int,
+    band: int = 0,
+) -> tuple[np.ndarray, int, int] | None:
+    """:func:`refine_with_brightness` of a seed given in its window: ``seed`` (h x w, bool) has
+    its top-left pixel at column ``x0``, row ``y0`` of the frame; returns the object's mask
+    cropped to its pixels and where that crop's top-left pixel is, ``(mask, x, y)``, or None.
+    Only windows of the frame are read and written, so that cutting every followed object's
+    mask every frame (``DetectorConfig.follow_by_brightness``) costs the objects' area, not the
+    frame's times the objects (vtest.avi, 6.5 objects a frame: 35 ms a frame before).
+
+    Examples
+    --------
+    The square of :func:`refine_with_brightness`'s example, its halo given as a window:
+
+    >>> rng = np.random.default_rng(0)
+    >>> previous = cv2.GaussianBlur(rng.random((60, 80)).astype(np.float32), (0, 0), 1.0)
+    >>> gray = previous.copy()
+    >>> gray[20:40, 33:53] = previous[20:40, 30:50]
+    >>> g = cv2.Sobel(gray, cv2.CV_32F, 1, 0, ksize=3, scale=1 / 8) ** 2 + cv2.Sobel(gray, cv2.CV_32F, 0, 1, ksize=3, scale=1 / 8) ** 2
+    >>> mask, x, y = refine_window_with_brightness(np.ones((40, 40), bool), 20, 10, np.array([3.0, 0.0]), gray, previous, gray - previous, g, 0.01, 0.1, 30)
+    >>> x, y, x + mask.shape[1] - 1, y + mask.shape[0] - 1
+    (33, 19, 52, 40)
+    """
+    h, w = gray.shape
+    sh, sw = seed.shape
+    dx, dy = (int(v) for v in np.rint(shift))
+    # the seed and its image moved by its shift (in the view): painted in the box of both
+    ux0, uy0 = max(min(x0, x0 + dx), 0), max(min(y0, y0 + dy), 0)
+    ux1, uy1 = min(max(x0, x0 + dx) + sw, w), min(max(y0, y0 + dy) + sh, h)
+    either = np.zeros((uy1 - uy0, ux1 - ux0), bool)
+    for ox, oy in ((x0, y0), (x0 + dx, y0 + dy)):
+        cx0, cy0, cx1, cy1 = max(ox, ux0), max(oy, uy0), min(ox + sw, ux1), min(oy + sh, uy1)
+        if cx1 > cx0 and cy1 > cy0:
+            either[cy0 - uy0 : cy1 - uy0, cx0 - ux0 : cx1 - ux0] |= seed[cy0 - oy : cy1 - oy, cx0 - ox : cx1 - ox]
+    bx, by, bw, bh = cv2.boundingRect(either.view(np.uint8))  # where they are, tight
+    tx0, ty0 = ux0 + bx, uy0 + by
+    gx = FOLLOW_GROWTH_PX + int(PART_MARGIN * bw)
+    gy = FOLLOW_GROWTH_PX + int(PART_MARGIN * bh)
+    x0, y0, x1, y1 = max(tx0 - gx, 0), max(ty0 - gy, 0), min(tx0 + bw + gx, w), min(ty0 + bh + gy, h)
+    window = np.zeros((y1 - y0, x1 - x0), bool)
+    window[ty0 - y0 : ty0 - y0 + bh, tx0 - x0 : tx0 - x0 + bw] = either[by : by + bh, bx : bx + bw]
+    either = window
+    # I_{t-1}(x - v) over the window, bilinear, the coordinates clipped to the view
+    map_x = np.broadcast_to(np.clip(np.arange(x0, x1, dtype=np.float64) - shift[0], 0, w - 1).astype(np.float32), either.shape)
+    map_y = np.broadcast_to(np.clip(np.arange(y0, y1, dtype=np.float64) - shift[1], 0, h - 1).astype(np.float32)[:, None], either.shape)
+    moved_image = cv2.remap(previous, np.ascontiguousarray(map_x), np.ascontiguousarray(map_y), cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    e_v = gray[y0:y1, x0:x1] - moved_image
     e_w = difference[y0:y1, x0:x1]
     variance = sigma_n * sigma_n + gradient2[y0:y1, x0:x1] * np.float32(warp_variance)
     ratio = ((e_w * e_w - e_v * e_v) / variance).astype(np.float32)
     k = BRIGHTNESS_WINDOW_PX
     own = cv2.boxFilter(ratio, -1, (k, k)) > BRIGHTNESS_MARGIN
     _, labels, stats, _ = cv2.connectedComponentsWithStats(own.astype(np.uint8), connectivity=8)
-    hit = np.unique(labels[own & either[y0:y1, x0:x1]])
+    hit = np.unique(labels[own & either])
     hit = hit[hit > 0]
     if len(hit) == 0:
         return None
@@ -132,13 +191,11 @@ def refine_with_brightness(
     keep &= cv2.boxFilter(ratio, -1, (3, 3)) > 0  # not the window's fringe outside the object
     if keep.sum() < min_area:
         return None
-    out = np.zeros_like(seed)
-    out[y0:y1, x0:x1] = keep
-    ys, xs = np.nonzero(out)
+    kx, ky, kw, kh = cv2.boundingRect(keep.view(np.uint8))
     reach = band + FOLLOW_GROWTH_PX
-    if xs.min() <= reach or ys.min() <= reach or xs.max() >= w - 1 - reach or ys.max() >= h - 1 - reach:
+    if kx + x0 <= reach or ky + y0 <= reach or kx + kw - 1 + x0 >= w - 1 - reach or ky + kh - 1 + y0 >= h - 1 - reach:
         return None  # entering or leaving the view: part of it has no brightness in the other frame
-    return out
+    return keep[ky : ky + kh, kx : kx + kw], x0 + kx, y0 + ky
 
 
 def _colour_mixture(pixels: np.ndarray) -> np.ndarray:
