@@ -369,8 +369,9 @@ class DetectorConfig:
     tape 31 times against 13 (its mask cut to the few pixels its own warp explains, it is lost
     and declared again, where a residual-grown blob stayed over it and was reported as an
     object). A patch moving 6 px/frame: IoU 0.74-0.83 with its box for 30 frames, against
-    0.37-0.80 off. It costs time: the dev set's median 11.7 frames/s against 12.6 (the same
-    probe, two videos at a time). Off, as measured 2026-12-17, before the followed objects were
+    0.37-0.80 off. It costs time, though each cut works in its object's window
+    (:func:`refine_window_with_brightness`): the pipeline at 1920x1080, one thread, 9.45 frames/s
+    against 10.0 (3 passes interleaved). Off, as measured 2026-12-17, before the followed objects were
     matched by brightness and shared their pixels: on the dev set 24/30 declared, delay 15.8,
     FA 54, 7.4 others per video against 25/30, 13.0, 72, 6.7 off, and on vtest.avi 149
     declarations against 43 (slow walkers lost their masks and were declared again).
