@@ -833,6 +833,8 @@ def test_brightness_refinement_in_a_window_is_the_frame_s():
         assert mask[0].any() and mask[:, 0].any() and mask[-1].any() and mask[:, -1].any()  # cropped to its pixels
         assert np.array_equal(pasted, whole)
     gray[20:40, 66:80] = previous[20:40, 60:74]  # a second square, leaving the view at 6 px/frame
+    gradient2 = cv2.Sobel(gray, cv2.CV_32F, 1, 0, ksize=3, scale=1 / 8) ** 2 + cv2.Sobel(gray, cv2.CV_32F, 0, 1, ksize=3, scale=1 / 8) ** 2
+    args = (gray, previous, gray - previous, gradient2, 0.01, 0.1, 30)
     edge = np.zeros((60, 80), bool)
     edge[15:45, 56:80] = True
     leaving = np.array([6.0, 0.0])

@@ -11,7 +11,6 @@ import numpy as np
 
 from kinetrack.density import bhattacharyya
 from kinetrack.detection._regions import FOLLOW_GROWTH_PX, PART_MARGIN, extend_to_border
-from kinetrack.image import sample_bilinear
 
 __all__ = ["refine_window_with_brightness", "refine_with_brightness", "refine_with_colour"]
 
@@ -137,7 +136,8 @@ def refine_window_with_brightness(
     cropped to its pixels and where that crop's top-left pixel is, ``(mask, x, y)``, or None.
     Only windows of the frame are read and written, so that cutting every followed object's
     mask every frame (``DetectorConfig.follow_by_brightness``) costs the objects' area, not the
-    frame's times the objects (vtest.avi, 6.5 objects a frame: 35 ms a frame before).
+    frame's times the objects (vtest.avi, 6.5 objects a frame: 35-44 ms a frame before, 7 after,
+    measured beside a running benchmark).
 
     Examples
     --------
