@@ -208,7 +208,7 @@ def test_a_dynamic_texture_of_foliage_and_flicker_is_never_declared():
         assert _declarations([video.frames[t] for t in range(49)]) == []
 
 
-@pytest.mark.xfail(strict=True, reason="issue 18: travelling ripples are coherent motion to the residual; per-pixel pre-change statistics (prechange_frames=20, off) do not help: 2 of the 3 seeds are declared at frame 2, before anything is learned, the third at 33")
+@pytest.mark.xfail(strict=True, reason="issue 18: travelling ripples are coherent motion to the residual: 2 of the 3 seeds are declared (frame 5; frames 30 and 42; 2026-12-25); per-pixel pre-change statistics (prechange_frames=20, off: see DetectorConfig) leave one, at frame 30")
 def test_water_is_never_declared():
     declared = 0
     for seed in range(3):
