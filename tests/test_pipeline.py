@@ -381,7 +381,11 @@ def test_a_lost_track_ends_after_max_age():
 def test_a_lower_false_alarm_rate_needs_a_higher_threshold():
     from kinetrack.detection import threshold_for_false_alarm_rate as calibrate
 
-    config = DetectorConfig(threshold=100.0)
+    # settings that leave the null scene some false evidence to calibrate on: at the defaults
+    # its flow, at the full resolution of these small frames (``flow_options``), leaves none,
+    # and every threshold is the floor, 1
+    config = DetectorConfig(threshold=100.0, min_sigma=0.1, min_area=5)
+    assert calibrate(0.05, size=(160, 120), frames=60) == 1.0
     loose = calibrate(0.05, size=(160, 120), config=config, frames=60)
     strict = calibrate(0.001, size=(160, 120), config=config, frames=60)
     assert 1.0 <= loose < strict

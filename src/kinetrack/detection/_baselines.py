@@ -12,7 +12,7 @@ import cv2
 import numpy as np
 
 from kinetrack.detection._background import estimate_background
-from kinetrack.detection._detector import Declaration, DetectorState
+from kinetrack.detection._detector import Declaration, DetectorState, flow_options
 from kinetrack.detection._regions import (
     BORDER_MARGIN_PX,
     FollowedObject,
@@ -112,7 +112,7 @@ class _PersistenceDetector:
             self._count = np.zeros((h, w), np.float32)
             self._start(image)
             return DetectorState(frame=self._frame, background=None, candidates=0, max_log_likelihood_ratio=0.0)
-        flow = dense(self._previous, gray, method=config.flow_method)
+        flow = dense(self._previous, gray, method=config.flow_method, **flow_options(config.flow_method, w))
         background = estimate_background(self._previous, flow)
         foreground = self._foreground(gray, image, background.H)
         m = BORDER_MARGIN_PX

@@ -80,6 +80,7 @@ REFUSED_FRAMES = 5  # frames a refused edge is followed unannounced (its evidenc
 PARALLAX_ACROSS = 0.2  # a region's residual within this fraction of its length of the line to the focus of expansion is along it ...
 PARALLAX_ACROSS_SPREADS = 2.5  # ... or within this many times the static scene's spread across those lines (FocusOfExpansion.across)
 FOCUS_MEMORY = 10  # frames a focus of expansion found stands in for one a frame does not show
+FLOW_GRID_MIN_PX = 160  # the "fast" flow's finest level is at least this wide (:func:`flow_options`)
 PARALLAX_RING_RATIO = 8.0  # ... a static point's parallax when at most this many times the parallax of the background around it (DetectorConfig.parallax_check)
 
 
@@ -102,7 +103,13 @@ class DetectorConfig:
     min_area : int
         Regions smaller than this (px) are not candidates.
     flow_method : str
-        Method of :func:`kinetrack.flow.dense`.
+        Method of :func:`kinetrack.flow.dense`. "fast" is estimated down to a pyramid level
+        chosen from the working width (:func:`flow_options`): a quarter of the resolution from
+        640 px up, finer below, so that the flow resolves as much of the view at every size
+        (CDnet highway, 320x240, at half its resolution, 2026-12-25: precision 0.92 -> 0.96,
+        objects recalled 17/49 -> 20/49; a still, shaking 160x120 scene with nothing moving,
+        whose largest candidate log Lambda reached 16 000, three times the threshold, at a
+        quarter, leaves no candidate at the full resolution).
     working_width : int or None
         Work (flow, residuals, evidence, regions) on frames resized to this width, the aspect
         kept, when they are wider; declarations, masks, boxes and the background's homography
@@ -611,6 +618,31 @@ class DetectorConfig:
             raise ValueError(f"working_width must be None (the full resolution) or an int >= 32 (px); got {self.working_width!r}")
 
 
+def flow_options(method: str, width: int) -> dict[str, int]:
+    """Options of :func:`kinetrack.flow.dense` for the detectors' flow ``method`` on frames
+    ``width`` px wide: for "fast" (:func:`kinetrack.flow.dis`), the finest pyramid level at
+    which the flow is estimated, level 2 (a quarter of the resolution, OpenCV's "FAST" preset)
+    or finer where that level would be narrower than FLOW_GRID_MIN_PX, so that a DIS patch
+    covers about as much of the view at every size (32 px of a 640 px frame; the detector's
+    settings were chosen at 640-854 px). At level 2 a 320x240 frame's flow is an 80x60 grid of
+    8 px patches, each a third of a car on CDnet highway, and the cars of adjacent lanes blur
+    into one residual. Other methods: none.
+
+    Examples
+    --------
+    >>> [flow_options("fast", w)["finest_scale"] for w in (854, 640, 320, 100)]
+    [2, 2, 1, 0]
+    >>> flow_options("opencv", 320)
+    {}
+    """
+    if method != "fast":
+        return {}
+    scale = 2
+    while scale > 0 and width / 2**scale < FLOW_GRID_MIN_PX:
+        scale -= 1
+    return {"finest_scale": scale}
+
+
 def working_size(size: tuple[int, int], width: int | None) -> tuple[int, int]:
     """The ``(width, height)`` the detector works at for frames of ``size`` (width, height):
     ``size`` itself when it is no wider than ``width`` (or ``width`` is None), else ``width``
@@ -781,6 +813,7 @@ class MinimumDelayDetector:
         self._area = 1.0  # full-resolution px per working px (area): log Lambda is a sum over full-resolution pixels
         self._min_area = self.config.min_area  # working px
         self._grid: np.ndarray | None = None  # each working pixel's (x, y)
+        self._flow_options: dict[str, int] = {}  # of :func:`kinetrack.flow.dense` at the working size
         self._noise: deque[float] = deque(maxlen=NOISE_HISTORY)  # σ_n of the last frames of this scene
         self._settling = 0  # frames left after a scene change in which no evidence is kept
         self._prechange: PreChangeStatistics | None = None
@@ -810,6 +843,7 @@ class MinimumDelayDetector:
             self._area = self._scale * self._scale
             self._min_area = max(round(self.config.min_area / self._area), 1)
             w, h = self._working_size
+            self._flow_options = flow_options(self.config.flow_method, w)
             xs, ys = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
             self._grid = np.stack([xs, ys], axis=-1)
             if self._ignore_full is not None:
@@ -934,7 +968,7 @@ class MinimumDelayDetector:
             if self._worker is None:
                 self._worker = ThreadPoolExecutor(1, thread_name_prefix="kinetrack flow")
             if self._field_needs_objects:  # only the flow goes ahead
-                job = self._worker.submit(dense, gray, following, method=self.config.flow_method)
+                job = self._worker.submit(dense, gray, following, method=self.config.flow_method, **self._flow_options)
             else:
                 job = self._worker.submit(self._measure_motion, gray, following, None, None)
             self._lookahead = (upcoming, following, job)
@@ -1116,7 +1150,7 @@ class MinimumDelayDetector:
         to 39-40 frames/s with it on the worker)."""
         config = self.config
         t0 = time.perf_counter()
-        flow = dense(previous, gray, method=config.flow_method) if ahead is None else ahead.result()
+        flow = dense(previous, gray, method=config.flow_method, **self._flow_options) if ahead is None else ahead.result()
         t1 = time.perf_counter()
         background = estimate_background(previous, flow, rng=config.rng)
         h, w = gray.shape
