@@ -215,7 +215,7 @@ def test_a_dynamic_texture_of_foliage_and_flicker_is_never_declared():
         assert _declarations([video.frames[t] for t in range(49)]) == []
 
 
-@pytest.mark.xfail(strict=True, reason="issue 18: travelling ripples are coherent motion to the residual: 2 of the 3 seeds are declared (frame 5; frames 30 and 42; 2026-12-25); per-pixel pre-change statistics (prechange_frames=20, off: see DetectorConfig) leave one, at frame 30")
+@pytest.mark.xfail(strict=True, reason="issue 18: travelling ripples are coherent motion to the residual: all 3 seeds are declared, 9 times (2026-12-25, the flow at half the resolution of these 320x240 frames, flow_options; at a quarter, before, 3 times in 2 seeds; the same scene at 640x480, 7 times in 3); per-pixel pre-change statistics (prechange_frames=20, off: see DetectorConfig) leave 3 in 2 seeds")
 def test_water_is_never_declared():
     declared = 0
     for seed in range(3):
