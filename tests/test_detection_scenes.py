@@ -236,7 +236,7 @@ def test_static_structure_in_parallax_is_never_declared():
 @pytest.mark.xfail(
     strict=True,
     reason="issue 18: two movers side by side (6 px apart, headings 8 degrees apart, the same speed) are declared as one "
-    "and followed by one box in 5 of 6 seeds (followed_box_metrics: merged 0.93-1.0): their motions agree within the "
+    "and followed by one box in 4 of 6 seeds (2026-12-25; followed_box_metrics: merged 1.0; 5 of 6 before the finer flow at 320x240): their motions agree within the "
     "flow's accuracy, the flow's halo fills the gap, and nothing else in the following tells them apart",
 )
 def test_a_group_side_by_side_is_followed_as_two_objects():
