@@ -2,16 +2,12 @@
 
 from __future__ import annotations
 
-import cv2
 import numpy as np
 
 __all__ = ["as_float", "as_uint8", "check_image", "to_gray"]
 
-# ITU-R BT.601 luma weights, the ones OpenCV's RGB2GRAY uses; as 1 x 3 matrices of
-# ``cv2.transform`` for float input and for uint8 input (its levels scaled to [0, 1] too).
+# ITU-R BT.601 luma weights, the ones OpenCV's RGB2GRAY uses.
 _LUMA = np.array([0.299, 0.587, 0.114], dtype=np.float32)
-_LUMA_FLOAT = _LUMA.reshape(1, 3).astype(np.float64)
-_LUMA_UINT8 = _LUMA_FLOAT / 255.0
 
 
 def check_image(image: np.ndarray, name: str = "image") -> np.ndarray:
@@ -117,11 +113,7 @@ def to_gray(image: np.ndarray, name: str = "image") -> np.ndarray:
     >>> float(to_gray(np.full((1, 1, 3), 255, np.uint8))[0, 0])
     1.0
     """
-    image = check_image(image, name)
+    image = as_float(image, name)
     if image.ndim == 2:
-        return as_float(image, name)
-    # one pass of OpenCV over float32 RGB, the uint8 levels scaled in it: a 1920x1080 frame in
-    # 5.4 ms, against 9.8 for ``as_float(image) @ _LUMA`` (2026-12-25, one thread)
-    rgb = np.ascontiguousarray(image, dtype=np.float32)
-    luma = _LUMA_UINT8 if image.dtype == np.uint8 else _LUMA_FLOAT
-    return cv2.transform(rgb, luma).reshape(image.shape[:2])
+        return image
+    return image @ _LUMA
