@@ -772,9 +772,6 @@ class _Motion:
     gradient2: np.ndarray | None = None
     sigma_n: float = 0.0
     warp_variance: float = 0.0
-    flow_term: np.ndarray | None = None  # the flow residual's normalised square in frame t's pixels (:meth:`MinimumDelayDetector._with_terms`)
-    seen: np.ndarray | None = None  # where frame t-1 also saw the scene, well inside its view
-    photometric: np.ndarray | float = 0.0  # the brightness residual's term (0.0 without ``photometric``)
     seconds: tuple[float, float] = (0.0, 0.0)  # the flow's and the background's time, added to the timings by the caller's thread
 
 
@@ -1176,7 +1173,7 @@ class MinimumDelayDetector:
         sigma = max(float(q50) / 1.1774, float(q90) / 2.146, config.min_sigma)
         seconds = (t1 - t0, time.perf_counter() - t1)
         motion = _Motion(gray=gray, previous=previous, flow=flow, background=background, predicted=predicted, residual=residual, sigma=sigma, field=field, seconds=seconds)
-        return self._with_terms(self._with_brightness(motion))
+        return self._with_brightness(motion)
 
     def _with_brightness(self, m: _Motion) -> _Motion:
         """``m`` with the brightness residual of the background's warp, its squared gradient,
@@ -1187,30 +1184,6 @@ class MinimumDelayDetector:
         warp_variance = m.sigma * m.sigma * warp_variance_scale(difference, gradient2, sigma_n, m.sigma)
         seconds = (m.seconds[0], m.seconds[1] + time.perf_counter() - t0)
         return dataclasses.replace(m, difference=difference, gradient2=gradient2, sigma_n=sigma_n, warp_variance=warp_variance, seconds=seconds)
-
-    def _with_terms(self, m: _Motion) -> _Motion:
-        """``m`` with the per-pixel terms of the evidence that its motion alone gives (the flow
-        residual's normalised square moved into frame t's pixels, where frame t-1 also saw the
-        scene, the brightness residual's term), so that the worker thread computes them too
-        (``update(upcoming=)``): the detector's thread is left what needs its state. Their time
-        is added to the background's in ``m.seconds``."""
-        config = self.config
-        t0 = time.perf_counter()
-        h, w = m.gray.shape
-        b = self._band
-        normalised = np.minimum((m.residual / m.sigma) ** 2, config.saturation)
-        # near the border, flow patches see past the image and points enter or leave the view
-        normalised[:b], normalised[-b:], normalised[:, :b], normalised[:, -b:] = 0, 0, 0, 0
-        # the residual of flow t-1 -> t lives in frame t-1's pixels: move it to frame t
-        H = m.background.H
-        flow_term = cv2.warpPerspective(normalised.astype(np.float32), H, (w, h), flags=cv2.INTER_LINEAR, borderValue=0)
-        seen = cv2.warpPerspective(np.ones((h, w), np.uint8), H, (w, h), flags=cv2.INTER_NEAREST, borderValue=0)
-        seen = cv2.erode(seen, np.ones((2 * b + 1, 2 * b + 1), np.uint8)).astype(bool)
-        photometric = 0.0
-        if config.photometric:
-            photometric = photometric_residual(m.difference, m.gradient2, m.sigma_n, m.warp_variance, config.saturation, b)
-        seconds = (m.seconds[0], m.seconds[1] + time.perf_counter() - t0)
-        return dataclasses.replace(m, flow_term=flow_term, seen=seen, photometric=photometric, seconds=seconds)
 
     def _parallax(self, field: np.ndarray, vectors: np.ndarray, predicted: np.ndarray, declared: np.ndarray) -> np.ndarray | None:
         """The smooth ``field`` along the epipolar lines of the epipole that the homography's
@@ -1245,8 +1218,19 @@ class MinimumDelayDetector:
         brightness noise dividing the latter when ``local_cells`` is), and where frame t-1
         also saw the scene, well inside its view."""
         config = self.config
-        normalised_t, seen, photometric = m.flow_term, m.seen, m.photometric  # :meth:`_with_terms`
+        h, w = m.gray.shape
+        b = self._band
+        normalised = np.minimum((m.residual / m.sigma) ** 2, config.saturation)
+        # near the border, flow patches see past the image and points enter or leave the view
+        normalised[:b], normalised[-b:], normalised[:, :b], normalised[:, -b:] = 0, 0, 0, 0
+        # the residual of flow t-1 -> t lives in frame t-1's pixels: move it to frame t
         H = m.background.H
+        normalised_t = cv2.warpPerspective(normalised.astype(np.float32), H, (w, h), flags=cv2.INTER_LINEAR, borderValue=0)
+        seen = cv2.warpPerspective(np.ones((h, w), np.uint8), H, (w, h), flags=cv2.INTER_NEAREST, borderValue=0)
+        seen = cv2.erode(seen, np.ones((2 * b + 1, 2 * b + 1), np.uint8)).astype(bool)
+        photometric = 0.0
+        if config.photometric:
+            photometric = photometric_residual(m.difference, m.gradient2, m.sigma_n, m.warp_variance, config.saturation, b)
         if config.local_cells and config.photometric:
             # each place's own pre-change mean of the brightness residual (chi-square, 1 dof),
             # from its neighbours where the flow calls them background (within 3 noise scales)
