@@ -83,6 +83,7 @@ class _PersistenceDetector:
         self._count: np.ndarray | None = None
         self._objects: list[FollowedObject] = []
         self._size: tuple[int, int] | None = None
+        self._flow_options: dict[str, int] = {}  # of :func:`kinetrack.flow.dense` at the frames' width (:func:`flow_options`)
 
     def _foreground(self, gray: np.ndarray, image: np.ndarray, H: np.ndarray) -> np.ndarray:  # pragma: no cover - interface
         raise NotImplementedError
@@ -103,6 +104,7 @@ class _PersistenceDetector:
         h, w = gray.shape
         if self._size is None:
             self._size = (w, h)
+            self._flow_options = flow_options(self.config.flow_method, w)
         elif (w, h) != self._size:
             raise ValueError(f"frame must be {self._size[0]}x{self._size[1]} like the first; got {w}x{h}")
         self._frame = 0 if self._frame < 0 else self._frame + int(elapsed)
@@ -112,7 +114,7 @@ class _PersistenceDetector:
             self._count = np.zeros((h, w), np.float32)
             self._start(image)
             return DetectorState(frame=self._frame, background=None, candidates=0, max_log_likelihood_ratio=0.0)
-        flow = dense(self._previous, gray, method=config.flow_method, **flow_options(config.flow_method, w))
+        flow = dense(self._previous, gray, method=config.flow_method, **self._flow_options)
         background = estimate_background(self._previous, flow)
         foreground = self._foreground(gray, image, background.H)
         m = BORDER_MARGIN_PX
