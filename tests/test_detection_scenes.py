@@ -233,13 +233,13 @@ def test_static_structure_in_parallax_is_never_declared():
     assert declared == 0
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 18: two movers side by side (6 px apart, headings 8 degrees apart, the same speed) are declared as one "
-    "and followed by one box in 4 of 6 seeds (2026-12-25; followed_box_metrics: merged 1.0; 5 of 6 before the finer flow at 320x240): their motions agree within the "
-    "flow's accuracy, the flow's halo fills the gap, and nothing else in the following tells them apart",
-)
 def test_a_group_side_by_side_is_followed_as_two_objects():
+    """Two movers side by side (6 px apart, headings 8 degrees apart, the same speed): their
+    motions agree within the flow's accuracy and the flow's halo fills the gap, so that their
+    evidence is one region; the gap's brightness is the background's, and they are declared
+    apart (``split_by_brightness``) and followed apart (their kin keeps them from merging).
+    Without the split, 4 of 6 seeds gave one declaration and one box (2026-12-25); with it,
+    1 of 6 (seed 3)."""
     from kinetrack.evaluation import followed_box_metrics
 
     for seed in range(3):
@@ -477,6 +477,36 @@ def test_one_region_holding_two_walkers_is_two_movers():
     flow[30:70, 40:120] = (2.0, 0.0)  # what lies between moves with them: one object
     (one,) = split_movers(now, flow, predicted, 0.3, 30)
     assert (one == now).all()
+
+
+def test_movers_side_by_side_are_split_by_the_gap_their_brightness_shows():
+    """Two textured movers 6 px apart with the same motion, their brightness-cut masks touching
+    through a 2 px neck: the flow (its halo over the gap) cannot tell them apart, the gap's
+    brightness can (it is the static background's), so they are two movers; where the gap
+    moves with them (one object with a waist), one. Without the erosion (``neck=0``) the
+    mask is one piece, and one mover."""
+    rng = np.random.default_rng(3)
+    previous = cv2.GaussianBlur(rng.random((80, 110)).astype(np.float32), (0, 0), 1.0)
+    now = np.zeros((80, 110), bool)
+    now[20:60, 20:50] = True
+    now[20:60, 56:86] = True
+    now[38:40, 50:56] = True  # the neck the brightness cut left between them
+    flow = np.zeros((80, 110, 2), np.float32)
+    flow[15:65, 15:91] = (2.0, 0.0)  # the halo fills the gap
+    predicted = np.zeros_like(flow)
+    apart = previous.copy()
+    apart[20:60, 22:50] = previous[20:60, 20:48]  # both move 2 px to the right, the gap stays
+    apart[20:60, 58:86] = previous[20:60, 56:84]
+    together = previous.copy()
+    together[20:60, 22:86] = previous[20:60, 20:84]  # the gap moves with them: one object
+    for gray, expected in ((apart, 2), (together, 1)):
+        brightness = (gray, previous, gray - previous, 0.01)
+        movers = split_movers(now, flow, predicted, 0.3, 30, brightness, growth=1, neck=2)
+        assert len(movers) == expected
+        assert (np.sum(movers, axis=0) == now).all()  # every pixel of the mask with exactly one mover
+    left, right = split_movers(now, flow, predicted, 0.3, 30, (apart, previous, apart - previous, 0.01), growth=1, neck=2)
+    assert left[30, 30] and right[30, 70] and not left[30, 70] and not right[30, 30]
+    assert len(split_movers(now, flow, predicted, 0.3, 30, (apart, previous, apart - previous, 0.01), growth=1)) == 1
 
 
 def test_prechange_statistics_learn_a_restless_point_and_keep_a_still_one():

@@ -50,7 +50,9 @@ from kinetrack.detection._evidence import (
 )
 from kinetrack.detection._refine import refine_window_with_brightness, refine_with_brightness, refine_with_colour
 from kinetrack.detection._regions import (
+    ADJACENT_FRACTION,
     BORDER_MARGIN_PX,
+    MERGE_OVERLAP,
     FollowedObject,
     candidate_regions,
     extend_to_border,
@@ -58,6 +60,7 @@ from kinetrack.detection._regions import (
     group_parts,
     inside_objects,
     leaving_view,
+    part_zone,
     reported_boxes,
     same_motion,
     segment_by_motion,
@@ -82,6 +85,9 @@ PARALLAX_ACROSS_SPREADS = 2.5  # ... or within this many times the static scene'
 FOCUS_MEMORY = 10  # frames a focus of expansion found stands in for one a frame does not show
 FLOW_GRID_MIN_PX = 160  # the "fast" flow's finest level is at least this wide (:func:`flow_options`)
 PARALLAX_RING_RATIO = 8.0  # ... a static point's parallax when at most this many times the parallax of the background around it (DetectorConfig.parallax_check)
+SPLIT_JOIN_FRACTION = 0.2  # ... apart only where the gap between them is clearly the background's: 80 % of its pixels that tell (DAVIS: 0.4-0.6 inside one deforming object)
+SPLIT_MIN_SHARE = 0.25  # ... and each at least this share of the largest (smaller: fragments the cut broke off one object)
+SPLIT_NECK_PX = 2  # movers side by side whose brightness-cut masks touch through a neck narrower than twice this are split apart (DetectorConfig.split_by_brightness)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -260,6 +266,13 @@ class DetectorConfig:
         Declare apart the movers of one region that reaches the threshold (:func:`split_movers`:
         its pieces whose motions differ, or that a gap of background separates); the trails of
         movers passing each other join their evidence into one region. Off by default.
+    split_by_brightness : bool
+        Declare apart the pieces of a declared object's brightness-cut mask
+        (``brightness_refinement``, :func:`refine_with_brightness`) that a gap of background
+        separates, the gap judged by its brightness where its texture can tell the pieces'
+        motion from the background's (:func:`split_movers`, :func:`joined`): movers side by side
+        (a group walking together, cars of adjacent lanes), whose flow's halo fills the gap and
+        joins their evidence into one region, while the brightness does not blur.
     prechange_frames : int
         0 (the default): every scene point's residual has the variance the frame's noise scales
         give. n > 0: each scene point learns its own (:class:`PreChangeStatistics`, a memory of
@@ -539,6 +552,22 @@ class DetectorConfig:
     declared right at their first frame, motorbike missed, more pieces of water and crowds
     declared); CDnet highway recall 18/49 either way.
 
+    ``split_by_brightness``: On, measured 2026-12-25 against off, everything else at its
+    default: the synthetic suite's realistic half FAR 0.22, detection rate 0.88, mean delay 7.9
+    against 0.30, 0.71, 14.5 (its four "group of 3" scenes: 9 of 12 movers declared right,
+    at their third frame, against none: one box over each group, a false alarm), its plane
+    half unchanged (0.00, 0.96, 8.6); the dev set, CDnet highway and vtest.avi gave the same
+    declarations, box for box. The pieces of one object are not split: on the dev set the
+    gap between two pieces of one deforming object (a rhino, a dancer, a rider) had 40-60 %
+    of its telling pixels moving with them (hence SPLIT_JOIN_FRACTION 0.2: the synthetic
+    groups' gaps, 1-16 %), fragments smaller than SPLIT_MIN_SHARE of the largest piece went
+    with it (and were 1-9 % of it on the dev set), and on vtest.avi the two halves of a
+    walker whose colour-refined masks overlap, or whose legs lie in his box, are one (without
+    those two rules: 82 declarations against 81, walkers declared twice). With the majority
+    vote of ``join_by_brightness`` (0.5) and no size rule the dev set went from 16 false alarms
+    to 41 (26/30 declared). Still one box: a group entering at the border band, whose cut
+    by brightness is refused there (the realistic "pan, group of 3").
+
     ``prechange_frames``: Off, as measured (2026-12-16, n = 20): on the dev set 19/30 declared,
     delay 26.6, 78 false alarms, 8.1 others per video, against 22/30, 22.3, 73, 6.5 without
     (mallard-water's others went up, 51 -> 81: the water's evidence, lowered, broke into more
@@ -574,6 +603,7 @@ class DetectorConfig:
     motion_segmentation: bool = False
     prechange_frames: int = 0
     split_movers: bool = False
+    split_by_brightness: bool = True
     brightness_refinement: bool = True
     follow_by_brightness: bool = True
     follow_by_match: bool = True
@@ -775,6 +805,15 @@ class _Motion:
     seconds: tuple[float, float] = (0.0, 0.0)  # the flow's and the background's time, added to the timings by the caller's thread
 
 
+def _within_zone(part: np.ndarray, whole: np.ndarray) -> bool:
+    """Whether more than ADJACENT_FRACTION of mask ``part``'s pixels lie in the part zone of
+    mask ``whole``'s box (:func:`part_zone`; both H x W, bool, not empty)."""
+    ys, xs = np.nonzero(whole)
+    x0, y0, x1, y1 = part_zone((int(xs.min()), int(ys.min()), int(xs.max()) + 1, int(ys.max()) + 1))
+    ys, xs = np.nonzero(part)
+    return bool(((xs >= x0) & (xs < x1) & (ys >= y0) & (ys < y1)).mean() > ADJACENT_FRACTION)
+
+
 class MinimumDelayDetector:
     """Declare each independently moving object as soon as the evidence reaches the threshold.
 
@@ -806,6 +845,7 @@ class MinimumDelayDetector:
         self._start: np.ndarray | None = None
         self._declared: np.ndarray | None = None  # union of the declared objects' masks
         self._objects: list[FollowedObject] = []  # each declared object, followed
+        self._kin = 0  # the last kin given to objects declared apart from one region (FollowedObject.kin)
         self._full_size: tuple[int, int] | None = None
         self._working_size: tuple[int, int] | None = None  # (width, height) the detector works at
         self._scale = 1.0  # full-resolution px per working px
@@ -1129,7 +1169,7 @@ class MinimumDelayDetector:
             if not now.any() or now.sum() < self._min_area:
                 continue
             sharpened = FollowedObject.tight(now, max(x0, 0), max(y0, 0))
-            sharpened.shift, sharpened.pending, sharpened.moved, sharpened.zones = obj.shift, obj.pending, obj.moved, obj.zones
+            sharpened.shift, sharpened.pending, sharpened.moved, sharpened.zones, sharpened.kin = obj.shift, obj.pending, obj.moved, obj.zones, obj.kin
             self._objects[k] = sharpened
         declared = np.zeros(shape, bool)
         for obj in self._objects:
@@ -1318,18 +1358,18 @@ class MinimumDelayDetector:
             score = float(sum(f[0] for f in group))
             movers = split_movers(now, m.flow, m.predicted, m.sigma, self._min_area) if config.split_movers else [now]
             for mover in movers:
-                declaration = self._declare_one(colour, m, mover, trail, start, score)
-                if declaration is not None:
-                    declarations.append(declaration)
+                declarations += self._declare_one(colour, m, mover, trail, start, score)
         return declarations
 
-    def _declare_one(self, colour, m: _Motion, now: np.ndarray, trail: np.ndarray, start: np.ndarray, score: float) -> Declaration | None:
+    def _declare_one(self, colour, m: _Motion, now: np.ndarray, trail: np.ndarray, start: np.ndarray, score: float) -> list[Declaration]:
         """Declare one mover (its mask ``now`` in the evidence's frame; ``colour()`` gives the
         frame in colour), unless its own motion does not explain the brightness, it is leaving
         the view, or it is a part of a followed object; refine its mask with colour and follow
-        it from now on."""
+        it from now on. With ``split_by_brightness``, the pieces of its brightness-cut mask that
+        a gap of background separates are declared apart (:func:`split_movers`). Returns the
+        declarations made now (none while ``confirm`` holds them)."""
         config = self.config
-        d, band = self._scale, self._band
+        band = self._band
         seed = now  # what the evidence marks: the seed of colour refinement
         if config.motion_segmentation:
             now, shift = segment_by_motion(now, m.flow, m.predicted, m.sigma, self._min_area)
@@ -1337,9 +1377,9 @@ class MinimumDelayDetector:
             shift = np.median(m.flow[now], axis=0)
         support = motion_support(now, shift, m.gray, m.previous, m.difference, m.sigma_n)
         if support < config.min_motion_support:
-            return None  # a flow error, not a moving object: its evidence is spent all the same
+            return []  # a flow error, not a moving object: its evidence is spent all the same
         if leaving_view(now, shift, band):
-            return None  # on its way out of the view at the band: there is nothing left to follow
+            return []  # on its way out of the view at the band: there is nothing left to follow
         brightness = (m.gray, m.previous, m.difference, m.sigma_n) if config.join_by_brightness else None
         part = same_motion(now, shift, self._objects, m.flow, m.predicted, m.sigma, brightness) if config.merge_parts else None
         if part is not None:  # a part of a followed object that its mask did not hold: it grows
@@ -1347,25 +1387,78 @@ class MinimumDelayDetector:
             self._objects[part] = union(self._objects[part], FollowedObject.tight(now, 0, 0))
             self._objects[part].lost, self._objects[part].pending = 0, pending
             self._objects[part].paste(self._declared)
-            return None
+            return []
         here, seed = shifted(now, shift), shifted(seed, shift)  # in frame t
         if config.brightness_refinement:
             sharp = refine_with_brightness(now, shift, m.gray, m.previous, m.difference, m.gradient2, m.sigma_n, m.warp_variance, self._min_area, band)
             if sharp is not None:  # where the object is in frame t, without the flow's halo
+                if config.split_by_brightness:
+                    pieces = split_movers(sharp, m.flow, m.predicted, m.sigma, self._min_area, (m.gray, m.previous, m.difference, m.sigma_n), growth=1, neck=SPLIT_NECK_PX, fraction=SPLIT_JOIN_FRACTION, min_share=SPLIT_MIN_SHARE)
+                    movers = self._apart(colour, m, pieces) if len(pieces) > 1 else []
+                    if len(movers) > 1:  # movers side by side, a gap of background between them
+                        self._kin += 1
+                        out = [self._declare_refined(m, now_k, here_k, shift_k, trail, start, score, self._kin) for now_k, here_k, shift_k in movers]
+                        return [d for d in out if d is not None]
                 here = seed = sharp
                 now = shifted(sharp, -shift)
-        if config.colour_refinement and here.any():
+        now, here = self._with_colour(colour, now, here, seed, shift)
+        declaration = self._declare_refined(m, now, here, shift, trail, start, score)
+        return [] if declaration is None else [declaration]
+
+    def _apart(self, colour, m: _Motion, pieces: list[np.ndarray]) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """The movers of the ``pieces`` of one brightness-cut mask (frame t) that a gap of
+        background separates, each as its mask in the evidence's frame and in frame t, refined
+        with colour, and its motion (its median flow): pieces whose refined masks overlap by
+        more than MERGE_OVERLAP of the smaller, or one of which lies mostly in the other's part
+        zone (:func:`part_zone`), are one mover again (the parts of one walker, which colour
+        joins across the gap that their brightness left between them, or his legs within his
+        box)."""
+        refined = []
+        for piece in pieces:
+            own = np.median(m.flow[piece], axis=0)
+            now, here = self._with_colour(colour, shifted(piece, -own), piece, piece, own)
+            refined.append([now, here, own, int(here.sum())])
+        merged = True
+        while merged and len(refined) > 1:
+            merged = False
+            for i in range(len(refined)):
+                for j in range(i + 1, len(refined)):
+                    a, b = refined[i], refined[j]
+                    if int((a[1] & b[1]).sum()) > MERGE_OVERLAP * min(a[3], b[3]) or _within_zone(a[1], b[1]) or _within_zone(b[1], a[1]):
+                        here = a[1] | b[1]
+                        own = (a[3] * a[2] + b[3] * b[2]) / (a[3] + b[3])
+                        refined[i] = [a[0] | b[0], here, own, int(here.sum())]
+                        del refined[j]
+                        merged = True
+                        break
+                if merged:
+                    break
+        return [(now, here, own) for now, here, own, _ in refined]
+
+    def _with_colour(self, colour, now: np.ndarray, here: np.ndarray, seed: np.ndarray, shift: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """A mover's mask in the evidence's frame (``now``) and in frame t (``here``), refined
+        with colour from ``seed`` (:func:`refine_with_colour`) where colour separates it."""
+        if self.config.colour_refinement and here.any():
             # the residual of flow t-1 -> t marks where the object was in t-1: its own
             # median flow carries the mask into frame t, where colour refines it. Colour
             # starts from all the evidence marks (motion segmentation cuts a flat-coloured
             # object down to its edges, where its flow is); where colour does not separate
             # the object, the motion's segmentation stands
-            refined = refine_with_colour(colour(), seed, band)
+            refined = refine_with_colour(colour(), seed, self._band)
             if refined is not None and shifted(refined, -shift).any():
-                now, here = shifted(refined, -shift), refined
+                return shifted(refined, -shift), refined
+        return now, here
+
+    def _declare_refined(self, m: _Motion, now: np.ndarray, here: np.ndarray, shift: np.ndarray, trail: np.ndarray, start: np.ndarray, score: float, kin: int = 0) -> Declaration | None:
+        """Declare one mover whose refined mask is ``now`` in the evidence's frame and ``here``
+        in frame t, moving by ``shift``, unless it is a misplaced edge or a static point's
+        parallax (followed a while, unannounced); follow it (with ``kin``,
+        :class:`FollowedObject`'s). The declaration, or None while ``confirm`` holds it."""
+        config = self.config
+        d = self._scale
         refused = (config.aperture_check and self._misplaced_edge(here, now, shift, m)) or (config.parallax_check and self._static_parallax(now, m))
         obj = FollowedObject.tight(now, 0, 0)
-        obj.shift = shift
+        obj.shift, obj.kin = shift, kin
         self._objects.append(obj)
         obj.paste(self._declared)
         if refused:  # a misplaced edge: followed a while, unannounced

@@ -66,9 +66,11 @@ class FollowedObject:
     ``quiet`` (the mask's shape, or None for all 0) counts, per pixel of the mask, the frames
     since its residual last marked it (:func:`follow_objects` with ``memory``): a part of the
     object that pauses, or whose flat inside leaves no residual, stays in its mask for a while.
+    ``kin`` (0: none) is shared by the objects declared apart from one region (movers side by
+    side that a gap of background separated): :func:`merge_overlapping` keeps them apart.
     """
 
-    __slots__ = ("lost", "mask", "moved", "pending", "quiet", "shift", "x0", "y0", "zones")
+    __slots__ = ("kin", "lost", "mask", "moved", "pending", "quiet", "shift", "x0", "y0", "zones")
 
     def __init__(self, mask: np.ndarray, x0: int, y0: int, shift: np.ndarray | None = None, lost: int = 0, quiet: np.ndarray | None = None) -> None:
         self.mask, self.x0, self.y0 = mask, x0, y0
@@ -78,6 +80,7 @@ class FollowedObject:
         self.pending = None  # found but not yet declared (DetectorConfig.confirm), or never to be: opaque here but for its ``declares``
         self.quiet = quiet
         self.zones: list[np.ndarray] | None = None  # its part zones of the last frames, carried with it (follow_objects' ``part_memory``)
+        self.kin = 0
 
     @classmethod
     def tight(cls, mask: np.ndarray, x0: int, y0: int, quiet: np.ndarray | None = None) -> FollowedObject:
@@ -404,7 +407,7 @@ def _follow(
         now = quiet_now <= memory
     followed = FollowedObject.tight(now, x0, y0, quiet_now)
     followed.shift = shift if brightness is None else _median_under(followed.marked(), flow)
-    followed.pending, followed.moved = obj.pending, np.asarray(shift, np.float64)
+    followed.pending, followed.moved, followed.kin = obj.pending, np.asarray(shift, np.float64), obj.kin
     followed.zones = _carried_zones(obj, followed.moved, part_memory)
     return followed
 
@@ -429,7 +432,7 @@ def _carry_lost(obj: FollowedObject, shift: np.ndarray, flow: np.ndarray, by_bri
     if not mask.any():
         return None
     carried = FollowedObject(mask, cx0, cy0, shift, obj.lost + 1, None if obj.quiet is None else obj.quiet[window])
-    carried.pending, carried.moved = obj.pending, np.array([dx, dy], np.float64)
+    carried.pending, carried.moved, carried.kin = obj.pending, np.array([dx, dy], np.float64), obj.kin
     carried.zones = _carried_zones(obj, carried.moved, part_memory)
     if by_brightness:
         carried.shift = _median_under(carried.marked(), flow)
@@ -521,6 +524,8 @@ def merge_overlapping(objects: list[FollowedObject], predicted: np.ndarray | Non
                 b = objects[j]
                 if a.lost or b.lost:
                     continue  # a lost object is where it stopped: what passes over it is not it
+                if a.kin and a.kin == b.kin:
+                    continue  # declared apart, a gap of background between them: they move alike side by side
                 bx0, by0, bx1, by1 = b.bounds
                 x0, y0, x1, y1 = max(ax0, bx0), max(ay0, by0), min(ax1, bx1), min(ay1, by1)
                 if x1 <= x0 or y1 <= y0:
@@ -577,6 +582,7 @@ def union(a: FollowedObject, b: FollowedObject) -> FollowedObject:
     if a.pending is not None and b.pending is not None:
         joint.pending = b.pending if b.pending.declares and not a.pending.declares else a.pending
     joint.moved = weight * a.moved + (1 - weight) * b.moved
+    joint.kin = a.kin or b.kin
     if a.zones is not None or b.zones is not None:
         joint.zones = (a.zones or []) + (b.zones or [])
     return joint
@@ -662,11 +668,20 @@ def same_motion(
 
 
 def joined(
-    now: np.ndarray, obj: FollowedObject, shift: np.ndarray, flow: np.ndarray, predicted: np.ndarray, sigma: float, brightness: tuple[np.ndarray, np.ndarray, np.ndarray, float] | None = None
+    now: np.ndarray,
+    obj: FollowedObject,
+    shift: np.ndarray,
+    flow: np.ndarray,
+    predicted: np.ndarray,
+    sigma: float,
+    brightness: tuple[np.ndarray, np.ndarray, np.ndarray, float] | None = None,
+    growth: int = FOLLOW_GROWTH_PX,
+    exclude: np.ndarray | None = None,
+    fraction: float = JOIN_FRACTION,
 ) -> bool:
     """Whether region ``now`` and a followed object are joined by pixels moving with them: the
-    bridge between them (the convex hull of both, less both grown by FOLLOW_GROWTH_PX) is
-    empty (they touch), or more than JOIN_FRACTION of its pixels have a flow nearer ``shift``
+    bridge between them (the convex hull of both, less both grown by ``growth`` px,
+    FOLLOW_GROWTH_PX: how far a followed mask may be off) is empty (they touch), or more than JOIN_FRACTION of its pixels have a flow nearer ``shift``
     (their motion) than the background's ``predicted`` one (one object whose residual broke
     where it is flat), not the background's (two objects with a gap of background between
     them). Where their motion differs from the background's by no more than the flow's noise
@@ -697,6 +712,15 @@ def joined(
         ``(gray, previous, difference, sigma_n)``: frames t and t-1 (H x W, float), the
         background warp's brightness residual ``I_t(x) - I_{t-1}(H^-1 x)`` in frame t and its
         noise scale.
+    growth : int
+        How far (px) the masks may be off the objects: the bridge leaves out what lies this
+        close to either.
+    exclude : ndarray, shape (H, W), bool, optional
+        Pixels the bridge leaves out: other movers between the two, which move with them
+        whatever the gap is.
+    fraction : float
+        They are joined when more than this fraction of the bridge's pixels (of those that
+        tell, by brightness) move with them: JOIN_FRACTION, a majority.
 
     Returns
     -------
@@ -731,10 +755,12 @@ def joined(
     points = cv2.findNonZero(both.astype(np.uint8))
     hull = np.zeros(both.shape, np.uint8)
     cv2.fillConvexPoly(hull, cv2.convexHull(points), 1)
-    g = FOLLOW_GROWTH_PX
+    g = growth
     grown = cv2.dilate(both.astype(np.uint8), np.ones((2 * g + 1, 2 * g + 1), np.uint8))
     bridge = (hull > 0) & (grown == 0)
-    if bridge.sum() < FOLLOW_GROWTH_PX * FOLLOW_GROWTH_PX:
+    if exclude is not None:
+        bridge &= ~exclude[y0:y1, x0:x1]
+    if bridge.sum() < max(g * g, 1):
         return True  # they touch
     f, p = flow[y0:y1, x0:x1][bridge], predicted[y0:y1, x0:x1][bridge]
     if float(np.linalg.norm(shift - np.median(p, axis=0))) <= sigma:
@@ -748,11 +774,22 @@ def joined(
         own = sample_bilinear(previous, np.clip(bx - shift[0], 0, w - 1), np.clip(by - shift[1], 0, h - 1))
         tell = np.abs(own - background) > TELL_SIGMAS * sigma_n
         if tell.sum() >= TELL_MIN_PX:
-            return bool((np.abs(seen[tell] - own[tell]) < np.abs(seen[tell] - background[tell])).mean() > JOIN_FRACTION)
-    return bool((np.linalg.norm(f - shift, axis=1) < np.linalg.norm(f - p, axis=1)).mean() > JOIN_FRACTION)
+            return bool((np.abs(seen[tell] - own[tell]) < np.abs(seen[tell] - background[tell])).mean() > fraction)
+    return bool((np.linalg.norm(f - shift, axis=1) < np.linalg.norm(f - p, axis=1)).mean() > fraction)
 
 
-def split_movers(now: np.ndarray, flow: np.ndarray, predicted: np.ndarray, sigma: float, min_area: int) -> list[np.ndarray]:
+def split_movers(
+    now: np.ndarray,
+    flow: np.ndarray,
+    predicted: np.ndarray,
+    sigma: float,
+    min_area: int,
+    brightness: tuple[np.ndarray, np.ndarray, np.ndarray, float] | None = None,
+    growth: int = FOLLOW_GROWTH_PX,
+    neck: int = 0,
+    fraction: float = JOIN_FRACTION,
+    min_share: float = 0.0,
+) -> list[np.ndarray]:
     """The movers in a declared region's mask ``now``: its connected pieces (of ``min_area``
     px or more) grouped into objects, two pieces being one object when their motions agree
     (:func:`agree`) and they are joined by pixels moving with them (:func:`joined`). Smaller
@@ -771,14 +808,36 @@ def split_movers(now: np.ndarray, flow: np.ndarray, predicted: np.ndarray, sigma
         The flow residual's noise scale, px.
     min_area : int
         Pieces smaller than this (px) are specks.
+    brightness : tuple, optional
+        ``(gray, previous, difference, sigma_n)`` of :func:`joined`: the gap between two pieces
+        judged by its brightness where its texture can tell.
+    growth : int
+        How far (px) the pieces may be off their movers (:func:`joined`): a gap narrower than
+        twice this is no gap. A mask cut by brightness is off by less than a followed one.
+    neck : int
+        The pieces are those of the mask eroded by this many px (0: of the mask itself), so
+        that movers whose masks touch through a neck narrower than twice this are pieces too,
+        judged by the gap between them; every pixel the erosion took goes with the mover of
+        the nearest piece.
+    fraction : float
+        Of :func:`joined`: two pieces are one mover when more than this fraction of the gap
+        between them moves with them.
+    min_share : float
+        Pieces smaller than this share of the largest are specks too (fragments of one object
+        that a cut broke off).
 
     Returns
     -------
     list of ndarray, shape (H, W), bool
         One mask per mover; together they are ``now``.
     """
-    count, labels, stats, centroids = cv2.connectedComponentsWithStats(now.astype(np.uint8), connectivity=8)
-    big = [k for k in range(1, count) if stats[k, cv2.CC_STAT_AREA] >= min_area]
+    cores = now
+    if neck > 0:
+        disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * neck + 1, 2 * neck + 1))
+        cores = cv2.erode(now.astype(np.uint8), disc).astype(bool)
+    count, labels, stats, centroids = cv2.connectedComponentsWithStats(cores.astype(np.uint8), connectivity=8)
+    largest = int(stats[1:, cv2.CC_STAT_AREA].max()) if count > 1 else 0
+    big = [k for k in range(1, count) if stats[k, cv2.CC_STAT_AREA] >= max(min_area, min_share * largest)]
     if len(big) < 2:
         return [now]
     pieces = {k: labels == k for k in big}
@@ -794,7 +853,10 @@ def split_movers(now: np.ndarray, flow: np.ndarray, predicted: np.ndarray, sigma
         for b in big[i + 1 :]:
             if root(a) == root(b) or not agree(*motion[a], *motion[b], sigma):
                 continue
-            if joined(pieces[a], FollowedObject.tight(pieces[b], 0, 0), 0.5 * (motion[a][0] + motion[b][0]), flow, predicted, sigma):
+            others = cores & ~pieces[a] & ~pieces[b]  # the pieces between them move with them, whatever the gap is
+            if neck > 0:
+                others = cv2.dilate(others.astype(np.uint8), disc).astype(bool) & now  # with what the erosion took of them
+            if joined(pieces[a], FollowedObject.tight(pieces[b], 0, 0), 0.5 * (motion[a][0] + motion[b][0]), flow, predicted, sigma, brightness, growth, others, fraction):
                 owner[root(b)] = root(a)
     roots = sorted({root(k) for k in big})
     if len(roots) == 1:
@@ -806,6 +868,12 @@ def split_movers(now: np.ndarray, flow: np.ndarray, predicted: np.ndarray, sigma
         if k not in owner:  # a small piece: with the object of the nearest big one
             nearest = min(big, key=lambda j: float(np.hypot(*(centroids[j] - centroids[k]))))
             masks[root(nearest)] |= labels == k
+    if neck > 0:  # what the erosion took: with the nearest piece's mover
+        left = (now & ~cores).astype(np.uint8)
+        n_left, left_labels, _, left_centroids = cv2.connectedComponentsWithStats(left, connectivity=8)
+        for k in range(1, n_left):
+            nearest = min(big, key=lambda j: float(np.hypot(*(centroids[j] - left_centroids[k]))))
+            masks[root(nearest)] |= left_labels == k
     return [masks[r] for r in roots]
 
 
