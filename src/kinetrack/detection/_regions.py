@@ -681,8 +681,9 @@ def joined(
 ) -> bool:
     """Whether region ``now`` and a followed object are joined by pixels moving with them: the
     bridge between them (the convex hull of both, less both grown by ``growth`` px,
-    FOLLOW_GROWTH_PX: how far a followed mask may be off) is empty (they touch), or more than JOIN_FRACTION of its pixels have a flow nearer ``shift``
-    (their motion) than the background's ``predicted`` one (one object whose residual broke
+    FOLLOW_GROWTH_PX: how far a followed mask may be off) is empty (they touch), or more than
+    ``fraction`` (JOIN_FRACTION) of its pixels have a flow nearer ``shift`` (their motion)
+    than the background's ``predicted`` one (one object whose residual broke
     where it is flat), not the background's (two objects with a gap of background between
     them). Where their motion differs from the background's by no more than the flow's noise
     ``sigma`` the flow cannot tell, and nearness decides (True): dense flow underestimates slow
@@ -717,7 +718,7 @@ def joined(
         close to either.
     exclude : ndarray, shape (H, W), bool, optional
         Pixels the bridge leaves out: other movers between the two, which move with them
-        whatever the gap is.
+        whatever the gap is (not joined when nothing else lies between them).
     fraction : float
         They are joined when more than this fraction of the bridge's pixels (of those that
         tell, by brightness) move with them: JOIN_FRACTION, a majority.
@@ -758,10 +759,12 @@ def joined(
     g = growth
     grown = cv2.dilate(both.astype(np.uint8), np.ones((2 * g + 1, 2 * g + 1), np.uint8))
     bridge = (hull > 0) & (grown == 0)
-    if exclude is not None:
-        bridge &= ~exclude[y0:y1, x0:x1]
     if bridge.sum() < max(g * g, 1):
         return True  # they touch
+    if exclude is not None:
+        bridge &= ~exclude[y0:y1, x0:x1]
+        if not bridge.any():
+            return False  # only other movers lie between them: those decide
     f, p = flow[y0:y1, x0:x1][bridge], predicted[y0:y1, x0:x1][bridge]
     if float(np.linalg.norm(shift - np.median(p, axis=0))) <= sigma:
         return True
