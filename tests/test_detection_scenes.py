@@ -509,6 +509,24 @@ def test_movers_side_by_side_are_split_by_the_gap_their_brightness_shows():
     assert len(split_movers(now, flow, predicted, 0.3, 30, (apart, previous, apart - previous, 0.01), growth=1)) == 1
 
 
+def test_three_movers_in_a_row_are_three():
+    """Three textured movers in a row with static gaps between them: the hull of the outer two
+    holds the middle one, which moves with them; it is left out of their bridge
+    (``joined(exclude=)``), so that the outer two are not one mover through it."""
+    rng = np.random.default_rng(4)
+    previous = cv2.GaussianBlur(rng.random((60, 150)).astype(np.float32), (0, 0), 1.0)
+    gray = previous.copy()
+    now = np.zeros((60, 150), bool)
+    for x0 in (20, 60, 100):
+        now[15:45, x0 : x0 + 30] = True
+        gray[15:45, x0 + 2 : x0 + 30] = previous[15:45, x0 : x0 + 28]  # each moves 2 px right, the gaps stay
+    flow = np.zeros((60, 150, 2), np.float32)
+    flow[10:50, 15:135] = (2.0, 0.0)
+    movers = split_movers(now, flow, np.zeros_like(flow), 0.3, 30, (gray, previous, gray - previous, 0.01), growth=1)
+    assert len(movers) == 3
+    assert sorted(int(np.nonzero(m)[1].min()) for m in movers) == [20, 60, 100]
+
+
 def test_prechange_statistics_learn_a_restless_point_and_keep_a_still_one():
     """A point whose residual is persistently 5x the model's (water) learns it and stops
     gaining evidence; a still point keeps the model's variance; a mover crossing a point for
