@@ -271,8 +271,9 @@ class DetectorConfig:
         (``brightness_refinement``, :func:`refine_with_brightness`) that a gap of background
         separates, the gap judged by its brightness where its texture can tell the pieces'
         motion from the background's (:func:`split_movers`, :func:`joined`): movers side by side
-        (a group walking together, cars of adjacent lanes), whose flow's halo fills the gap and
-        joins their evidence into one region, while the brightness does not blur.
+        (a group walking together), whose flow's halo fills the gap and joins their evidence
+        into one region, while the brightness does not blur. On CDnet highway it changes
+        nothing: its cars merge while followed, not when declared.
     prechange_frames : int
         0 (the default): every scene point's residual has the variance the frame's noise scales
         give. n > 0: each scene point learns its own (:class:`PreChangeStatistics`, a memory of
