@@ -50,7 +50,6 @@ from kinetrack.detection._evidence import (
 )
 from kinetrack.detection._refine import refine_window_with_brightness, refine_with_brightness, refine_with_colour
 from kinetrack.detection._regions import (
-    ADJACENT_FRACTION,
     BORDER_MARGIN_PX,
     MERGE_OVERLAP,
     FollowedObject,
@@ -60,6 +59,7 @@ from kinetrack.detection._regions import (
     group_parts,
     inside_objects,
     leaving_view,
+    mostly_within,
     part_zone,
     reported_boxes,
     same_motion,
@@ -807,12 +807,12 @@ class _Motion:
 
 
 def _within_zone(part: np.ndarray, whole: np.ndarray) -> bool:
-    """Whether more than ADJACENT_FRACTION of mask ``part``'s pixels lie in the part zone of
-    mask ``whole``'s box (:func:`part_zone`; both H x W, bool, not empty)."""
+    """Whether mask ``part`` lies mostly in the part zone of mask ``whole``'s box
+    (:func:`mostly_within`, :func:`part_zone`; both H x W, bool, not empty)."""
     ys, xs = np.nonzero(whole)
-    x0, y0, x1, y1 = part_zone((int(xs.min()), int(ys.min()), int(xs.max()) + 1, int(ys.max()) + 1))
+    zone = part_zone((int(xs.min()), int(ys.min()), int(xs.max()) + 1, int(ys.max()) + 1))
     ys, xs = np.nonzero(part)
-    return bool(((xs >= x0) & (xs < x1) & (ys >= y0) & (ys < y1)).mean() > ADJACENT_FRACTION)
+    return mostly_within(xs, ys, zone)
 
 
 class MinimumDelayDetector:

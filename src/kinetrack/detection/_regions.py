@@ -23,6 +23,7 @@ __all__ = [
     "large_components",
     "leaving_view",
     "matched_shift",
+    "mostly_within",
     "reported_boxes",
     "same_motion",
     "segment_by_motion",
@@ -326,6 +327,13 @@ def inside_objects(objects: list[FollowedObject], shape: tuple[int, int]) -> np.
         for zx0, zy0, zx1, zy1 in o.zones or []:  # where its parts reached in the last frames
             inside[max(int(zy0), 0) : max(int(np.ceil(zy1)), 0), max(int(zx0), 0) : max(int(np.ceil(zx1)), 0)] = True
     return inside
+
+
+def mostly_within(xs: np.ndarray, ys: np.ndarray, zone: tuple[int, int, int, int]) -> bool:
+    """Whether more than ADJACENT_FRACTION of the points ``(xs, ys)`` (not empty) lie in the
+    box ``zone`` = ``x0, y0, x1, y1`` (a part zone: :func:`part_zone`)."""
+    x0, y0, x1, y1 = zone
+    return bool(((xs >= x0) & (xs < x1) & (ys >= y0) & (ys < y1)).mean() > ADJACENT_FRACTION)
 
 
 def part_zone(bounds) -> tuple[int, int, int, int]:
@@ -903,9 +911,7 @@ def group_parts(regions: list, shape: tuple[int, int], motion: tuple[np.ndarray,
             for item in list(remaining):
                 _, x0, y0, x1, y1, region = item
                 ys, xs = np.nonzero(region)
-                zx0, zy0, zx1, zy1 = part_zone(box)
-                px, py = xs + x0, ys + y0
-                near = ((px >= zx0) & (px < zx1) & (py >= zy0) & (py < zy1)).mean() > ADJACENT_FRACTION
+                near = mostly_within(xs + x0, ys + y0, part_zone(box))
                 if near or (motion is not None and _moves_with(item, group, box, shape, *motion)):
                     group.append(item)
                     remaining.remove(item)
