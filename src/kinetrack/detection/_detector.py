@@ -119,9 +119,9 @@ class DetectorConfig:
     working_width : int or None
         Work (flow, residuals, evidence, regions) on frames resized to this width, the aspect
         kept, when they are wider; declarations, masks, boxes and the background's homography
-        are reported at the full resolution. None: the full resolution. The default keeps the
-        DAVIS dev set (854 px wide), vtest.avi (768) and the synthetic suite (640) at their own
-        resolution; 1280x720 and 1920x1080 video runs at 960x540. ``threshold`` and ``min_area``
+        are reported at the full resolution. None: the full resolution. The default, the DAVIS
+        dev set's width, keeps it (854 px wide), vtest.avi (768) and the synthetic suite (640)
+        at their own resolution; 1280x720 and 1920x1080 video runs at 854x480. ``threshold`` and ``min_area``
         keep their meaning in full-resolution pixels (a region's log Lambda is its working
         pixels' sum times the area each stands for); ``min_sigma`` is in working pixels (the
         flow's accuracy there).
@@ -301,6 +301,12 @@ class DetectorConfig:
 
     ``working_width``: at 640 px the dev set lost 3 of its 27 declarations (2026-12-18: 24/30,
     delay 15.1, FA 68, 7.8 others per video; breakdance-flare, dog-agility and swing missed).
+    It was 960 until 2026-12-25; 854 is the width the settings were chosen at (DAVIS's 480p
+    frames are its 1080p footage downscaled), and it changes nothing at or below it. The
+    benchmark's synthetic suite rendered at 1280x720 (speeds and set sizes x 1.5; 48 scenes,
+    b = 5000) scored alike at both: FAR 0.25, detection rate 0.86, delay 9.1 (89 correct, 29
+    false) at 854 against 0.24, 0.84, 9.9 (87, 27) at 960; the detector alone on the
+    pipeline benchmark's 1280x720 scene ran at 23.1 frames/s against 18.1 (one thread).
 
     ``photometric``: On the benchmark's synthetic suite it took the detection rate from 0.75 to
     0.86 and the mean delay from 15.6 to 9.0 frames at b = 2500: dense flow underestimates slow,
@@ -584,7 +590,7 @@ class DetectorConfig:
     saturation: float = 50.0
     min_area: int = 30
     flow_method: str = "fast"
-    working_width: int | None = 960
+    working_width: int | None = 854
     min_sigma: float = 0.3
     accumulate: bool = True
     photometric: bool = True

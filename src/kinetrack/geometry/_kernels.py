@@ -11,7 +11,9 @@ third, and the local optimisation's IRLS steps (the weighted (2N, 9) DLT matrix 
 equations, the loss and weights of each refit) two fifths: a dozen numpy calls each, mostly
 per-call overhead and temporaries at these sizes. These loops do the same arithmetic in one
 pass over the points without temporaries (DESIGN.md: numba for hot loops that numpy cannot
-express, ``cache=True``).
+express, ``cache=True``). They release the GIL (``nogil=True``): the detector fits the next
+frame pair's background on a worker thread (``MinimumDelayDetector.update(upcoming=)``) while
+the caller's thread works on this one.
 
 The losses are those of :class:`kinetrack.geometry._ransac._Scorer`: ``code`` 0 is RANSAC's
 0/1 loss, 1 the truncated quadratic (MSAC), 2 the sigma-marginalised loss (MAGSAC++).
@@ -42,7 +44,7 @@ RANSAC_LOSS, MSAC_LOSS, MAGSAC_LOSS = 0, 1, 2
 _INV_SQRT_PI = 1.0 / math.sqrt(math.pi)
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, nogil=True, inline="always")
 def _loss(r2, code, t2, a, c, r_max2, rho_max):  # pragma: no cover - compiled
     """The loss in [0, 1] of one squared residual (1: an outlier, or not finite)."""
     if not r2 < math.inf:  # inf and NaN
@@ -58,7 +60,7 @@ def _loss(r2, code, t2, a, c, r_max2, rho_max):  # pragma: no cover - compiled
     return rho / rho_max
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def homography_totals(H, src, dst, to_px2, bound, code, t2, a, c, r_max2, rho_max):  # pragma: no cover - compiled
     """Total loss of each homography H (B, 3, 3) on normalised points src, dst (N, 2), the
     squared transfer residual scaled to px² by ``to_px2``: (B,) float64. A hypothesis whose
@@ -84,7 +86,7 @@ def homography_totals(H, src, dst, to_px2, bound, code, t2, a, c, r_max2, rho_ma
     return totals
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def point_losses(r2, code, t2, a, c, r_max2, rho_max, weights):  # pragma: no cover - compiled
     """The total loss of one model's squared residuals r2 (N,), and each point's IRLS weight
     written into ``weights`` (N,): the inlier indicator, or for the marginalised loss
@@ -106,7 +108,7 @@ def point_losses(r2, code, t2, a, c, r_max2, rho_max, weights):  # pragma: no co
     return total
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, nogil=True, inline="always")
 def _add_outer(S, k, f, xx, xy, x, yy, y):  # pragma: no cover - compiled
     """Row k of S += f times the entries xx, xy, x, yy, y, 1 of p p^T (scalars: an array of the
     four weights per point, looped over, ran at half the speed)."""
@@ -118,7 +120,7 @@ def _add_outer(S, k, f, xx, xy, x, yy, y):  # pragma: no cover - compiled
     S[k, 5] += f
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def homography_normal_matrix(src, dst, weights):  # pragma: no cover - compiled
     """``A^T W A`` (9, 9) of the DLT rows of H&Z (4.1) (``homography_rows``), each point's
     two rows weighted by its weight (N,).
@@ -153,7 +155,7 @@ def homography_normal_matrix(src, dst, weights):  # pragma: no cover - compiled
     return M
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def homography_residuals(h, src, dst, to_px2):  # pragma: no cover - compiled
     """Squared transfer residuals (N,), px², of one homography h (3, 3) on normalised points
     src, dst (N, 2); inf where not finite."""
@@ -171,7 +173,7 @@ def homography_residuals(h, src, dst, to_px2):  # pragma: no cover - compiled
     return r2
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def transfer_normal_equations(h, x, y):  # pragma: no cover - compiled
     """Gauss-Newton terms of the transfer error ``sum |p(x_i) - y_i|^2`` of the homography
     with parameters h (8,) (``H = [h0 h1 h2; h3 h4 h5; h6 h7 1]``) on points x, y (N, 2): the
@@ -200,13 +202,13 @@ def transfer_normal_equations(h, x, y):  # pragma: no cover - compiled
     return cost, JtJ, Jtr
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, nogil=True, inline="always")
 def _area(p, i, j, k):  # pragma: no cover - compiled
     return (p[j, 0] - p[i, 0]) * (p[k, 1] - p[i, 1]) - (p[j, 1] - p[i, 1]) * (p[k, 0] - p[i, 0])
 
 
 # long: one compiled loop over the samples (numba): each 4-point DLT solved in scalars, degenerate samples skipped inside it
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def homography_minimal(src, dst, samples, area_eps):  # pragma: no cover - compiled
     """The homographies (M, 3, 3) of the usable 4-point samples (B, 4) of normalised points
     src, dst (N, 2), in order: a sample is left out when three of its points are collinear in
@@ -279,7 +281,7 @@ def homography_minimal(src, dst, samples, area_eps):  # pragma: no cover - compi
     return out[:m]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def smallest_eigenvector(M):  # pragma: no cover - compiled
     """The eigenvector of the smallest eigenvalue of a small symmetric positive semi-definite
     matrix (``np.linalg.eigh``, without numpy's per-call overhead: 65 against 30 us for 9 x 9
@@ -289,7 +291,7 @@ def smallest_eigenvector(M):  # pragma: no cover - compiled
     return ok, vectors[:, 0].copy()
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def transfer_gauss_newton(h, x, y, steps):  # pragma: no cover - compiled
     """Up to ``steps`` Gauss-Newton steps on the transfer error of the homography with
     parameters h (8,) (:func:`transfer_normal_equations`) on points x, y (N, 2), each kept only
@@ -309,7 +311,7 @@ def transfer_gauss_newton(h, x, y, steps):  # pragma: no cover - compiled
     return h
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def homography_irls_step(src, dst, weights, to_px2, code, t2, a, c, r_max2, rho_max, new_weights):  # pragma: no cover - compiled
     """One IRLS step of the local optimisation for a homography: the weighted DLT fit
     (:func:`homography_normal_matrix`, its smallest eigenvector), its squared residuals (N,)
@@ -325,7 +327,7 @@ def homography_irls_step(src, dst, weights, to_px2, code, t2, a, c, r_max2, rho_
     return True, h, r2, total
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def normalise_points(points):  # pragma: no cover - compiled
     """H&Z Alg. 4.2 for 2-D points (N, 2): the similarity T (3, 3), centroid to the origin and
     mean distance sqrt(2) (identity scale for coincident points), and the points it maps
@@ -351,7 +353,7 @@ def normalise_points(points):  # pragma: no cover - compiled
     return out, T
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def repeated_rows(samples):  # pragma: no cover - compiled
     """Indices of the rows of samples (B, s) that hold an index twice."""
     B, s = samples.shape
