@@ -7,7 +7,7 @@ import sys
 
 from benchmarks._harness import record
 
-ALL = ("synth", "flow", "homography", "essential", "tracking", "meanshift", "detection", "mapping", "pipeline", "devset", "live")
+ALL = ("synth", "flow", "homography", "essential", "tracking", "meanshift", "detection", "mapping", "pipeline", "working", "devset", "live")
 
 
 def main(argv: list[str]) -> int:
