@@ -689,6 +689,8 @@ def working_size(size: tuple[int, int], width: int | None) -> tuple[int, int]:
     --------
     >>> working_size((1920, 1080), 960), working_size((854, 480), 960), working_size((1280, 720), None)
     ((960, 540), (854, 480), (1280, 720))
+    >>> working_size((1280, 720), DetectorConfig.working_width)  # the default: DAVIS's width
+    (854, 480)
     """
     w, h = size
     if width is None or w <= width:
