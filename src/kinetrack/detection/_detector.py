@@ -121,10 +121,10 @@ class DetectorConfig:
         kept, when they are wider; declarations, masks, boxes and the background's homography
         are reported at the full resolution. None: the full resolution. The default, the DAVIS
         dev set's width, keeps it (854 px wide), vtest.avi (768) and the synthetic suite (640)
-        at their own resolution; 1280x720 and 1920x1080 video runs at 854x480. ``threshold`` and ``min_area``
-        keep their meaning in full-resolution pixels (a region's log Lambda is its working
-        pixels' sum times the area each stands for); ``min_sigma`` is in working pixels (the
-        flow's accuracy there).
+        at their own resolution; 1280x720 and 1920x1080 video runs at 854x480. ``threshold``
+        and ``min_area`` keep their meaning in full-resolution pixels (a region's log Lambda is
+        its working pixels' sum times the area each stands for); ``min_sigma`` is in working
+        pixels (the flow's accuracy there).
     min_sigma : float
         Floor of the residual's noise scale, px at the working resolution: dense flow is not
         more accurate than this, so smaller residuals are noise however still the frame is.
