@@ -106,7 +106,9 @@ def _scale_rows(scans):
     m, fit_s, fit_mb = _timed(lambda: OccupancyMap().fit(S.points, S.occupied))
     raster, render_s, render_mb = _timed(lambda: m.render(resolution=0.05))
     m2 = OccupancyMap().fit(head.points, head.occupied)
-    _, update_s, _ = _timed(lambda: m2.update(tail.points, tail.occupied))
+    started = time.perf_counter()  # not traced: its peak is not reported, and tracing slowed it by a quarter
+    m2.update(tail.points, tail.occupied)
+    update_s = time.perf_counter() - started
     return [
         ["samples (743 scans, free every 0.3 m)", len(S)],
         ["endpoints", int(S.occupied.sum())],
