@@ -5,10 +5,10 @@ at 1280x720, its speeds and explicitly set object sizes scaled by 1.5 (720 / 480
 default sizes and the dynamic regions scale with the frame by themselves. Not the 640x480 suite
 seen by a finer camera in every respect: the renderer's ripples (wavelengths 12-30 px,
 displacement 1.5 px), sway and textures are in pixels, so a water region holds twice the
-ripples across. Our detector at the default
-threshold, at each of ``WIDTHS``: FAR, detection rate, mean delay (``detection_metrics``, as
-the detection benchmark scores the suite) and the detector's frames/s (one thread; the widths
-run on the same frames, one after the other, scene by scene).
+ripples across. Our detector at the default threshold, at each of ``WIDTHS``: FAR, detection
+rate, mean delay (``detection_metrics``, as the detection benchmark scores the suite) and the
+detector's frames/s (one thread; the widths run on the same frames, one after the other, scene
+by scene).
 """
 
 from __future__ import annotations
