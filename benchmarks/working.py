@@ -19,7 +19,7 @@ import time
 import numpy as np
 
 from benchmarks._harness import markdown_table, threads
-from benchmarks.detection import N_FRAMES, suite
+from benchmarks.detection import N_FRAMES, _run, suite
 from kinetrack.detection import DetectorConfig, MinimumDelayDetector
 from kinetrack.evaluation import detection_metrics
 from kinetrack.synth import render
@@ -48,15 +48,10 @@ def run() -> str:
             frames = [video.frames[t] for t in range(N_FRAMES)]
             frames_run += len(frames)
             for width in WIDTHS:
-                detector = MinimumDelayDetector(DetectorConfig(working_width=width))
-                fs, boxes = [], []
                 started = time.perf_counter()
-                for t, frame in enumerate(frames):
-                    for d in detector.update(frame).declarations:
-                        fs.append(t)
-                        boxes.append(d.box)
+                fs, boxes = _run(MinimumDelayDetector(DetectorConfig(working_width=width)), frames)
                 seconds[width] += time.perf_counter() - started
-                m = detection_metrics(np.array(fs, np.int64), np.array(boxes).reshape(-1, 4), video.truth.boxes, video.truth.onsets)
+                m = detection_metrics(fs, boxes, video.truth.boxes, video.truth.onsets)
                 moving = np.isfinite(m.delays)
                 entry = totals[(width, half)]
                 entry["correct"] += m.correct
