@@ -24,6 +24,39 @@ def test_help_lists_the_commands():
         assert command in result.output
 
 
+def test_every_help_text_shows_as_written():
+    """typer renders help as rich markup: a "[detector]" of plain text must be escaped, or
+    it is taken for a style tag and vanishes from the help."""
+    import click
+    import typer
+    from rich.markup import render
+
+    def walk(command, path):
+        yield path, command
+        for name, sub in getattr(command, "commands", {}).items():
+            yield from walk(sub, f"{path} {name}")
+
+    commands = dict(walk(typer.main.get_command(app), "kinetrack"))
+    assert {"kinetrack run", "kinetrack watch", "kinetrack eval mot"} <= set(commands), sorted(commands)
+    for path, command in commands.items():
+        texts = [("help", command.help or "")] + [(p.name, getattr(p, "help", None) or "") for p in command.params]
+        for name, text in texts:
+            assert render(text).plain == re.sub(r"\\\[", "[", text), f"{path} {name}: {text!r}"
+    shown = runner.invoke(app, ["run", "--help"], env={"COLUMNS": "400"})
+    assert "[detector], [tracking], [mapping], [output], [execution]" in shown.output
+
+
+def test_brackets_in_paths_and_reasons_print_as_written(tmp_path):
+    from kinetrack.synth import SceneConfig, render, save
+
+    save(render(SceneConfig(size=(160, 120), n_frames=6, n_objects=1, rng=2)), tmp_path / "[clips]", flow=False)
+    (tmp_path / "[clips]" / "frames" / "9999[red].png").write_text("not an image")  # a damaged frame: a warning naming it
+    out = tmp_path / "run[" / "x]"  # printed as ".../run[/x]": a closing tag to rich markup
+    result = runner.invoke(app, ["-q", "run", str(tmp_path / "[clips]" / "frames"), "--out", str(out)], env={"COLUMNS": "400"})
+    assert result.exit_code == 0, result.output
+    assert "[clips]" in result.output and "9999[red].png" in result.output and f"-> {out}" in result.output
+
+
 def test_version():
     result = runner.invoke(app, ["--version"])
     assert result.exit_code == 0 and result.output.strip() == f"kinetrack {kinetrack.__version__}"

@@ -18,7 +18,7 @@ def progress_bar(description: str, total: int | None = None) -> Iterator[Progres
     from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemainingColumn
     from rich.progress import Progress as Bar
 
-    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[rate]}"), TimeRemainingColumn())
+    columns = (TextColumn("{task.description}", markup=False), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[rate]}"), TimeRemainingColumn())
     with Bar(*columns, console=Console(stderr=True, highlight=False, soft_wrap=True), transient=True) as bar:
         task = bar.add_task(description, total=total or None, rate="")
 

@@ -60,7 +60,10 @@ _state = _State()
 
 
 def _console(stderr: bool = False) -> Console:
-    return Console(stderr=stderr, highlight=False, soft_wrap=True)
+    """A console that prints text as given: paths, sources and reasons can hold brackets
+    ("clips/[2024]/", "frame[001].png") that rich markup would take for tags (and drop, or
+    fail on); the few styled lines ask for ``markup=True`` and escape what they show."""
+    return Console(stderr=stderr, highlight=False, soft_wrap=True, markup=False)
 
 
 def _message(error: BaseException) -> str:
@@ -345,7 +348,9 @@ def _resolve(config: Path | None, **flags: Any) -> PipelineConfig:
     return resolve_config(config, overrides={names[k]: v for k, v in flags.items() if v is not None})
 
 
-_CONFIG_HELP = "TOML file with [detector], [tracking], [mapping], [output], [execution] tables (see `kinetrack config --show`)."
+# help texts are rich markup (typer renders them): a "[name]" of plain text is escaped, or it
+# is taken for a style tag and vanishes from the help
+_CONFIG_HELP = escape("TOML file with [detector], [tracking], [mapping], [output], [execution] tables (see `kinetrack config --show`).")
 
 
 def _print_run(result: RunResult, console: Console) -> None:
@@ -356,7 +361,7 @@ def _print_run(result: RunResult, console: Console) -> None:
         table.add_row(str(e.frame), str(e.change_frame), " ".join(f"{v:.0f}" for v in e.box), f"{e.log_likelihood_ratio:.0f}", str(e.track or "-"))
     console.print(table)
     for problem in result.problems:
-        console.print(f"[yellow]warning:[/yellow] frame {problem.index}: {problem.reason}", markup=True)
+        console.print(f"[yellow]warning:[/yellow] frame {problem.index}: {escape(problem.reason)}", markup=True)
     console.print(f"{len(result.events)} declarations, {len(np.unique(result.tracks.ids))} tracks -> {result.out_dir} ({', '.join(sorted(result.files))})")
 
 
@@ -445,7 +450,7 @@ def _event_sinks(out: Path, *, events: Path | None, webhook: str | None, command
 def watch_command(
     source: Annotated[str, typer.Argument(help="Camera index, stream URL (rtsp://, http(s):// MJPEG or any stream FFmpeg reads, udp://) or a video file.")],
     out: Annotated[Path, typer.Option("--out", "-o", help="Folder: events.jsonl, masks/, run.json.")],
-    config: Annotated[Path | None, typer.Option("--config", "-c", help=_CONFIG_HELP + " Also [zones] (name = [[x, y], ...]) and [mask] (polygons = [...]).")] = None,
+    config: Annotated[Path | None, typer.Option("--config", "-c", help=_CONFIG_HELP + escape(" Also [zones] (name = [[x, y], ...]) and [mask] (polygons = [...])."))] = None,
     threshold: Annotated[float | None, typer.Option(help="b: the log-likelihood ratio that declares an object.")] = None,
     events: Annotated[Path | None, typer.Option("--events", help="Also append each event to this JSON-lines file (synced line by line).")] = None,
     webhook: Annotated[str | None, typer.Option("--webhook", help="POST each event as JSON to this URL (retried with backoff; never holds up the frames).")] = None,
@@ -480,7 +485,7 @@ def watch_command(
             page = LivePage(*address, threshold=settings.detector.threshold)
             sinks.append(page)
             if address[0] not in ("127.0.0.1", "localhost", "::1"):
-                console.print(f"[yellow]warning:[/yellow] the live page at {page.url} is open to the network and has no authentication", markup=True)
+                console.print(f"[yellow]warning:[/yellow] the live page at {escape(page.url)} is open to the network and has no authentication", markup=True)
             elif not _state.quiet:
                 console.print(f"live page: {page.url}")
         runner = LiveRunner(settings, sinks=sinks, ignore=ignore, zones=zones)
