@@ -191,6 +191,11 @@ def test_bad_input():
     detector.update(np.zeros((48, 64), np.uint8))
     with pytest.raises(ValueError, match="frame must be 64x48 like the first"):
         detector.update(np.zeros((40, 64), np.uint8))
+    broken = np.full((48, 64, 3), 0.5, np.float32)
+    broken[10, 10, 1] = np.nan
+    with pytest.raises(ValueError, match="frame contains NaN or inf"):
+        detector.update(broken)
+    detector.update(np.full((48, 64, 3), 0.5, np.float32))  # a float frame in [0, 1] is taken
     with pytest.raises(ValueError, match="threshold must be positive"):
         DetectorConfig(threshold=0)
     for frames in (-1, 1.5, "2"):
@@ -203,6 +208,19 @@ def test_bad_input():
     for memory in (-1, 2.5, True):
         with pytest.raises(ValueError, match="follow_memory must be an int >= 0"):
             DetectorConfig(follow_memory=memory)
+
+
+def test_a_bad_frame_given_ahead_fails_at_its_own_call():
+    """``update(upcoming=)`` prepares the next frame ahead; a frame that cannot be taken fails
+    when it is given itself, so that the frame before it is processed."""
+    frames = [np.full((48, 64), 0.5, np.float32) for _ in range(3)]
+    frames[2] = frames[2].copy()
+    frames[2][5, 5] = np.inf
+    detector = MinimumDelayDetector()
+    detector.update(frames[0], upcoming=frames[1])
+    assert detector.update(frames[1], upcoming=frames[2]).frame == 1
+    with pytest.raises(ValueError, match="frame contains NaN or inf"):
+        detector.update(frames[2])
 
 
 def test_detection_metrics_protocol():

@@ -883,7 +883,10 @@ class MinimumDelayDetector:
         return bool(self.config.background_cells or self.config.parallax)
 
     def _prepare(self, frame: np.ndarray) -> np.ndarray:
-        gray = to_gray(check_image(frame, "frame"))
+        image = check_image(frame, "frame")
+        gray = to_gray(image)
+        if image.dtype != np.uint8 and not np.isfinite(gray).all():  # named here, not as the flow's "image1" a stage later
+            raise ValueError("frame contains NaN or inf; a floating-point frame holds values in [0, 1]")
         if self._full_size is None:
             self._full_size = (gray.shape[1], gray.shape[0])
             self._working_size = working_size(self._full_size, self.config.working_width)
@@ -949,6 +952,13 @@ class MinimumDelayDetector:
         Returns
         -------
         DetectorState
+
+        Raises
+        ------
+        ValueError
+            If ``frame`` has another size than the first, or is floating point and holds NaN
+            or inf (an ``upcoming`` frame that cannot be taken is not worked ahead: its own
+            call raises).
         """
         if isinstance(elapsed, bool) or not isinstance(elapsed, (int, np.integer)) or elapsed < 1:
             raise ValueError(f"elapsed must be an integer >= 1 (source frames since the previous one); got {elapsed!r}")
@@ -1013,7 +1023,10 @@ class MinimumDelayDetector:
         else:
             gray, computing = self._prepare(frame), None
         if upcoming is not None:
-            following = self._prepare(upcoming)
+            try:
+                following = self._prepare(upcoming)
+            except (TypeError, ValueError):  # the frame's own call raises it, once this one is processed
+                return gray, computing
             if self._worker is None:
                 self._worker = ThreadPoolExecutor(1, thread_name_prefix="kinetrack flow")
             if self._field_needs_objects:  # only the flow goes ahead
