@@ -1,20 +1,27 @@
 """GP maps on the Intel Research Lab scans against the log-odds grid, the per-cell semantic
 grid, a k-nearest-neighbour classifier and scikit-learn's GaussianProcessClassifier on a
-2000-point subsample (issue: continuous Gaussian-process maps)."""
+2000-point subsample (issue: continuous Gaussian-process maps); the tile pattern in the GP
+map's variance, measured (:func:`_tile_seams`) and drawn (``mapping_variance.png``, the sparse
+split's map)."""
 
 from __future__ import annotations
 
 import time
 import tracemalloc
+from pathlib import Path
 
+import cv2
 import numpy as np
 
 from benchmarks._harness import markdown_table, threads
 from kinetrack.datasets import data_root, read_laser_scans
 from kinetrack.mapping import LogOddsGrid, OccupancyMap, SemanticGrid, SemanticMap, scans_to_samples
+from kinetrack.video import write_image
 
 TEST_SPACING = 0.3  # free test points every 0.3 m along the held-out rays
 SUBSAMPLE = 2000
+RENDER_RESOLUTION = 0.05  # m, the rasters the tile pattern is measured and drawn on
+VARIANCE_PNG = Path(__file__).with_name("mapping_variance.png")
 
 
 def _nll(p, y):
@@ -50,14 +57,43 @@ def _occupancy_rows(scans, train, test):
             ConstantKernel(1.0) * RBF(0.5), random_state=0
         ).fit(*_subsample(tr.points, tr.occupied)),
     }
-    rows = []
+    rows, seams = [], None
     for name, fit in methods.items():
         model, fit_s, fit_mb = _timed(fit)
         t = time.perf_counter()
         p = model.predict(te.points)[0] if hasattr(model, "integrate") or hasattr(model, "n_tiles") else model.predict_proba(te.points)[:, 1]
         pred_s = time.perf_counter() - t
         rows.append([name, f"{roc_auc_score(y, p):.4f}", f"{np.mean((p > 0.5) == y):.4f}", f"{_nll(p, y):.4f}", fit_s, pred_s, fit_mb])
-    return rows, len(tr), len(te)
+        if isinstance(model, OccupancyMap):
+            seams = _tile_seams(model)
+    return rows, len(tr), len(te), seams
+
+
+def _tile_seams(model: OccupancyMap) -> tuple[float, np.ndarray]:
+    """How strongly the tile grid shows in the map's variance: the mean step of the log
+    variance between neighbouring pixels of the map rendered at RENDER_RESOLUTION, across the
+    lines where a tile's fusion band (``margin / 2`` either side of its border) begins or ends
+    (within a pixel), over the mean step elsewhere (both axes); 1 when the tiles do not show.
+    Also the log variance raster."""
+    raster = model.render(resolution=RENDER_RESOLUTION)
+    log_var = np.log(raster.variance)
+    T, blend = model.tile_size, 0.5 * model.margin
+    on, off = [], []
+    for axis, origin in ((1, raster.bounds[0]), (0, raster.bounds[1])):  # bounds: xmin, ymin, xmax, ymax; rows from ymin
+        steps = np.abs(np.diff(log_var, axis=axis))
+        between = origin + (np.arange(steps.shape[axis]) + 1.0) * raster.resolution  # between pixel j and j + 1
+        phase = np.mod(between, T)
+        edge = (np.abs(phase - blend) < 0.5 * raster.resolution) | (np.abs(phase - (T - blend)) < 0.5 * raster.resolution)
+        mean_step = steps.mean(axis=1 - axis)
+        on.append(mean_step[edge])
+        off.append(mean_step[~edge])
+    return float(np.concatenate(on).mean() / np.concatenate(off).mean()), log_var
+
+
+def _draw_variance(log_var: np.ndarray) -> None:
+    """The log variance raster as a false-colour image (north up), in VARIANCE_PNG."""
+    scaled = (255 * (log_var - log_var.min()) / max(float(np.ptp(log_var)), 1e-12)).astype(np.uint8)
+    write_image(VARIANCE_PNG, cv2.applyColorMap(scaled[::-1], cv2.COLORMAP_VIRIDIS)[..., ::-1])
 
 
 def _subsample(x, y, n=SUBSAMPLE, rng=0):
@@ -128,9 +164,12 @@ def run() -> str:
     parts = []
     with threads(1):
         for name, train in (("dense: train on scans with index % 10 != 0", idx % 10 != 0), ("sparse: train on scans with index % 10 == 5", idx % 10 == 5)):
-            rows, ntr, nte = _occupancy_rows(scans, train, test)
+            rows, ntr, nte, (seam_ratio, log_var) = _occupancy_rows(scans, train, test)
             parts.append(f"**Occupancy, {name}** ({ntr} training samples; test: {nte} samples of the scans with index % 10 == 0, endpoints occupied, free every {TEST_SPACING} m)\n\n"
-                         + markdown_table(["method", "AUC", "accuracy", "NLL", "fit s", "predict s", "fit peak MiB"], rows))
+                         + markdown_table(["method", "AUC", "accuracy", "NLL", "fit s", "predict s", "fit peak MiB"], rows)
+                         + f"\n\nTile pattern in the GP map's variance (rendered at {RENDER_RESOLUTION} m): its step across the edges of the tiles' fusion bands is {seam_ratio:.2f}x its step elsewhere (1: the tiles do not show).")
+        _draw_variance(log_var)  # the sparse split's, where the tiles showed most
+        parts.append(f"The sparse split's GP map, log variance (dark: known; yellow: the prior's): `{VARIANCE_PNG.name}`\n\n![GP map variance]({VARIANCE_PNG.name})")
         rows, ntr, nte = _semantic_rows(semantic, idx % 10 != 0, test)
         parts.append(f"**Semantic, 6 classes** ({ntr} training endpoints, {nte} held-out endpoints)\n\n"
                      + markdown_table(["method", "accuracy", "NLL", "fit s", "predict s", "fit peak MiB"], rows))

@@ -232,6 +232,34 @@ def test_occupancy_map_finds_the_walls_and_knows_what_it_has_not_seen():
     assert 0.0 <= raster.probability.min() and raster.probability.max() <= 1.0
 
 
+def test_occupancy_map_is_continuous_across_tile_borders_and_a_tile_alone_in_its_core():
+    """The tiles are fused with weights that sum to 1 and fall smoothly to 0 across the band of
+    margin / 2 either side of each border (the robust committee machine): no step where a
+    band begins or ends (the plain committee's variance stepped there, so that the map's
+    variance showed the tile grid), and inside a tile's core its own prediction."""
+    from kinetrack.mapping._maps import _keys
+    from kinetrack.mapping._sparse import fitc_predict
+
+    poses, scans = _room(np.random.default_rng(0))
+    s = scans_to_samples(poses, scans, free_spacing=0.2)
+    m = OccupancyMap().fit(s.points, s.occupied)
+    T, blend = m.tile_size, 0.5 * m.margin
+    edges = np.array([k * T + d for k in (2, 3, 4) for d in (-blend, blend)])  # across x, at y = 2.45 (in a core)
+    eps = 1e-7
+    below, above = np.column_stack([edges - eps, np.full(6, 2.45)]), np.column_stack([edges + eps, np.full(6, 2.45)])
+    (mb, vb), (ma, va) = m._latent(below), m._latent(above)
+    line = np.column_stack([np.linspace(1.0, 5.0, 4001), np.full(4001, 2.45)])  # 1 mm apart
+    ml, vl = m._latent(line)
+    assert np.abs(va - vb).max() < 1e-3 * np.abs(np.diff(vl)).max()
+    assert np.abs(ma - mb).max() < 1e-3 * np.abs(np.diff(ml[:, 0])).max()
+    core = np.array([[3.5, 2.5], [1.4, 1.6]])  # farther than blend from every border
+    mean, var = m._latent(core)
+    for point, mu, v in zip(core, mean[:, 0], var):
+        key = int(_keys(*np.floor(point[:, None] / T).astype(np.int64))[0])
+        ref_mean, ref_var = fitc_predict(m.kernel_, m._tiles[key], point[None])
+        assert mu == pytest.approx(ref_mean[0, 0] + m.prior_mean_[0], abs=1e-9) and v == pytest.approx(ref_var[0], rel=1e-9)
+
+
 def test_occupancy_map_tile_is_the_exact_laplace_classifier():
     """One tile, one sample per cell, balanced labels (prior mean 0): the IRLS mode, its latent
     predictive mean and variance and its approximate evidence are GPML Alg. 3.1/3.2's."""
