@@ -27,7 +27,6 @@ def test_help_lists_the_commands():
 def test_every_help_text_shows_as_written():
     """typer renders help as rich markup: a "[detector]" of plain text must be escaped, or
     it is taken for a style tag and vanishes from the help."""
-    import click
     import typer
     from rich.markup import render
 
