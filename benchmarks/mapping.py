@@ -22,6 +22,7 @@ TEST_SPACING = 0.3  # free test points every 0.3 m along the held-out rays
 SUBSAMPLE = 2000
 RENDER_RESOLUTION = 0.05  # m, the rasters the tile pattern is measured and drawn on
 VARIANCE_PNG = Path(__file__).with_name("mapping_variance.png")
+VARIANCE_WINDOW = (10.0, 20.0)  # m from the map's lower-left corner, along x and y: the window drawn
 
 
 def _nll(p, y):
@@ -91,9 +92,13 @@ def _tile_seams(model: OccupancyMap) -> tuple[float, np.ndarray]:
 
 
 def _draw_variance(log_var: np.ndarray) -> None:
-    """The log variance raster as a false-colour image (north up), in VARIANCE_PNG."""
-    scaled = (255 * (log_var - log_var.min()) / max(float(np.ptp(log_var)), 1e-12)).astype(np.uint8)
-    write_image(VARIANCE_PNG, cv2.applyColorMap(scaled[::-1], cv2.COLORMAP_VIRIDIS)[..., ::-1])
+    """The log variance raster in the VARIANCE_WINDOW (10 m x 10 m: rooms, a corridor, 20 x 20
+    tiles), false colour, north up, each pixel drawn 2 x 2, in VARIANCE_PNG."""
+    a, b = (round(v / RENDER_RESOLUTION) for v in VARIANCE_WINDOW)
+    window = log_var[a:b, a:b]
+    scaled = (255 * (window - window.min()) / max(float(np.ptp(window)), 1e-12)).astype(np.uint8)
+    image = cv2.applyColorMap(scaled[::-1], cv2.COLORMAP_VIRIDIS)[..., ::-1]
+    write_image(VARIANCE_PNG, cv2.resize(image, None, fx=2, fy=2, interpolation=cv2.INTER_NEAREST))
 
 
 def _subsample(x, y, n=SUBSAMPLE, rng=0):
@@ -169,7 +174,7 @@ def run() -> str:
                          + markdown_table(["method", "AUC", "accuracy", "NLL", "fit s", "predict s", "fit peak MiB"], rows)
                          + f"\n\nTile pattern in the GP map's variance (rendered at {RENDER_RESOLUTION} m): its step across the edges of the tiles' fusion bands is {seam_ratio:.2f}x its step elsewhere (1: the tiles do not show).")
         _draw_variance(log_var)  # the sparse split's, where the tiles showed most
-        parts.append(f"The sparse split's GP map, log variance (dark: known; yellow: the prior's): `{VARIANCE_PNG.name}`\n\n![GP map variance]({VARIANCE_PNG.name})")
+        parts.append(f"The sparse split's GP map, log variance over a 10 m x 10 m window (dark: known; yellow: the prior's; the tiles are 1 m): `{VARIANCE_PNG.name}`\n\n![GP map variance]({VARIANCE_PNG.name})")
         rows, ntr, nte = _semantic_rows(semantic, idx % 10 != 0, test)
         parts.append(f"**Semantic, 6 classes** ({ntr} training endpoints, {nte} held-out endpoints)\n\n"
                      + markdown_table(["method", "accuracy", "NLL", "fit s", "predict s", "fit peak MiB"], rows))
