@@ -108,6 +108,18 @@ def test_missing_path_and_non_video_give_one_line_errors(tmp_path):
         open_video(3.5)
 
 
+def test_a_camera_that_cannot_be_opened_is_one_line(capfd):
+    """OpenCV warns once per back end it tries (V4L2, FFmpeg, ...); the error says it once,
+    and OpenCV's log level is left as it was."""
+    import cv2
+
+    level = cv2.utils.logging.getLogLevel()
+    with pytest.raises(ValueError, match="camera 63 cannot be opened"):
+        open_video(63)
+    assert cv2.utils.logging.getLogLevel() == level
+    assert "WARN" not in capfd.readouterr().err
+
+
 def test_synthetic_sources(tmp_path):
     config = SceneConfig(size=(64, 48), n_frames=4, rng=2)
     from_config = [f.image for f in open_video(config)]

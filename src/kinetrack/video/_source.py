@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import abc
+import contextlib
 import glob
 import os
 import re
@@ -315,6 +316,17 @@ def _image_files(folder: Path) -> list[Path]:
     )
 
 
+@contextlib.contextmanager
+def _opencv_errors_only() -> Iterator[None]:
+    """OpenCV's own log at errors only, within the block (then as it was)."""
+    previous = cv2.utils.logging.getLogLevel()
+    cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
+    try:
+        yield
+    finally:
+        cv2.utils.logging.setLogLevel(previous)
+
+
 def open_video(source: Any, *, fps: float | None = None) -> VideoSource:
     """Open a source of frames.
 
@@ -377,7 +389,8 @@ def open_video(source: Any, *, fps: float | None = None) -> VideoSource:
     if isinstance(source, str) and stream_url(source):
         return open_stream(source)
     if isinstance(source, int):
-        capture = cv2.VideoCapture(source)
+        with _opencv_errors_only():  # each back end tried warns; the error below says it once
+            capture = cv2.VideoCapture(source)
         if not capture.isOpened():
             raise ValueError(f"camera {source} cannot be opened")
         return _CaptureSource(capture, f"camera {source}", live=True)
