@@ -5,6 +5,8 @@ the background field, motion segmentation)."""
 
 from __future__ import annotations
 
+import warnings
+
 import cv2
 import numpy as np
 import pytest
@@ -577,6 +579,13 @@ def test_the_background_field_takes_a_smooth_flow_and_leaves_a_compact_mover():
     assert np.abs(field[110:130, 150:170, 1]).max() < 0.5  # the mover stays a residual
     assert background_field(np.zeros((h, w, 2), np.float32) + 0.05, np.zeros((h, w), bool), 8, shrink=0.3) is None  # below the flow's accuracy
     assert background_field(vectors, np.zeros((h, w), bool), 0) is None
+    followed = np.zeros((h, w), bool)
+    followed[:, :160] = True  # a followed object over the left half: no cell there is measured
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # numpy's "mean of an empty slice" was the symptom
+        field = background_field(vectors, followed, 8, shrink=0.3)
+    assert np.isfinite(field).all() and np.abs(field[:, :80]).max() == 0.0  # no field where nothing around was seen
+    assert np.abs(field - vectors)[20:-20, 200:-20].max() < 0.6
 
 
 def test_motion_segmentation_cuts_the_uncovered_background_away():

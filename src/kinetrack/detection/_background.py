@@ -147,7 +147,8 @@ def background_field(vectors: np.ndarray, exclude: np.ndarray, cells: int, shrin
     for i in range(gh):
         for j in range(gw):
             block = known[max(i - 1, 0) : i + 2, max(j - 1, 0) : j + 2]
-            smooth[i, j] = np.median(grid[max(i - 1, 0) : i + 2, max(j - 1, 0) : j + 2][block], axis=0)
+            if block.any():  # else no cell around it was measured (followed objects cover them): no field there
+                smooth[i, j] = np.median(grid[max(i - 1, 0) : i + 2, max(j - 1, 0) : j + 2][block], axis=0)
     # below the flow's accuracy the field is noise (the medians of a static scene's residual
     # wander by some 0.05 px), and it would only blur a slow object's brightness residual
     size = np.linalg.norm(smooth, axis=2, keepdims=True)
