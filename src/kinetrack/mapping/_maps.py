@@ -205,10 +205,11 @@ class _TiledGPMap:
     """Shared engine: samples are pooled into cells (position mean, label counts), space is cut
     into square tiles, each tile is a FITC sparse GP (inducing points on a grid) over its cells
     plus a margin, and predictions of overlapping tiles are fused by the robust Bayesian
-    committee machine, each tile weighted by a smooth partition of unity (:meth:`_latent`). Here the regression targets are ±1 one-vs-rest labels (a cell's mean label, with
-    noise variance ``noise / count``), squashed to probabilities by the probabilistic
-    least-squares link fitted on the FITC leave-one-out predictions; :class:`OccupancyMap`
-    replaces the regression by a Laplace approximation (:meth:`_tile_factor`).
+    committee machine, each tile weighted by a smooth partition of unity (:meth:`_latent`).
+    Here the regression targets are ±1 one-vs-rest labels (a cell's mean label, with noise
+    variance ``noise / count``), squashed to probabilities by the probabilistic least-squares
+    link fitted on the FITC leave-one-out predictions; :class:`OccupancyMap` replaces the
+    regression by a Laplace approximation (:meth:`_tile_factor`).
     """
 
     def __init__(
@@ -490,10 +491,11 @@ class _TiledGPMap:
         The plain committee (Tresp 2000, before 2026-12-25) summed the precisions of the two or
         four tiles in a band less the prior's counted once too often: the tiles share the band's
         cells (each trains on its margin), so it counted them twice, and the number of experts
-        jumped at the band's edges. Its variance showed the tile grid (on the Intel benchmark
-        the variance's step across a band's edge was 2.3x (dense split) and 4.2x (sparse) its
-        step elsewhere; with these weights 1.00x and 0.97x, and AUC / NLL 0.9800 / 0.1067 ->
-        0.9802 / 0.1066 dense, 0.9374 / 0.1849 -> 0.9394 / 0.1773 sparse)."""
+        jumped at the band's edges. Its variance showed the tile grid: on the Intel benchmark
+        the log variance's step across a band's edge was 3.55x (dense split) and 4.26x (sparse)
+        its step elsewhere, 0.97x with these weights (benchmarks/mapping.py, ``_tile_seams``),
+        and AUC / NLL went from 0.9800 / 0.1067 to 0.9802 / 0.1066 (dense), from 0.9374 /
+        0.1849 to 0.9394 / 0.1773 (sparse); the semantic map's NLL from 0.5802 to 0.5809."""
         if not self._tiles:
             raise RuntimeError(f"{type(self).__name__} is not fitted yet: call fit(points, labels) first")
         q = _as_points(points, "points")
