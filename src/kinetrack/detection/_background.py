@@ -235,7 +235,7 @@ def fit_epipole(points: np.ndarray, residuals: np.ndarray, sigma: float, *, rng:
             return None
         d = e[None, :2] - e[2] * p[inliers]
         weights = length[significant][inliers] / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-12)
-        e = np.linalg.svd(lines[inliers] * weights[:, None])[2][-1]
+        e = np.linalg.svd(lines[inliers] * weights[:, None], full_matrices=False)[2][-1]  # (N, 3): its full U would be N x N (23 ms at N = 2000)
     across = _across(e[None], p, r)[0]
     if np.mean(np.abs(across) < cut) < MIN_EPIPOLE_SUPPORT:
         return None

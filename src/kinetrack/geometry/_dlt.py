@@ -67,7 +67,9 @@ def homography_rows(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
 
 def _null_vector(A: np.ndarray, what: str) -> np.ndarray:
     """Unit vector minimising ||A h||; ValueError when it is not unique (degenerate data)."""
-    _, s, vt = np.linalg.svd(A, full_matrices=True)
+    # the whole of V only where A has fewer rows than columns (a minimal sample); a tall A's
+    # full U is (rows x rows): 58 ms for 1000 correspondences against 0.3, the same V
+    _, s, vt = np.linalg.svd(A, full_matrices=A.shape[0] < A.shape[1])
     n = vt.shape[0]
     if len(s) < n - 1 or s[n - 2] <= DEGENERATE_RATIO * s[0]:
         raise ValueError(f"the points do not determine {what}: they are degenerate (collinear, coincident or too few distinct)")

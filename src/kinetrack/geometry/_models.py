@@ -100,7 +100,7 @@ def _signed_areas(p: np.ndarray) -> np.ndarray:
 
 def _null_vectors(A: np.ndarray) -> np.ndarray:
     """Right singular vectors of the smallest singular value, batched (B, m, 9) -> (B, 9)."""
-    return np.linalg.svd(A, full_matrices=True)[2][:, -1]
+    return np.linalg.svd(A, full_matrices=A.shape[-2] < A.shape[-1])[2][:, -1]  # the whole V only for fewer rows than columns
 
 
 def _smallest_eigenvector(M: np.ndarray) -> np.ndarray | None:
